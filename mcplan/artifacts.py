@@ -1,0 +1,130 @@
+"""Artifact files: content digests, atomic stage folders, manifests, Parquet with metadata.
+
+A stage writes into a fresh temporary folder beside its final one; only when
+every file is complete is the folder swapped into place, so a failed or killed
+stage leaves the previous good artifacts untouched and never a half-written file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+MANIFEST = "manifest.json"
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write a single file atomically (temp file in the same folder, fsync, rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    write_bytes_atomic(path, (json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n").encode())
+
+
+@contextlib.contextmanager
+def atomic_directory(final: Path):
+    """Yield a temporary folder; on success it replaces ``final`` in one rename.
+
+    The old folder is moved aside first and deleted only after the new one is
+    in place, so at every instant ``final`` is either the old complete folder
+    or the new complete one (a crash between the two renames leaves the old one
+    under ``.<name>.old-*``, which the next run cleans up).
+    """
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    _clean_leftovers(final)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
+    try:
+        yield tmp
+        _fsync_tree(tmp)
+        if final.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{final.name}.old-", dir=final.parent))
+            old.rmdir()
+            os.replace(final, old)
+            os.replace(tmp, final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _clean_leftovers(final: Path) -> None:
+    for leftover in final.parent.glob(f".{final.name}.*-*"):
+        if leftover.name.startswith(f".{final.name}.old-") and not final.exists():
+            os.replace(leftover, final)  # a crash between the two renames: restore the old folder
+        else:
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _fsync_tree(folder: Path) -> None:
+    for path in folder.rglob("*"):
+        if path.is_file():
+            with open(path, "rb") as fh:
+                os.fsync(fh.fileno())
+
+
+def read_manifest(stage_dir: Path) -> dict | None:
+    path = Path(stage_dir) / MANIFEST
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def write_parquet(table, path: Path, *, metadata: dict) -> None:
+    """Write a table (pyarrow.Table or pandas.DataFrame) with key-value metadata, deterministically.
+
+    ``metadata`` values are stored as JSON strings under ``mcplan.<key>``.
+    """
+    if not isinstance(table, pa.Table):
+        table = pa.Table.from_pandas(table, preserve_index=False)
+    existing = dict(table.schema.metadata or {})
+    existing.pop(b"pandas", None)  # pandas' own block embeds library versions: not content
+    for key, value in metadata.items():
+        existing[f"mcplan.{key}".encode()] = json.dumps(value, sort_keys=True, default=str).encode()
+    table = table.replace_schema_metadata(existing)
+    pq.write_table(table, path, compression="zstd", write_statistics=True)
+
+
+def parquet_metadata(path: Path) -> dict:
+    """The ``mcplan.*`` key-value metadata of a Parquet file, decoded."""
+    meta = pq.read_schema(path).metadata or {}
+    out = {}
+    for key, value in meta.items():
+        k = key.decode()
+        if k.startswith("mcplan."):
+            out[k[len("mcplan."):]] = json.loads(value.decode())
+    return out
