@@ -202,3 +202,19 @@ def run_stage(name: str, demo_dir, *, out_root=None, config: dict | None = None,
         }
         write_json_atomic(tmp / MANIFEST, manifest)
     return StageOutcome(name, "ran", final_dir, manifest)
+
+
+def available_stages() -> list[str]:
+    """The stages of STAGE_ORDER that this build provides, in order (a prefix of the pipeline)."""
+    found = []
+    for name in STAGE_ORDER:
+        try:
+            module = importlib.import_module(f"stages.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"stages.{name}":
+                break
+            raise
+        if not hasattr(module, "run"):
+            break
+        found.append(name)
+    return found

@@ -1,0 +1,27 @@
+"""`mcplan run DEMO_DIR`: the whole pipeline as a Prefect flow (embedded server by default)."""
+
+from __future__ import annotations
+
+from mcplan.commands.common import add_run_options
+
+
+def configure(parser) -> None:
+    parser.add_argument("demo_dir", metavar="DEMO_DIR", help="folder with xsens.mvnx / optitrack.csv / scene.yaml")
+    parser.add_argument("--force", action="store_true", help="re-run every stage even when up to date")
+    add_run_options(parser)
+
+
+def run(args) -> int:
+    from flows.pipeline import demo_flow  # imports Prefect: only when running
+
+    results = demo_flow(demo_dir=args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
+                        obstacle_height=args.obstacle_height, force=args.force)
+    print(f"{'stage':<12} {'status':<7} {'wall s':>8}  folder")
+    for r in results:
+        wall = "" if r["status"] == "cached" else f"{r['wall_s']:.2f}"
+        print(f"{r['name']:<12} {r['status']:<7} {wall:>8}  {r['dir']}")
+    verdict = next((r["summary"].get("verdict") for r in results if r["name"] == "validate"), None)
+    if verdict:
+        print(f"verdict: {verdict}")
+        return 0 if verdict == "pass" else 1
+    return 0
