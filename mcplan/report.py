@@ -1,0 +1,248 @@
+"""One self-contained HTML page about a processed demo: figures (matplotlib, inlined PNG) and tables.
+
+Each figure reads the artifacts it needs and is left out, with a note, when
+they have not been produced yet, so the report works at any point of the
+pipeline.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from mcplan.artifacts import MANIFEST, read_manifest, write_bytes_atomic  # noqa: E402
+from mcplan.errors import InputError  # noqa: E402
+from schemas import LINKS  # noqa: E402
+
+
+def find_stage_dirs(out_dir: Path) -> dict[str, list[Path]]:
+    """stage name -> its folders below ``out_dir`` (robot stages may exist for several obstacles)."""
+    found: dict[str, list[Path]] = {}
+    for manifest in sorted(Path(out_dir).rglob(MANIFEST)):
+        data = read_manifest(manifest.parent) or {}
+        if data.get("status") == "ok":
+            found.setdefault(data.get("stage"), []).append(manifest.parent)
+    return found
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def fig_contact_timeline(contacts_dir: Path, demo_dir: Path | None):
+    path = contacts_dir / "contacts.parquet"
+    if not path.is_file():
+        return None
+    df = pd.read_parquet(path)
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    links = [l for l in LINKS if l in set(df["link"])]
+    for row, link in enumerate(links):
+        d = df[df["link"] == link].sort_values("time_s")
+        t = d["time_s"].to_numpy()
+        on = d["in_contact"].to_numpy().astype(bool)
+        for start, end in _intervals(t, on):
+            ax.barh(row, end - start, left=start, height=0.5, color="tab:blue")
+    truth = _truth_intervals(demo_dir)
+    for row, link in enumerate(links):
+        for start, end in truth.get(link, []):
+            ax.barh(row + 0.33, end - start, left=start, height=0.12, color="tab:orange")
+    stages_path = contacts_dir / "stages.parquet"
+    if stages_path.is_file():
+        for _, s in pd.read_parquet(stages_path).iterrows():
+            ax.axvline(s["t_start"], color="grey", lw=0.6, ls="--")
+            ax.text(s["t_start"], len(links) - 0.4, f"C{int(s['stage'])}", fontsize=8)
+    ax.set_yticks(range(len(links)), links)
+    ax.set_xlabel("time (s)")
+    ax.set_title("Contact timeline (blue: detected" + (", orange: ground truth)" if truth else ")"))
+    return _png(fig)
+
+
+def _intervals(t, on):
+    out, start = [], None
+    for ti, oi in zip(t, on):
+        if oi and start is None:
+            start = ti
+        elif not oi and start is not None:
+            out.append((start, ti))
+            start = None
+    if start is not None:
+        out.append((start, t[-1]))
+    return out
+
+
+def _truth_intervals(demo_dir: Path | None) -> dict[str, list[tuple[float, float]]]:
+    """Ground-truth contact intervals from truth/stages.csv (synthetic demos), per link."""
+    if demo_dir is None or not (Path(demo_dir) / "truth" / "stages.csv").is_file():
+        return {}
+    try:
+        df = pd.read_csv(Path(demo_dir) / "truth" / "stages.csv")
+        per_link: dict[str, list[tuple[float, float]]] = {}
+        for _, row in df.iterrows():
+            for link in str(row["contacts"]).replace(";", " ").replace(",", " ").split():
+                per_link.setdefault(link, []).append((float(row["t_start"]), float(row["t_end"])))
+        return per_link
+    except (KeyError, ValueError):
+        return {}
+
+
+def fig_joints(table: Path, title: str):
+    if not table.is_file():
+        return None
+    from models import load_robot
+
+    robot = load_robot()
+    df = pd.read_parquet(table)
+    names = [n for n in robot.joint_names if n in df.columns]
+    if not names:
+        return None
+    cols = 4
+    rows = int(np.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(12, 1.7 * rows), sharex=True)
+    for ax, name in zip(np.ravel(axes), names):
+        i = robot.joint_names.index(name)
+        ax.plot(df["time_s"], df[name], lw=0.8)
+        ax.axhline(robot.lower[i], color="r", lw=0.6)
+        ax.axhline(robot.upper[i], color="r", lw=0.6)
+        ax.set_title(name, fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in np.ravel(axes)[len(names):]:
+        ax.axis("off")
+    fig.suptitle(title)
+    return _png(fig)
+
+
+def fig_margins(postures_dir: Path | None, transitions_dir: Path | None):
+    series = []
+    if postures_dir and (postures_dir / "postures.parquet").is_file():
+        p = pd.read_parquet(postures_dir / "postures.parquet")
+        if "stability_margin_n" in p:
+            series.append(("per stage", p))
+    traj = None
+    if transitions_dir and (transitions_dir / "trajectory.parquet").is_file():
+        traj = pd.read_parquet(transitions_dir / "trajectory.parquet")
+    if not series and traj is None:
+        return None
+    fig, axes = plt.subplots(1, 2 if traj is not None else 1, figsize=(11, 3.2), squeeze=False)
+    if series:
+        p = series[0][1]
+        axes[0, 0].bar(p["stage"].astype(str), p["stability_margin_n"])
+        axes[0, 0].set_xlabel("stage")
+        axes[0, 0].set_ylabel("stability margin (N)")
+        axes[0, 0].set_title("Stability margin per stage posture")
+    if traj is not None:
+        ax = axes[0, -1]
+        ax.plot(traj["time_s"], traj["stability_margin_n"], lw=0.8, label="stability margin (N)")
+        ax2 = ax.twinx()
+        ax2.plot(traj["time_s"], traj["clearance_m"] * 100, lw=0.8, color="tab:green", label="clearance (cm)")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("margin (N)")
+        ax2.set_ylabel("clearance (cm)")
+        ax.set_title("Along the trajectory")
+    return _png(fig)
+
+
+def fig_com(postures_dir: Path | None):
+    if not postures_dir or not (postures_dir / "postures.parquet").is_file():
+        return None
+    p = pd.read_parquet(postures_dir / "postures.parquet")
+    if not {"com_x", "com_y"} <= set(p.columns):
+        return None
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for _, row in p.iterrows():
+        pts = [(row[f"target_{l}_x"], row[f"target_{l}_y"]) for l in LINKS
+               if f"target_{l}_x" in p and np.isfinite(row.get(f"target_{l}_x", np.nan))]
+        if pts:
+            xs, ys = zip(*pts)
+            ax.scatter(xs, ys, s=8, alpha=0.5)
+        ax.plot(row["com_x"], row["com_y"], "k+")
+        ax.annotate(f"C{int(row['stage'])}", (row["com_x"], row["com_y"]), fontsize=7)
+    ax.axvline(0, color="brown", lw=0.8)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    ax.set_title("CoM (+) against the contact points, per stage")
+    return _png(fig)
+
+
+def verdict_table(validate_dir: Path | None) -> str | None:
+    if not validate_dir or not (validate_dir / "validation.json").is_file():
+        return None
+    data = json.loads((validate_dir / "validation.json").read_text())
+    rows = "".join(
+        f"<tr class='{'ok' if c.get('passed') else 'bad'}'><td>{html.escape(name)}</td>"
+        f"<td>{html.escape(str(c.get('value')))}</td><td>{html.escape(str(c.get('threshold')))}</td>"
+        f"<td>{'pass' if c.get('passed') else 'FAIL'}</td></tr>"
+        for name, c in sorted(data.get("criteria", {}).items()))
+    return (f"<p>Verdict: <b>{html.escape(str(data.get('verdict')))}</b></p>"
+            f"<table><tr><th>criterion</th><th>value</th><th>threshold</th><th></th></tr>{rows}</table>")
+
+
+def build_report(out_dir: Path) -> str:
+    out_dir = Path(out_dir)
+    stages = find_stage_dirs(out_dir)
+    if not stages:
+        raise InputError("no stage artifacts found (run the pipeline first)", file=out_dir)
+    first = read_manifest(next(iter(stages.values()))[0]) or {}
+    demo_dir = Path(first["demo_dir"]) if first.get("demo_dir") else None
+    pick = lambda name: stages.get(name, [None])[0]  # noqa: E731 - the first robot scene, when several
+
+    sections = []
+    def add(title, png=None, body=None, missing=""):
+        if png:
+            sections.append(f"<h2>{title}</h2><img alt='{html.escape(title)}' src='data:image/png;base64,{png}'>")
+        elif body:
+            sections.append(f"<h2>{title}</h2>{body}")
+        else:
+            sections.append(f"<h2>{title}</h2><p class='missing'>not available: {missing}</p>")
+
+    add("Contact timeline", fig_contact_timeline(pick("contacts"), demo_dir) if pick("contacts") else None,
+        missing="run the contacts stage")
+    add("Retargeted joints against their limits",
+        fig_joints(pick("retarget") / "coman_joints.parquet", "Retargeted COMAN joints") if pick("retarget") else None,
+        missing="run the retarget stage")
+    add("Planned joints against their limits",
+        fig_joints(pick("transitions") / "trajectory.parquet", "Planned trajectory") if pick("transitions") else None,
+        missing="run the transitions stage")
+    add("Stability margin and clearance", fig_margins(pick("postures"), pick("transitions")),
+        missing="run the postures stage")
+    add("CoM against the support region", fig_com(pick("postures")), missing="run the postures stage")
+    add("Validation", body=verdict_table(pick("validate")), missing="run the validate stage")
+
+    links = "".join(f"<li><a href='{html.escape(p.resolve().as_uri())}'>{html.escape(str(p.relative_to(out_dir)))}</a></li>"
+                    for p in sorted(out_dir.rglob("*.mcap")))
+    sections.append(f"<h2>Recordings (open in Foxglove)</h2><ul>{links or '<li>none yet</li>'}</ul>")
+    title = f"mcplan report: {html.escape(first.get('demo', out_dir.name))}"
+    return f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>{title}</title>
+<style>body{{font-family:sans-serif;max-width:1100px;margin:auto}} img{{max-width:100%}}
+table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 8px}} tr.bad{{background:#fdd}}
+.missing{{color:#888}}</style></head>
+<body><h1>{title}</h1>
+{''.join(sections)}
+<script>
+window.addEventListener('load', function () {{
+  var imgs = Array.from(document.images);
+  document.body.dataset.figures = imgs.length;
+  document.body.dataset.rendered = imgs.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }}).length;
+}});
+</script></body></html>
+"""
+
+
+def write_report(out_dir: Path, path: Path | None = None) -> Path:
+    path = Path(path) if path else Path(out_dir) / "report.html"
+    write_bytes_atomic(path, build_report(out_dir).encode())
+    return path
