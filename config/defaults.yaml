@@ -5,6 +5,14 @@
 
 model:
   friction: 0.5            # Coulomb friction coefficient, planner and MuJoCo alike (-)
+  home_knee_flexion: 0.5   # standing posture: knee flexion, hips and ankles take -half each (rad)
+  home_elbow_flexion: 0.3  # standing posture: elbow flexion, both arms (rad)
+  home_shoulder_abduction: 0.1  # standing posture: arms away from the body, both sides (rad)
+  servo_kp: 600.0          # MuJoCo position-servo stiffness, every joint (Nm/rad)
+  servo_kd: 6.0            # MuJoCo position-servo damping, every joint (Nm s/rad)
+  armature: 0.01           # rotor inertia added to every joint in MuJoCo (kg m^2)
+  timestep: 0.002          # MuJoCo step (s)
+  obstacle_size: [0.8, 1.2, 0.25]  # default MuJoCo obstacle: depth x, width y, height z (m)
 
 ingest: {}
 
@@ -22,6 +30,15 @@ contacts:
     right_leg: [RKnee, RFoot]
   # Soft weight of each link inside its chain (-); a contact weighs weight/weight(dominant).
   weights: {LElbow: 1.0, RElbow: 1.0, LHand: 0.1, RHand: 0.1, LKnee: 1.0, RKnee: 1.0, LFoot: 0.1, RFoot: 0.1}
+  # --- detection (stages/contacts/detect.py), on each link's contact point ---
+  enter_distance_m: 0.015  # a contact starts below this distance to the nearest surface (m)
+  exit_distance_m: 0.03    # ... and ends above this one (hysteresis) (m)
+  enter_speed_mps: 0.15    # a contact starts only when the point is slower than this (m/s)
+  exit_speed_mps: 0.5      # a contact ends when the point moves faster than this (m/s)
+  smooth_window_s: 0.1     # positions are averaged over this window before differentiating (s)
+  min_duration_s: 0.15     # contacts and releases shorter than this are discarded (s)
+  # --- segmentation ---
+  merge_interval_s: 0.1    # contact-set changes closer than this form one transition (s)
 
 retarget: {}
 
