@@ -21,15 +21,7 @@ contacts:
   # Reference link of a transition: the first support (link of Csup) in this order.
   # Feet first (a sole is a 6D contact), legs before arms, proximal before distal.
   reference_order: [RFoot, LFoot, RKnee, LKnee, RElbow, LElbow, RHand, LHand]
-  # Kinematic chains and precedence, used while models/coman/contacts.yaml is absent:
-  # contact links of each chain, highest precedence (most proximal) first.
-  chains:
-    left_arm: [LElbow, LHand]
-    right_arm: [RElbow, RHand]
-    left_leg: [LKnee, LFoot]
-    right_leg: [RKnee, RFoot]
-  # Soft weight of each link inside its chain (-); a contact weighs weight/weight(dominant).
-  weights: {LElbow: 1.0, RElbow: 1.0, LHand: 0.1, RHand: 0.1, LKnee: 1.0, RKnee: 1.0, LFoot: 0.1, RFoot: 0.1}
+  # Chains, precedence and soft weights come from models/coman/contacts.yaml.
   # --- detection (stages/contacts/detect.py), on each link's contact point ---
   enter_distance_m: 0.015  # a contact starts below this distance to the nearest surface (m)
   exit_distance_m: 0.03    # ... and ends above this one (hysteresis) (m)
@@ -37,6 +29,8 @@ contacts:
   exit_speed_mps: 0.5      # a contact ends when the point moves faster than this (m/s)
   smooth_window_s: 0.1     # positions are averaged over this window before differentiating (s)
   min_duration_s: 0.15     # contacts and releases shorter than this are discarded (s)
+  max_rest_offset_m: 0.04  # largest height of a tracked point above a surface its link rests on (m)
+  rest_quantile: 0.25      # quantile of the resting distances taken as that height (-)
   # --- segmentation ---
   merge_interval_s: 0.1    # contact-set changes closer than this form one transition (s)
 

@@ -4,10 +4,10 @@ import pytest
 
 from mcplan.errors import ConfigError
 from mcplan.config import load_config
-from stages.contacts.priorities import chain_table, chain_table_for, transition, transitions
+from stages.contacts.priorities import chain_table, load_chain_table, transition, transitions
 
 PARAMS = load_config()["contacts"]
-TABLE = chain_table_for(PARAMS)
+TABLE = load_chain_table()
 ORDER = PARAMS["reference_order"]
 
 
@@ -97,6 +97,17 @@ def test_outputs_in_canonical_order_whatever_the_input_order():
 def test_no_common_support_has_no_reference_and_everything_low():
     t = transition({"LFoot", "RFoot"}, {"LKnee", "RKnee"}, TABLE, ORDER)
     assert t.reference_link is None and t.high == () and set(t.low) == {"LKnee", "RKnee"}
+
+
+def test_model_table_has_arm_and_leg_precedence():
+    assert TABLE.chains["left_arm"] == ("LElbow", "LHand")
+    assert TABLE.chains["right_leg"] == ("RKnee", "RFoot")
+    assert TABLE.weights["RElbow"] == 1.0 and TABLE.weights["RHand"] == pytest.approx(0.1)
+
+
+def test_missing_model_file_is_a_clear_error(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_chain_table(tmp_path / "contacts.yaml")
 
 
 def test_chain_table_rejects_a_link_in_two_chains_and_missing_weights():

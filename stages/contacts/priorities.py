@@ -30,9 +30,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcplan.config import load_yaml
+from mcplan.config import PROJECT_ROOT, load_yaml
 from mcplan.errors import ConfigError
 from schemas import LINKS
+
+# The model's contact links, chains and precedence (owned by models/).
+MODEL_CONTACTS = PROJECT_ROOT / "models" / "coman" / "contacts.yaml"
 
 
 @dataclass(frozen=True)
@@ -80,21 +83,29 @@ def chain_table(chains: dict, weights: dict, *, source: str) -> ChainTable:
                       {link: float(weights[link]) for link in LINKS})
 
 
-def load_chain_table(path: Path) -> ChainTable:
-    """The chain table from a YAML file with keys ``chains`` and ``weights`` (no defaults, no fallback)."""
+def load_chain_table(path: Path = MODEL_CONTACTS) -> ChainTable:
+    """The chain table from the model's contact description (models/coman/contacts.yaml).
+
+    That file lists each chain's levels trunk first (``chains: {left_arm:
+    [shoulder, elbow, hand]}``) and, per contact link, its ``chain``, ``level``
+    and soft ``weight``.  A missing file or key is an error, never a default.
+    """
+    path = Path(path)
     data = load_yaml(path)
-    for key in ("chains", "weights"):
-        if key not in data:
-            raise ConfigError(f"missing key '{key}'", file=path)
-    return chain_table(data["chains"], data["weights"], source=str(path))
-
-
-def chain_table_for(params: dict) -> ChainTable:
-    """The chain table this stage uses: the ``chains`` and ``weights`` of its config section."""
-    for key in ("chains", "weights"):
-        if key not in params:
-            raise ConfigError(f"missing parameter 'contacts.{key}'")
-    return chain_table(params["chains"], params["weights"], source="config section 'contacts'")
+    levels, links = data.get("chains"), data.get("contact_links")
+    if not isinstance(levels, dict) or not isinstance(links, dict):
+        raise ConfigError("expected mappings 'chains' and 'contact_links'", file=path)
+    chains: dict[str, list[tuple[int, str]]] = {}
+    weights = {}
+    for link, entry in links.items():
+        if not isinstance(entry, dict) or entry.get("chain") not in levels \
+                or entry.get("level") not in levels[entry.get("chain")]:
+            raise ConfigError(f"contact link '{link}': needs a known 'chain' and one of its 'level's", file=path)
+        rank = list(levels[entry["chain"]]).index(entry["level"])
+        chains.setdefault(entry["chain"], []).append((rank, link))
+        weights[link] = entry.get("weight")
+    ordered_chains = {name: [link for _rank, link in sorted(members)] for name, members in chains.items()}
+    return chain_table(ordered_chains, weights, source=str(path))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,196 @@
+"""Per-link contact detection over time: distance to the nearest surface, speed, and a hysteresis state.
+
+Everything here is vectorised numpy over the time axis of one link's contact
+point (an (N, 3) array in the obstacle frame, NaN rows where no recording
+covers the link).  The obstacle frame (DESIGN.md "Scene"): floor z = 0, the
+obstacle an axis-aligned box x ∈ [0, depth], y ∈ [−width/2, width/2],
+z ∈ [0, height]; its near face is x = 0.
+
+The contact state:
+
+- *enter* when the distance is below ``enter_distance_m`` and the speed below
+  ``enter_speed_mps`` (a link is placed, not swept past);
+- *exit* when the distance exceeds ``exit_distance_m`` or the speed exceeds
+  ``exit_speed_mps`` (exit thresholds above the enter ones: hysteresis, so
+  noise around one threshold does not chatter);
+- otherwise, and wherever the point is missing, the state holds — so a gap
+  in the recording never creates or ends a contact by itself;
+- runs shorter than ``min_duration_s`` are removed: first brief contacts,
+  then brief releases between two contacts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from schemas.contacts import SURFACES
+
+# Outward normal of each surface, in the order of schemas.contacts.SURFACES.
+NORMALS = {
+    "floor": (0.0, 0.0, 1.0),
+    "top": (0.0, 0.0, 1.0),
+    "front": (-1.0, 0.0, 0.0),
+    "back": (1.0, 0.0, 0.0),
+    "left": (0.0, 1.0, 0.0),
+    "right": (0.0, -1.0, 0.0),
+}
+
+
+@dataclass
+class LinkContacts:
+    """Contact detection result of one link, one entry per time sample."""
+
+    distance_m: np.ndarray     # signed distance of the contact point to its nearest surface (NaN: not covered)
+    surface: np.ndarray        # index into SURFACES of that surface (−1: not covered)
+    speed_mps: np.ndarray      # speed of the (smoothed) contact point
+    in_contact: np.ndarray     # bool
+
+
+def _box_faces(size):
+    """Each box face as (name, lower corner, upper corner) of a flat axis-aligned rectangle."""
+    depth, width, height = (float(v) for v in size)
+    lo, hi = np.array([0.0, -width / 2, 0.0]), np.array([depth, width / 2, height])
+    faces = []
+    for name, axis, value in (("top", 2, height), ("front", 0, 0.0), ("back", 0, depth),
+                              ("left", 1, width / 2), ("right", 1, -width / 2)):
+        a, b = lo.copy(), hi.copy()
+        a[axis] = b[axis] = value
+        faces.append((name, a, b))
+    return faces, lo, hi
+
+
+def surface_distance(points: np.ndarray, size) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance of each point to the nearest surface and that surface's index in SURFACES.
+
+    Box faces are bounded rectangles (a point beside the table is far from its
+    top); a point inside the box gets minus its depth below the nearest face;
+    the floor is the plane z = 0 (negative below it).
+    """
+    points = np.asarray(points, dtype=float)
+    faces, lo, hi = _box_faces(size)
+    dist = [points[:, 2]]                                     # floor
+    for _name, a, b in faces:
+        dist.append(np.linalg.norm(points - np.clip(points, a, b), axis=1))
+    dist = np.stack(dist, axis=1)
+    inside = np.all((points > lo) & (points < hi), axis=1)
+    if inside.any():
+        depth = np.stack([hi[2] - points[inside, 2], points[inside, 0], hi[0] - points[inside, 0],
+                          hi[1] - points[inside, 1], points[inside, 1] - lo[1]], axis=1)
+        dist[inside, 1:] = -depth
+    nearest = np.argmin(np.abs(np.nan_to_num(dist, nan=np.inf)), axis=1)
+    value = dist[np.arange(len(points)), nearest]
+    missing = np.isnan(points).any(axis=1)
+    value[missing] = np.nan
+    nearest[missing] = -1
+    return value, nearest
+
+
+def surface_normals(surface: np.ndarray) -> np.ndarray:
+    """(N, 3) outward normals for surface indices (NaN for −1)."""
+    table = np.array([NORMALS[name] for name in SURFACES] + [(np.nan,) * 3])
+    return table[np.asarray(surface)]
+
+
+def moving_average(values: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average over ``window`` samples that skips NaN (NaN where a window has no data)."""
+    values = np.asarray(values, dtype=float)
+    if window <= 1:
+        return values.copy()
+    valid = ~np.isnan(values)
+    filled = np.where(valid, values, 0.0)
+    zero = np.zeros((1,) + values.shape[1:])
+    csum = np.concatenate([zero, np.cumsum(filled, axis=0)])
+    ccount = np.concatenate([zero, np.cumsum(valid, axis=0, dtype=float)])
+    n = len(values)
+    start = np.clip(np.arange(n) - window // 2, 0, n)
+    stop = np.clip(np.arange(n) + window - window // 2, 0, n)
+    total = csum[stop] - csum[start]
+    count = ccount[stop] - ccount[start]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = total / count
+    out[~valid] = np.nan  # a missing sample stays missing: never invent data inside a gap
+    return out
+
+
+def speed(times: np.ndarray, points: np.ndarray, smooth_window_s: float) -> np.ndarray:
+    """Speed of the contact point, from positions smoothed over ``smooth_window_s`` (NaN at gaps)."""
+    times = np.asarray(times, dtype=float)
+    if len(times) < 2:
+        return np.zeros(len(times))
+    dt = float(np.median(np.diff(times)))
+    smooth = moving_average(points, max(1, int(round(smooth_window_s / dt))))
+    velocity = np.gradient(smooth, times, axis=0)
+    return np.linalg.norm(velocity, axis=1)
+
+
+def hysteresis(distance: np.ndarray, speed_: np.ndarray, params: dict) -> np.ndarray:
+    """Contact state from enter/exit events; the state holds between events and through gaps."""
+    with np.errstate(invalid="ignore"):
+        enter = (distance < params["enter_distance_m"]) & (speed_ < params["enter_speed_mps"])
+        leave = (distance > params["exit_distance_m"]) | (speed_ > params["exit_speed_mps"])
+    leave &= ~enter
+    event = np.where(enter, 1, np.where(leave, 0, -1))
+    index = np.where(event >= 0, np.arange(len(event)), -1)
+    last = np.maximum.accumulate(index) if len(index) else index
+    return np.where(last >= 0, event[np.maximum(last, 0)] == 1, False)
+
+
+def runs(state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run-length encoding: (start index, stop index exclusive, value) of each constant run."""
+    state = np.asarray(state)
+    if len(state) == 0:
+        return np.array([], int), np.array([], int), state
+    change = np.flatnonzero(state[1:] != state[:-1]) + 1
+    starts = np.concatenate([[0], change])
+    stops = np.concatenate([change, [len(state)]])
+    return starts, stops, state[starts]
+
+
+def drop_short_runs(times: np.ndarray, state: np.ndarray, value: bool, min_duration_s: float) -> np.ndarray:
+    """Flip the interior runs of ``value`` that last less than ``min_duration_s``."""
+    state = np.asarray(state, dtype=bool).copy()
+    starts, stops, values = runs(state)
+    for start, stop, v in zip(starts, stops, values):
+        interior = start > 0 and stop < len(state)
+        if v == value and interior and times[stop] - times[start] < min_duration_s:
+            state[start:stop] = not value
+    return state
+
+
+def rest_offset(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, params: dict) -> float:
+    """How far the tracked point sits above the surface while its link rests there (m).
+
+    A skin marker rides 1–3 cm off the contact point; a model point carries the
+    residual of the Xsens-to-obstacle alignment.  Estimated as a low quantile of
+    the smoothed distance over the slow samples closer than ``max_rest_offset_m``
+    (resting samples are the lowest, hovering ones lie above), provided they add
+    up to at least ``min_duration_s``; otherwise 0.
+    """
+    dt = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
+    smooth = moving_average(distance, max(1, int(round(params["smooth_window_s"] / dt))))
+    with np.errstate(invalid="ignore"):
+        resting = (speed_ < params["enter_speed_mps"]) & (np.abs(smooth) < params["max_rest_offset_m"])
+    if resting.sum() * dt < params["min_duration_s"]:
+        return 0.0
+    return float(np.quantile(smooth[resting], params["rest_quantile"]))
+
+
+def detect_link(times: np.ndarray, points: np.ndarray, size, params: dict, *, offset: float | None = None
+                ) -> tuple[LinkContacts, float]:
+    """Distance, surface, speed and debounced contact state of one link's tracked point.
+
+    The distance is corrected by the point's rest offset (estimated here unless
+    given), so a resting link reads about 0 whatever the point rides on.
+    Returns the result and the offset used.
+    """
+    distance, surface = surface_distance(points, size)
+    link_speed = speed(times, points, params["smooth_window_s"])
+    if offset is None:
+        offset = rest_offset(times, distance, link_speed, params)
+    distance = distance - offset
+    state = hysteresis(distance, link_speed, params)
+    state = drop_short_runs(times, state, True, params["min_duration_s"])
+    state = drop_short_runs(times, state, False, params["min_duration_s"])
+    return LinkContacts(distance, surface, link_speed, state), offset
