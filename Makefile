@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed-$(shell $(PYTHON) -c "import hashlib,sys; print(has
 export PREFECT_HOME := $(CURDIR)/.prefect
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 
-.PHONY: setup demo test bench clean
+.PHONY: setup system demo test bench clean
 
 setup: $(STAMP)
 
@@ -20,11 +20,18 @@ $(STAMP): pyproject.toml
 	rm -f $(VENV)/.installed-*
 	touch $@
 
+# System packages the tests use: Chromium, to load the HTML report in a real browser.
+system:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	  else echo "chromium not found and cannot be installed here: the browser test of the report is skipped"; fi; }
+
 demo: setup
 	$(BIN)/mcplan model
 	$(BIN)/mcplan run data/raw/table_climb
 
-test: setup
+test: setup system
 	$(BIN)/python -m pytest -q
 
 bench: setup

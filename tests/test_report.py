@@ -1,0 +1,61 @@
+"""The HTML report, loaded in a real headless browser: every figure must render."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mcplan.artifacts import write_json_atomic, write_parquet
+from mcplan.report import build_report, write_report
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _fake_outputs(out):
+    contacts = out / "contacts"
+    contacts.mkdir(parents=True)
+    t = np.arange(0, 4, 0.01)
+    rows = []
+    for link, (on, off) in {"LFoot": (0, 4), "RFoot": (0, 4), "LHand": (1.2, 4)}.items():
+        rows.append(pd.DataFrame({"time_s": t, "link": link, "in_contact": (t >= on) & (t < off),
+                                  "surface": "floor", "distance_m": 0.0, "speed_mps": 0.0}))
+    write_parquet(pd.concat(rows), contacts / "contacts.parquet", metadata={"stage": "contacts"})
+    write_parquet(pd.DataFrame({"stage": [0, 1], "t_start": [0.0, 1.2], "t_end": [1.2, 4.0]}),
+                  contacts / "stages.parquet", metadata={"stage": "contacts"})
+    write_json_atomic(contacts / "manifest.json", {"stage": "contacts", "status": "ok", "demo": "fake"})
+    validate = out / "robot_h0.250" / "validate"
+    validate.mkdir(parents=True)
+    write_json_atomic(validate / "validation.json", {"verdict": "fail", "criteria": {
+        "no_fall": {"value": 0.03, "threshold": 0.1, "passed": True},
+        "penetration_m": {"value": 0.009, "threshold": 0.005, "passed": False}}})
+    write_json_atomic(validate / "manifest.json", {"stage": "validate", "status": "ok", "demo": "fake"})
+
+
+def test_report_contains_what_exists_and_says_what_is_missing(tmp_path):
+    _fake_outputs(tmp_path)
+    page = build_report(tmp_path)
+    assert page.count("<img") == 1  # the contact timeline
+    assert "Verdict: <b>fail</b>" in page and "penetration_m" in page
+    assert "not available: run the postures stage" in page
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (make test installs it)")
+def test_report_renders_every_figure_in_headless_chromium(tmp_path):
+    _fake_outputs(tmp_path)
+    path = write_report(tmp_path)
+    result = subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         f"--user-data-dir={tmp_path / 'chromium-profile'}", "--virtual-time-budget=5000", "--dump-dom",
+         path.as_uri()], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    body = re.search(r"<body[^>]*>", result.stdout).group(0)
+    figures = int(re.search(r'data-figures="(\d+)"', body).group(1))
+    rendered = int(re.search(r'data-rendered="(\d+)"', body).group(1))
+    assert figures == 1 and rendered == figures
