@@ -14,7 +14,19 @@ model:
   timestep: 0.002          # MuJoCo step (s)
   obstacle_size: [0.8, 1.2, 0.25]  # default MuJoCo obstacle: depth x, width y, height z (m)
 
-ingest: {}
+ingest:
+  max_gap_fill_s: 0.1              # s, longest marker gap interpolated (flagged filled); longer gaps stay missing
+  gap_fill_method: cubic           # cubic (spline through the valid samples) or linear
+  clock_grid_s: 0.005              # s, resampling step of the speed signals correlated for the clock offset
+  speed_smoothing_s: 0.05          # s, moving-average window applied to positions before taking speeds
+  max_clock_offset_s: 10.0         # s, largest |OptiTrack start - Xsens start| searched
+  refine_clock_offset: true        # refine the correlated clock offset jointly with the registration
+  registration_dof: 4              # 4 = yaw + translation (both worlds gravity-aligned, Z-up), 6 = full rotation
+  registration_samples: 400        # samples per body marker used by the registration fit (-)
+  registration_candidates: 3       # Xsens segments tried per body marker, best speed correlation first (-)
+  registration_loss_scale_m: 0.01  # m, scale of the robust (soft-L1) loss of the registration fit
+  max_registration_rms_m: 0.05     # m, a registration residual above this is an error (wrong markers or clock)
+  mcap_marker_radius_m: 0.012      # m, radius of the marker spheres drawn in ingest.mcap
 
 contacts:
   # --- transition rule (stages/contacts/priorities.py) ---

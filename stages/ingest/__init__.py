@@ -1,0 +1,220 @@
+"""Stage ingest: Xsens MVNX and OptiTrack Motive CSV to normalised Parquet and MCAP.
+
+Reads the demo folder's ``xsens.mvnx`` and/or ``optitrack.csv`` (at least
+one) with ``scene.yaml``, and writes (schemas/ingest.py):
+
+* ``markers.parquet`` — OptiTrack markers in the obstacle frame, which the
+  table markers define (scene.yaml ``human.obstacle``), short gaps filled;
+* ``xsens_segments.parquet`` / ``xsens_joints.parquet`` — Xsens segment poses
+  in the obstacle frame, joint angles in radians;
+* ``rigid_bodies.parquet`` when the export has rigid bodies;
+* ``ingest.mcap`` for Foxglove.
+
+With both recordings, the clock offset and the Xsens-world-to-obstacle
+transform are estimated from the body markers (cross-correlation of speeds,
+then a joint least-squares fit starting from scene.yaml's approximate pose);
+with Xsens alone, scene.yaml's pose is used as it is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcplan.errors import InputError, StageError
+from schemas import ingest as S
+from stages.ingest import frames as F
+from stages.ingest.motive import read_motive_csv
+from stages.ingest.mvnx import read_mvnx
+from stages.ingest.tables import (empty_table, markers_table, rigid_bodies_table, write_mcap,
+                                  xsens_joints_table, xsens_segments_table)
+
+UPSTREAM = ()
+RAW_INPUTS = ("scene.yaml",)
+OPTIONAL_INPUTS = ("xsens.mvnx", "optitrack.csv")
+PARAM_SECTIONS = ("ingest",)
+
+XSENS_STREAMS = ("orientation", "position", "jointAngle", "centerOfMass", "footContacts")
+
+
+def run(ctx) -> dict:
+    mvnx_path, csv_path = ctx.raw("xsens.mvnx"), ctx.raw("optitrack.csv")
+    if mvnx_path is None and csv_path is None:
+        raise InputError("the demo folder has neither xsens.mvnx nor optitrack.csv (at least one is required)",
+                         file=ctx.demo_dir)
+    scene_file = ctx.demo_dir / "scene.yaml"
+    human = ctx.scene["human"]
+    params = ctx.params
+    rec = read_mvnx(mvnx_path, streams=XSENS_STREAMS) if mvnx_path else None
+    take = read_motive_csv(csv_path) if csv_path else None
+    summary: dict = {"xsens": None, "optitrack": None}
+
+    optitrack = _optitrack_in_obstacle(take, human, scene_file) if take else None
+    if rec is not None:
+        _require_streams(rec)
+        R0, t0 = _scene_xsens_pose(human, scene_file)
+        reg = _register(rec, take, optitrack, R0, t0, params, human) if take else None
+        R, t = (reg.R, reg.t) if reg else (R0, t0)
+        clock_offset = reg.clock_offset_s if reg else None
+        xsens_pose = _pose_report(R, t, "registered to OptiTrack markers" if reg else "scene.yaml", reg, R0, t0)
+        summary["xsens"] = {"frames": rec.n_frames, "frame_rate_hz": rec.frame_rate, "segments": len(rec.segments),
+                            "joints": len(rec.joints), "duration_s": _duration(rec.time_s),
+                            "frame_index_gaps": int(np.sum(np.diff(rec.frame_index) > 1)),
+                            "mvnx_version": rec.mvnx_version}
+    else:
+        clock_offset, xsens_pose = None, None
+
+    meta = {"frame": S.OBSTACLE_FRAME, "clock": "xsens" if rec is not None else "optitrack",
+            "clock_offset_s": clock_offset, "xsens_to_obstacle": xsens_pose}
+    seg_table = joint_table = None
+    if rec is not None:
+        seg_table = xsens_segments_table(rec, R, t)
+        joint_table = xsens_joints_table(rec)
+        ctx.write_parquet(seg_table, S.XSENS_SEGMENTS, **meta, segments=rec.segments,
+                          segment_points=rec.segment_points, foot_contacts=rec.foot_contacts)
+        ctx.write_parquet(joint_table, S.XSENS_JOINTS, **meta, joints=rec.joints,
+                          convention="MVN jointAngle, ISB ZXY Euler, values about x, y, z, rad")
+    else:
+        ctx.write_parquet(empty_table("frame"), S.XSENS_SEGMENTS, **meta, segments=[], note="no xsens.mvnx")
+        ctx.write_parquet(empty_table("frame"), S.XSENS_JOINTS, **meta, joints=[], note="no xsens.mvnx")
+
+    marker_table, marker_names = None, []
+    if take is not None:
+        R_o, t_o, obstacle_report = optitrack
+        time_s = take.time_s + (clock_offset or 0.0)
+        marker_table, described, stats = markers_table(take, R_o, t_o, time_s, params)
+        marker_names = [d["column"] for d in described]
+        ctx.write_parquet(marker_table, S.MARKERS, **meta, markers=described, obstacle_from_optitrack=obstacle_report,
+                          units_from=take.length_unit, max_gap_fill_s=params["max_gap_fill_s"])
+        bodies = rigid_bodies_table(take, R_o, t_o, time_s)
+        if bodies is not None:
+            ctx.write_parquet(bodies, S.RIGID_BODIES, **meta, obstacle_from_optitrack=obstacle_report)
+        summary["optitrack"] = {"frames": take.n_frames, "frame_rate_hz": take.frame_rate,
+                                "length_unit": take.length_unit, "format_version": take.format_version,
+                                "markers": len(take.markers), "rigid_bodies": len(take.rigid_bodies),
+                                "duration_s": _duration(take.time_s),
+                                "samples_filled": sum(s["filled"] for s in stats.values()),
+                                "samples_missing": sum(s["missing"] for s in stats.values()),
+                                "markers_never_seen": sorted(k for k, s in stats.items() if s["valid"] == 0),
+                                "obstacle_frame": obstacle_report}
+    else:
+        ctx.write_parquet(empty_table("frame"), S.MARKERS, **meta, markers=[], note="no optitrack.csv")
+
+    write_mcap(ctx.out_dir / S.MCAP, segments=seg_table, segment_names=rec.segments if rec is not None else [],
+               markers=marker_table, marker_names=marker_names, obstacle_size=human["obstacle"]["size"],
+               frame=S.OBSTACLE_FRAME, metadata={**meta, "stage": "ingest", "demo": ctx.demo}, params=params)
+    summary["clock_offset_s"] = clock_offset
+    summary["xsens_to_obstacle"] = xsens_pose
+    return summary
+
+
+# -- scene -----------------------------------------------------------------------
+
+def _scene_value(human: dict, keys: tuple, scene_file, kind: str):
+    node = human
+    for key in keys:
+        if not isinstance(node, dict) or key not in node:
+            raise InputError(f"missing key 'human.{'.'.join(keys)}'", file=scene_file)
+        node = node[key]
+    dotted = "human." + ".".join(keys)
+    if kind == "number" and not _is_number(node):
+        raise InputError(f"'{dotted}' must be a number, got {node!r}", file=scene_file)
+    if kind == "triple" and not (isinstance(node, list) and len(node) == 3 and all(_is_number(v) for v in node)):
+        raise InputError(f"'{dotted}' must be three numbers, got {node!r}", file=scene_file)
+    if kind == "names" and not (isinstance(node, list) and len(node) >= 3 and all(isinstance(v, str) for v in node)):
+        raise InputError(f"'{dotted}' must list at least three marker names (the corner first), got {node!r}",
+                         file=scene_file)
+    return node
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+
+
+def _scene_xsens_pose(human, scene_file):
+    translation = _scene_value(human, ("xsens_to_obstacle", "translation"), scene_file, "triple")
+    yaw = _scene_value(human, ("xsens_to_obstacle", "yaw_deg"), scene_file, "number")
+    return F.yaw_matrix(np.radians(yaw)), np.asarray(translation, dtype=float)
+
+
+# -- OptiTrack ---------------------------------------------------------------------
+
+def _optitrack_in_obstacle(take, human, scene_file):
+    """(R, t) from Motive's raw axes to the obstacle frame, and a report of how it was found."""
+    names = _scene_value(human, ("obstacle", "markers"), scene_file, "names")
+    _scene_value(human, ("obstacle", "corner_marker_position"), scene_file, "triple")
+    up = F.up_axis_rotation(human.get("optitrack", {}).get("up_axis", "y"), file=scene_file)
+    table_xyz = {}
+    for name in names:
+        marker = take.marker(name)
+        if marker is None:
+            raise InputError(f"table marker '{name}' (scene.yaml human.obstacle.markers) is not in the export",
+                             file=take.path)
+        if not marker.valid.any():
+            raise InputError(f"table marker '{name}' is never visible", file=take.path)
+        table_xyz[name] = np.median(marker.xyz[marker.valid], axis=0) @ up.T
+    frame = F.obstacle_frame_from_table(table_xyz, human["obstacle"], file=scene_file)
+    R, t = frame.R @ up, frame.t
+    report = {"rotation": R.round(12).tolist(), "translation": t.round(9).tolist(), "method": frame.method,
+              "residual_m": round(frame.residual_m, 6), "edge_yaw_spread_deg": round(frame.yaw_spread_deg, 4),
+              "up_axis": human.get("optitrack", {}).get("up_axis", "y")}
+    return R, t, report
+
+
+# -- Xsens ----------------------------------------------------------------------
+
+def _require_streams(rec) -> None:
+    for name in ("position", "orientation"):
+        if name not in rec.streams:
+            raise InputError(f"the MVNX file has no <{name}> stream in its frames", file=rec.path)
+    if rec.n_frames < 2:
+        raise InputError(f"the MVNX file has {rec.n_frames} normal frames; at least 2 are needed", file=rec.path)
+
+
+def _register(rec, take, optitrack, R0, t0, params, human):
+    """Clock offset and Xsens-to-obstacle transform from the body markers, or None when there are none."""
+    R_o, t_o, _ = optitrack
+    table = set(human["obstacle"]["markers"])
+    body = {}
+    for marker in take.markers:
+        if marker.name in table or marker.name.startswith("Unlabeled") or marker.type != "Marker":
+            continue
+        if marker.valid.sum() >= 10:
+            body[marker.key] = (F.transform_points(R_o, t_o, marker.xyz), marker.valid)
+    if len(body) < 2:
+        return None
+    pos = rec.segment_stream("position")
+    quat = rec.segment_stream("orientation")
+    seg_xyz = {seg: pos[:, k] for k, seg in enumerate(rec.segments)}
+    seg_quat = {seg: quat[:, k] for k, seg in enumerate(rec.segments)}
+    # speeds do not depend on the unknown rotation: correlate in the Xsens world directly
+    clock = F.estimate_clock_offset(rec.time_s, seg_xyz, take.time_s, body, params)
+    reg = F.register_xsens(rec.time_s, seg_xyz, seg_quat, take.time_s, body, clock, R0, t0, params,
+                           refine_clock=bool(params["refine_clock_offset"]))
+    reg.correlation_offset_s = clock.offset_s
+    reg.correlation_peak = clock.peak_score
+    if reg.rms_m > float(params["max_registration_rms_m"]):
+        raise StageError(f"registering Xsens to the OptiTrack markers failed: RMS residual {reg.rms_m * 1000:.1f} mm "
+                         f"> {float(params['max_registration_rms_m']) * 1000:.0f} mm (markers "
+                         f"{', '.join(sorted(body))}; clock offset {reg.clock_offset_s:+.3f} s)", stage="ingest")
+    return reg
+
+
+def _pose_report(R, t, method, reg, R0, t0) -> dict:
+    yaw = float(np.degrees(np.arctan2(R[1, 0], R[0, 0])))
+    report = {"rotation": R.round(12).tolist(), "translation": [round(float(v), 9) for v in t],
+              "yaw_deg": round(yaw, 6), "method": method,
+              "scene_translation": [float(v) for v in t0],
+              "scene_yaw_deg": round(float(np.degrees(np.arctan2(R0[1, 0], R0[0, 0]))), 6)}
+    if reg is not None:
+        report.update({"rms_m": round(reg.rms_m, 6), "samples": reg.samples,
+                       "marker_rms_m": {k: round(v, 6) for k, v in reg.marker_rms_m.items()},
+                       "marker_segments": reg.marker_segments,
+                       "marker_offsets_m": {k: [round(x, 6) for x in v] for k, v in reg.marker_offsets.items()},
+                       "clock_offset_s": round(reg.clock_offset_s, 6),
+                       "clock_offset_correlation_s": round(reg.correlation_offset_s, 6),
+                       "clock_correlation_peak": round(reg.correlation_peak, 4)})
+    return report
+
+
+def _duration(time_s) -> float:
+    return round(float(time_s[-1] - time_s[0]), 6) if len(time_s) else 0.0
