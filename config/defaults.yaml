@@ -52,4 +52,27 @@ postures: {}
 
 transitions: {}
 
-validate: {}
+validate:
+  # --- execution (stages/validate/simulate.py); servo gains and step are the model: section's ---
+  settle_clearance_m: 0.001     # the first posture is lifted out of any penetration to this height above contact (m)
+  settle_time_s: 1.0            # servos hold the first posture this long before the plan starts (s)
+  final_hold_s: 2.0             # servos hold the last posture this long after the plan ends (s)
+  log_rate_hz: 100.0            # sample rate of sim.parquet and the criteria (Hz)
+  mcap_rate_hz: 50.0            # sample rate of sim.mcap (Hz)
+  force_arrow_m_per_n: 0.002    # length of a contact-force arrow in sim.mcap per newton (m/N)
+  # --- criteria (stages/validate/criteria.py); a value passes when <= its threshold unless noted ---
+  base_position_tolerance_m: 0.10   # no fall: largest distance of the simulated base from the planned base (m)
+  base_angle_tolerance_deg: 20.0    # no fall: largest rotation between simulated and planned base (deg)
+  trunk_shapes: [Waist, DWL, DWS, DWYTorso]  # no fall: shapes of pelvis and torso (COMAN has no head shape)
+  trunk_contact_force_n: 0.0        # no fall: largest force a trunk shape may take from floor or obstacle (N)
+  contact_force_min_n: 1.0          # fidelity: a planned contact must push with more than this (N); also "touching" for slip
+  contact_position_tolerance_m: 0.02  # fidelity: planned contact frame within this of its planned point (m)
+  unplanned_force_max_n: 5.0        # fidelity: largest force on a shape of no planned contact link (N)
+  fidelity_window_s: 0.1            # fidelity: forces and positions averaged over this window at mid-hold (s)
+  final_floor_force_max_n: 0.0      # final hold: largest floor force on shapes without a planned floor contact (N)
+  final_base_drift_m: 0.01          # final hold: largest base displacement during the final hold (m)
+  max_penetration_m: 0.005          # deepest robot-environment penetration (m)
+  support_slip_m: 0.01              # largest tangential slide of a touching contact frame within one contact phase (m)
+  tracking_error_mean_m: 0.03       # mean distance of the 8 contact frames from their planned positions (m)
+  saturation_fraction_max: 0.05     # largest fraction of samples a joint's servo spends at its effort limit (-)
+  saturation_ratio: 0.999           # a servo counts as saturated at |torque| >= this x effort limit (-)

@@ -1,0 +1,180 @@
+"""The validation criteria, as pure functions over logged arrays.
+
+Every function takes numpy arrays sampled on the log's time axis (N samples)
+and returns plain numbers, so each criterion can be checked with hand-made
+values. Conventions of the arrays:
+
+    base_pos (N, 3), base_quat (N, 4) w,x,y,z     simulated or planned base pose
+    frame_pos (N, L, 3)                          contact frames, L = len(schemas.LINKS)
+    shape_force (N, S, F)                        normal force (N) of robot shape s against surface f,
+                                                 surfaces in the order of schemas.transitions.SURFACES
+    torque (N, J), effort_limit (J,)             servo torques and their limits
+
+``criterion(...)`` packs one result as validation.json stores it and
+``verdict(...)`` names the failed ones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from schemas.transitions import SURFACES
+
+FLOOR = SURFACES.index("floor")
+
+# Outward unit normal of every surface (robot obstacle frame: near face x = 0, left = +y).
+SURFACE_NORMALS = np.array([{"floor": (0, 0, 1), "obstacle_top": (0, 0, 1), "obstacle_front": (-1, 0, 0),
+                             "obstacle_back": (1, 0, 0), "obstacle_left": (0, 1, 0),
+                             "obstacle_right": (0, -1, 0)}[name] for name in SURFACES], dtype=float)
+
+
+# ------------------------------------------------------------------ packing
+
+def criterion(value, threshold, comparison: str = "<=", unit: str = "", detail: dict | None = None) -> dict:
+    """One criterion: passes when ``value <= threshold`` (or ``>=``). A value of None (nothing to
+    measure, e.g. no planned contact at all) passes."""
+    if comparison not in ("<=", ">="):
+        raise ValueError(f"comparison must be '<=' or '>=', not {comparison!r}")
+    if value is None:
+        passed = True
+    else:
+        value = float(value)
+        passed = value <= threshold if comparison == "<=" else value >= threshold
+    out = {"value": None if value is None else round(value, 6), "threshold": float(threshold),
+           "passed": bool(passed), "comparison": comparison, "unit": unit}
+    if detail:
+        out["detail"] = detail
+    return out
+
+
+def verdict(criteria: dict[str, dict]) -> tuple[str, list[str]]:
+    failed = [name for name, result in criteria.items() if not result["passed"]]
+    return ("fail" if failed else "pass"), failed
+
+
+# ------------------------------------------------------------------ no fall
+
+def quat_angle_deg(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
+    """Rotation angle (deg) between orientations given as (N, 4) w,x,y,z quaternions."""
+    q_a = q_a / np.linalg.norm(q_a, axis=-1, keepdims=True)
+    q_b = q_b / np.linalg.norm(q_b, axis=-1, keepdims=True)
+    dot = np.clip(np.abs(np.sum(q_a * q_b, axis=-1)), 0.0, 1.0)
+    return np.degrees(2.0 * np.arccos(dot))
+
+
+def base_deviation(base_pos, base_quat, plan_pos, plan_quat) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample: distance (m) and rotation angle (deg) of the simulated base from the planned one."""
+    distance = np.linalg.norm(np.asarray(base_pos) - np.asarray(plan_pos), axis=-1)
+    return distance, quat_angle_deg(np.asarray(base_quat, float), np.asarray(plan_quat, float))
+
+
+def trunk_force(shape_force: np.ndarray, trunk_shapes: list[int]) -> np.ndarray:
+    """Per sample: the largest force any trunk shape takes from floor or obstacle (N)."""
+    if not trunk_shapes:
+        return np.zeros(len(shape_force))
+    return shape_force[:, trunk_shapes, :].sum(axis=2).max(axis=1)
+
+
+# ------------------------------------------------------------------ contact fidelity
+
+def window_mask(time_s: np.ndarray, centre_s: float, width_s: float) -> np.ndarray:
+    """Samples within width/2 of centre; at least the sample nearest to it."""
+    mask = np.abs(time_s - centre_s) <= width_s / 2 + 1e-9
+    if not mask.any():
+        mask[np.argmin(np.abs(time_s - centre_s))] = True
+    return mask
+
+
+def stage_fidelity(shape_force: np.ndarray, frame_pos: np.ndarray, mask: np.ndarray, planned: list[dict],
+                   link_shapes: dict[int, int]) -> dict:
+    """Planned contacts of one stage, averaged over the samples in ``mask``.
+
+    ``planned``: [{"link": l (index into LINKS), "surface": f (index into SURFACES), "point": (3,)}];
+    ``link_shapes``: link index -> its touching shape index. Returns per planned contact the mean
+    normal force against the planned surface, the mean distance of the contact frame from the
+    planned point and the surface the shape pushes on most; and per other shape its mean force.
+    """
+    force = shape_force[mask].mean(axis=0)  # (S, F)
+    contacts = []
+    for entry in planned:
+        shape = link_shapes[entry["link"]]
+        distance = np.linalg.norm(frame_pos[mask, entry["link"]] - np.asarray(entry["point"]), axis=-1)
+        contacts.append({"link": entry["link"], "surface": entry["surface"],
+                         "force_n": float(force[shape, entry["surface"]]),
+                         "distance_m": float(distance.mean()),
+                         "touching_surface": int(np.argmax(force[shape])) if force[shape].max() > 0 else -1})
+    allowed = {link_shapes[e["link"]] for e in planned}
+    unplanned = {s: float(force[s].sum()) for s in range(force.shape[0]) if s not in allowed and force[s].sum() > 0}
+    return {"contacts": contacts, "unplanned": unplanned}
+
+
+# ------------------------------------------------------------------ final state
+
+def final_floor_force(shape_force: np.ndarray, final_mask: np.ndarray, allowed_shapes: set[int]) -> float:
+    """Largest floor force (N) during the final hold on a shape that has no planned floor contact."""
+    if not final_mask.any():
+        return 0.0
+    floor = shape_force[final_mask][:, :, FLOOR]
+    others = [s for s in range(floor.shape[1]) if s not in allowed_shapes]
+    return float(floor[:, others].max()) if others else 0.0
+
+
+def base_drift(base_pos: np.ndarray, final_mask: np.ndarray) -> float:
+    """Largest displacement (m) of the base from where it was when the final hold began."""
+    held = np.asarray(base_pos)[final_mask]
+    if len(held) == 0:
+        return 0.0
+    return float(np.linalg.norm(held - held[0], axis=1).max())
+
+
+# ------------------------------------------------------------------ slip, tracking, torques
+
+def contact_phases(active: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) sample ranges where a boolean series is True."""
+    padded = np.concatenate([[False], np.asarray(active, bool), [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+def phase_slip(frame_pos: np.ndarray, surface_force: np.ndarray, touch_n: float) -> float:
+    """Tangential slide (m) of one contact frame over one contact phase.
+
+    ``frame_pos`` (n, 3) and ``surface_force`` (n, F) cover the phase. The reference is the frame's
+    position at the first sample where it pushes with more than ``touch_n``; the slide is measured
+    in the plane of the surface it pushed on most there, over the samples where it still pushes
+    (sinking into the soft contact or lifting off is no slip).
+    """
+    touching = surface_force.sum(axis=1) > touch_n
+    if not touching.any():
+        return 0.0
+    first = int(np.argmax(touching))
+    normal = SURFACE_NORMALS[int(np.argmax(surface_force[first]))]
+    offset = frame_pos[touching] - frame_pos[first]
+    tangential = offset - np.outer(offset @ normal, normal)
+    return float(np.linalg.norm(tangential, axis=1).max())
+
+
+def support_slip(frame_pos: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray,
+                 touch_n: float) -> np.ndarray:
+    """Per link: the largest slip (m) over its planned contact phases.
+
+    ``link_force`` (N, L, F): force of each link's touching shape per surface; ``planned_active``
+    (N, L): the link is in the planned contact set.
+    """
+    worst = np.zeros(planned_active.shape[1])
+    for link in range(planned_active.shape[1]):
+        for start, end in contact_phases(planned_active[:, link]):
+            worst[link] = max(worst[link], phase_slip(frame_pos[start:end, link], link_force[start:end, link],
+                                                      touch_n))
+    return worst
+
+
+def tracking_error(frame_pos: np.ndarray, plan_frame_pos: np.ndarray) -> tuple[float, np.ndarray]:
+    """Mean distance (m) of the contact frames from their planned positions: overall and per link."""
+    distance = np.linalg.norm(frame_pos - plan_frame_pos, axis=-1)  # (N, L)
+    return float(distance.mean()), distance.mean(axis=0)
+
+
+def saturation_fraction(torque: np.ndarray, effort_limit: np.ndarray, ratio: float) -> np.ndarray:
+    """Per joint: the fraction of samples at which |torque| reaches ``ratio`` x its effort limit."""
+    return (np.abs(torque) >= ratio * np.asarray(effort_limit)[None, :]).mean(axis=0)

@@ -1,0 +1,132 @@
+"""Judge a simulation log against its plan: every criterion of validation.json and the verdict.
+
+The thresholds come from the `validate:` config section (config/defaults.yaml);
+the criteria themselves are the pure functions of stages/validate/criteria.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mcplan.errors import ConfigError
+from schemas import LINKS
+from schemas.transitions import SURFACES
+from schemas.validate import CRITERIA
+from stages.validate import criteria as C
+from stages.validate.plan import Plan
+from stages.validate.simulate import SimLog
+
+
+def planned_frames(robot, plan: Plan, plan_times: np.ndarray) -> np.ndarray:
+    """(N, L, 3) planned contact-frame positions by forward kinematics of the planned postures."""
+    base_pos, base_quat = plan.base_at(plan_times)
+    joints = plan.joints_at(plan_times)
+    frame_ids = [robot.frame_id(robot.contact_links[link].frame) for link in LINKS]
+    data = robot.create_data()
+    out = np.zeros((len(plan_times), len(LINKS), 3))
+    for i in range(len(plan_times)):
+        robot.forward(robot.q_from_joints(base_pos[i], base_quat[i], joints[i]), data)
+        out[i] = [data.oMf[f].translation for f in frame_ids]
+    return out
+
+
+def _trunk_indices(shape_names: list[str], trunk: list[str]) -> list[int]:
+    unknown = sorted(set(trunk) - set(shape_names))
+    if unknown:
+        raise ConfigError(f"validate.trunk_shapes: COMAN has no shapes {unknown}")
+    return [shape_names.index(s) for s in trunk]
+
+
+def _stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int], params: dict) -> list[dict]:
+    details = []
+    for stage in sorted({c.stage for c in plan.contacts}):
+        mid = plan.mid_hold_time(stage) - plan.time_s[0]
+        mask = C.window_mask(log.time_s, mid, float(params["fidelity_window_s"]))
+        planned = [{"link": LINKS.index(c.link), "surface": SURFACES.index(c.surface), "point": c.point}
+                   for c in plan.contacts_of(stage)]
+        result = C.stage_fidelity(log.shape_force, log.frame_pos, mask, planned, link_shapes)
+        contacts = []
+        for entry in result["contacts"]:
+            ok = (entry["force_n"] > params["contact_force_min_n"]
+                  and entry["distance_m"] <= params["contact_position_tolerance_m"])
+            contacts.append({"link": LINKS[entry["link"]], "surface": SURFACES[entry["surface"]],
+                             "force_n": round(entry["force_n"], 3), "distance_m": round(entry["distance_m"], 5),
+                             "touching_surface": (SURFACES[entry["touching_surface"]]
+                                                  if entry["touching_surface"] >= 0 else None),
+                             "passed": bool(ok)})
+        unplanned = {log.shape_names[s]: round(f, 3) for s, f in sorted(result["unplanned"].items())}
+        details.append({"stage": int(stage), "time_s": round(float(mid), 4), "contacts": contacts,
+                        "unplanned": unplanned,
+                        "passed": bool(all(c["passed"] for c in contacts)
+                                       and all(f <= params["unplanned_force_max_n"] for f in unplanned.values()))})
+    return details
+
+
+def _final_floor_shapes(plan: Plan, link_shapes: dict[int, int]) -> set[int]:
+    """Shapes allowed on the floor in the final hold: the final stage's planned floor contacts."""
+    final_stage = int(plan.stage[-1])
+    planned = plan.contacts_of(final_stage)
+    if planned:
+        return {link_shapes[LINKS.index(c.link)] for c in planned if c.surface == "floor"}
+    return {link_shapes[i] for i in np.flatnonzero(plan.active[-1])}
+
+
+def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
+    """(validation.json content, per-sample series for sim.parquet)."""
+    plan_times = np.minimum(plan.time_s[0] + log.time_s, plan.time_s[-1])
+    plan_pos, plan_quat = plan.base_at(plan_times)
+    base_error, base_angle = C.base_deviation(log.base_pos, log.base_quat, plan_pos, plan_quat)
+    trunk = C.trunk_force(log.shape_force, _trunk_indices(log.shape_names, params["trunk_shapes"]))
+    link_shapes = {i: log.shape_names.index(robot.contact_links[link].shape) for i, link in enumerate(LINKS)}
+    plan_frames = planned_frames(robot, plan, plan_times)
+    track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
+    link_force = log.shape_force[:, [link_shapes[i] for i in range(len(LINKS))], :]
+    slip = C.support_slip(log.frame_pos, link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]))
+    saturation = C.saturation_fraction(log.torque, robot.effort_limit, float(params["saturation_ratio"]))
+    stages = _stage_details(plan, log, link_shapes, params)
+    planned_contacts = [{**c, "stage": s["stage"]} for s in stages for c in s["contacts"]]
+    weakest = min(planned_contacts, key=lambda c: c["force_n"], default=None)
+    farthest = max(planned_contacts, key=lambda c: c["distance_m"], default=None)
+    unplanned = [(f, s["stage"], shape) for s in stages for shape, f in s["unplanned"].items()]
+    worst_unplanned = max(unplanned, default=(0.0, None, None))
+    worst_joint = int(np.argmax(saturation))
+    worst_slip = int(np.argmax(slip))
+
+    def where(contact):
+        return None if contact is None else {k: contact[k] for k in ("stage", "link", "surface")}
+
+    results = {
+        "no_fall_base_position": C.criterion(base_error.max(), params["base_position_tolerance_m"], "<=", "m",
+                                             {"time_s": round(float(log.time_s[np.argmax(base_error)]), 4)}),
+        "no_fall_base_angle": C.criterion(base_angle.max(), params["base_angle_tolerance_deg"], "<=", "deg",
+                                          {"time_s": round(float(log.time_s[np.argmax(base_angle)]), 4)}),
+        "no_fall_trunk_contact": C.criterion(trunk.max(), params["trunk_contact_force_n"], "<=", "N"),
+        "contact_fidelity_force": C.criterion(None if weakest is None else weakest["force_n"],
+                                              params["contact_force_min_n"], ">=", "N", where(weakest)),
+        "contact_fidelity_position": C.criterion(None if farthest is None else farthest["distance_m"],
+                                                 params["contact_position_tolerance_m"], "<=", "m",
+                                                 where(farthest)),
+        "unplanned_contact": C.criterion(worst_unplanned[0], params["unplanned_force_max_n"], "<=", "N",
+                                         None if worst_unplanned[1] is None else
+                                         {"stage": worst_unplanned[1], "shape": worst_unplanned[2]}),
+        "final_floor_contact": C.criterion(
+            C.final_floor_force(log.shape_force, log.final_hold, _final_floor_shapes(plan, link_shapes)),
+            params["final_floor_force_max_n"], "<=", "N"),
+        "final_base_drift": C.criterion(C.base_drift(log.base_pos, log.final_hold), params["final_base_drift_m"],
+                                        "<=", "m"),
+        "max_penetration": C.criterion(log.penetration.max(), params["max_penetration_m"], "<=", "m"),
+        "support_slip": C.criterion(slip.max(), params["support_slip_m"], "<=", "m", {"link": LINKS[worst_slip]}),
+        "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
+                                      {link: round(float(e), 5) for link, e in zip(LINKS, track_per_link)}),
+        "servo_saturation": C.criterion(saturation.max(), params["saturation_fraction_max"], "<=", "fraction",
+                                        {"joint": robot.joint_names[worst_joint]}),
+    }
+    assert tuple(results) == CRITERIA
+    outcome, failed = C.verdict(results)
+    validation = {"verdict": outcome, "failed": failed, "criteria": results, "stages": stages,
+                  "settle": log.settle, "duration_s": round(float(log.time_s[-1]), 4),
+                  "samples": int(len(log.time_s))}
+    series = {"stage": plan.stage_at(plan_times), "base_error_m": base_error, "base_angle_deg": base_angle,
+              "track": np.linalg.norm(log.frame_pos - plan_frames, axis=-1),
+              "torque_ratio": (np.abs(log.torque) / robot.effort_limit[None, :]).max(axis=1)}
+    return validation, series

@@ -1,0 +1,79 @@
+"""Hand-made plans in the transitions stage's format, for tests and the benchmark.
+
+A plan here is one posture held still: COMAN's home posture (knees bent by
+model.home_knee_flexion, soles flat on the floor) standing at ``x`` in front
+of the obstacle, written as trajectory.parquet (100 Hz, one stage, phase
+"hold") and stage_contacts.parquet (each planned link at the position of its
+contact frame, or at a given point).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from schemas import BASE_COLUMNS
+from schemas.transitions import SURFACES
+
+SURFACE_NORMALS = {"floor": (0, 0, 1), "obstacle_top": (0, 0, 1), "obstacle_front": (-1, 0, 0),
+                   "obstacle_back": (1, 0, 0), "obstacle_left": (0, 1, 0), "obstacle_right": (0, -1, 0)}
+
+
+def trajectory_table(robot, q: np.ndarray, duration_s: float, contacts: list[str], stage: int = 0,
+                     rate_hz: float = 100.0) -> pa.Table:
+    """One Pinocchio posture held for ``duration_s`` as a trajectory table."""
+    n = int(round(duration_s * rate_hz)) + 1
+    pos, quat = robot.base_from_q(q)
+    joints = robot.joints_from_q(q)
+    base = np.concatenate([pos, quat])
+    columns = {"time_s": pa.array(np.arange(n) / rate_hz), "stage": pa.array(np.full(n, stage, np.int32)),
+               "phase": pa.array(["hold"] * n), "contacts": pa.array([list(contacts)] * n, pa.list_(pa.string())),
+               "moving_link": pa.array([""] * n)}
+    columns.update({name: pa.array(np.full(n, base[k])) for k, name in enumerate(BASE_COLUMNS)})
+    columns.update({name: pa.array(np.full(n, joints[name])) for name in robot.joint_names})
+    columns.update({"clearance_m": pa.array(np.full(n, 0.05)), "stability_margin_n": pa.array(np.full(n, 10.0)),
+                    "torque_ratio": pa.array(np.full(n, 0.1))})
+    return pa.table(columns)
+
+
+def stage_contacts_table(robot, q: np.ndarray, surfaces: dict[str, str], points: dict | None = None,
+                         stage: int = 0) -> pa.Table:
+    """Planned contacts {link: surface} at the contact frames of posture q (or at ``points[link]``)."""
+    data = robot.forward(q)
+    rows = []
+    for link, surface in surfaces.items():
+        if surface not in SURFACES:
+            raise ValueError(f"unknown surface {surface}")
+        point = (points or {}).get(link)
+        if point is None:
+            point = robot.frame_position(data, robot.contact_links[link].frame)
+        normal = SURFACE_NORMALS[surface]
+        rows.append({"stage": stage, "link": link, "surface": surface, "x": float(point[0]), "y": float(point[1]),
+                     "z": float(point[2]), "nx": float(normal[0]), "ny": float(normal[1]), "nz": float(normal[2])})
+    return pa.Table.from_pylist(rows, schema=pa.schema([("stage", pa.int32()), ("link", pa.string()),
+                                                        ("surface", pa.string()), *[(c, pa.float64()) for c in
+                                                                                    ("x", "y", "z", "nx", "ny", "nz")]]))
+
+
+def write_plan(folder: Path, trajectory: pa.Table, stage_contacts: pa.Table) -> tuple[Path, Path]:
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = folder / "trajectory.parquet", folder / "stage_contacts.parquet"
+    pq.write_table(trajectory, paths[0])
+    pq.write_table(stage_contacts, paths[1])
+    return paths
+
+
+def standing_plan(folder: Path, robot, x: float = -0.3, duration_s: float = 3.0,
+                  extra: dict | None = None, q: np.ndarray | None = None) -> tuple[Path, Path]:
+    """COMAN standing on both feet (home posture) at x; ``extra`` adds planned contacts {link: (surface, point)}."""
+    q = robot.home_q(x=x) if q is None else q
+    surfaces = {"LFoot": "floor", "RFoot": "floor"}
+    points = {}
+    for link, (surface, point) in (extra or {}).items():
+        surfaces[link], points[link] = surface, point
+    return write_plan(folder, trajectory_table(robot, q, duration_s, list(surfaces)),
+                      stage_contacts_table(robot, q, surfaces, points))

@@ -1,0 +1,211 @@
+"""The validate stage on hand-made plans: COMAN standing (pass), a planned hand contact that is never
+made, a contact left out of the plan, and a posture that falls (fail, naming the criterion)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from scipy.spatial.transform import Rotation
+
+from mcplan import cli
+from mcplan.artifacts import parquet_metadata, sha256_file, write_json_atomic
+from mcplan.config import load_config
+from mcplan.errors import InputError
+from mcplan.mcap_io import read_messages, summarize_mcap
+from models import load_robot
+from schemas import BASE_COLUMNS, LINKS
+from schemas.validate import (CRITERIA, FORCE_COLUMNS, SIM_METRICS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
+                              TOPIC_TRANSFORMS, TRACK_COLUMNS)
+from stages.runner import run_stage
+from stages.validate import handmade
+from stages.validate.plan import load_plan
+
+SCENE = """\
+human:
+  body_height: 1.75
+  obstacle: {size: [0.8, 3.8, 0.65]}
+robot:
+  obstacle: {size: [0.8, 1.2, 0.25]}
+"""
+COMAN_WEIGHT_N = 28.893 * 9.81
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot(load_config(None, ())["model"])
+
+
+def _demo(tmp_path, robot, **plan_kwargs):
+    """A demo folder with scene.yaml and a fake transitions stage folder holding a hand-made plan."""
+    demo = tmp_path / "demo"
+    demo.mkdir()
+    (demo / "scene.yaml").write_text(SCENE)
+    out = tmp_path / "out"
+    upstream = out / "robot_h0.250" / "transitions"
+    paths = handmade.standing_plan(upstream, robot, **plan_kwargs)
+    write_json_atomic(upstream / "manifest.json",
+                      {"stage": "transitions", "status": "ok", "outputs": {p.name: sha256_file(p) for p in paths}})
+    return demo, out
+
+
+def _validate(tmp_path, robot, **plan_kwargs):
+    demo, out = _demo(tmp_path, robot, **plan_kwargs)
+    outcome = run_stage("validate", demo, out_root=out)
+    validation = json.loads((outcome.stage_dir / "validation.json").read_text())
+    return outcome, validation
+
+
+def _value(validation, name):
+    return validation["criteria"][name]["value"]
+
+
+def _pitched_home(robot, degrees: float):
+    """The home posture tipped forward about y, standing on its toes (the sole frames on z = 0)."""
+    q = robot.home_q(x=-0.3)
+    q[3:7] = Rotation.from_euler("y", degrees, degrees=True).as_quat()  # Pinocchio stores x, y, z, w
+    data = robot.forward(q)
+    q[2] -= min(robot.frame_position(data, f) [2] for f in ("l_sole", "r_sole"))
+    return q
+
+
+def test_standing_plan_passes_every_criterion(tmp_path, robot):
+    outcome, validation = _validate(tmp_path, robot)
+    assert outcome.manifest["summary"]["verdict"] == "pass"
+    assert validation["verdict"] == "pass" and validation["failed"] == []
+    assert set(validation["criteria"]) == set(CRITERIA)
+    assert _value(validation, "no_fall_base_position") < 0.01          # m: sags a few mm at most
+    assert _value(validation, "no_fall_base_angle") < 2.0              # deg
+    assert _value(validation, "no_fall_trunk_contact") == 0.0
+    # both soles carry COMAN's weight, about half each, and stay on their planned points
+    stage = validation["stages"][0]
+    forces = {c["link"]: c["force_n"] for c in stage["contacts"]}
+    assert set(forces) == {"LFoot", "RFoot"}
+    assert sum(forces.values()) == pytest.approx(COMAN_WEIGHT_N, rel=0.03)
+    assert forces["LFoot"] == pytest.approx(forces["RFoot"], rel=0.1)
+    assert _value(validation, "contact_fidelity_force") == pytest.approx(min(forces.values()))
+    assert _value(validation, "contact_fidelity_position") < 0.005
+    assert stage["unplanned"] == {} and _value(validation, "unplanned_contact") == 0.0
+    assert _value(validation, "final_floor_contact") == 0.0            # feet are planned on the floor
+    assert _value(validation, "final_base_drift") < 0.002
+    assert 1e-5 < _value(validation, "max_penetration") < 0.003        # soft contacts sink a little
+    assert _value(validation, "support_slip") < 0.001
+    assert _value(validation, "tracking_error") < 0.01
+    assert _value(validation, "servo_saturation") == 0.0
+    assert validation["duration_s"] == pytest.approx(5.0)              # 3 s plan + 2 s final hold
+    assert validation["settle"]["time_s"] == pytest.approx(1.0)
+    for name, result in validation["criteria"].items():
+        assert result["passed"] and result["threshold"] == load_config(None, ())["validate"][
+            {"no_fall_base_position": "base_position_tolerance_m", "no_fall_base_angle": "base_angle_tolerance_deg",
+             "no_fall_trunk_contact": "trunk_contact_force_n", "contact_fidelity_force": "contact_force_min_n",
+             "contact_fidelity_position": "contact_position_tolerance_m", "unplanned_contact": "unplanned_force_max_n",
+             "final_floor_contact": "final_floor_force_max_n", "final_base_drift": "final_base_drift_m",
+             "max_penetration": "max_penetration_m", "support_slip": "support_slip_m",
+             "tracking_error": "tracking_error_mean_m", "servo_saturation": "saturation_fraction_max"}[name]]
+
+    # sim.parquet: 100 Hz over 5 s, base, joints, forces, tracking errors, provenance metadata
+    sim = pd.read_parquet(outcome.stage_dir / "sim.parquet")
+    assert len(sim) == 501 and sim["time_s"].iloc[-1] == pytest.approx(5.0)
+    for column in ("time_s", "segment", "stage", *BASE_COLUMNS, *robot.joint_names, *FORCE_COLUMNS,
+                   *TRACK_COLUMNS, *SIM_METRICS):
+        assert column in sim.columns
+    assert (sim["segment"] == "final_hold").sum() == 200
+    assert sim["force_LFoot_n"].iloc[150] == pytest.approx(forces["LFoot"], rel=0.05)
+    assert sim["force_LHand_n"].max() == 0.0
+    assert sim["base_z"].iloc[-1] == pytest.approx(robot.home_q()[2], abs=0.005)
+    assert parquet_metadata(outcome.stage_dir / "sim.parquet")["stage"] == "validate"
+
+    # sim.mcap: robot transforms, joints and contacts at 50 Hz, the scene once
+    summary = summarize_mcap(outcome.stage_dir / "sim.mcap")
+    topics = summary["topics"]
+    assert topics[TOPIC_SCENE] == {"schema": "foxglove.SceneUpdate", "messages": 1}
+    for topic, schema in ((TOPIC_TRANSFORMS, "foxglove.FrameTransforms"), (TOPIC_JOINTS, "foxglove.JointStates"),
+                          (TOPIC_CONTACTS, "foxglove.SceneUpdate")):
+        assert topics[topic] == {"schema": schema, "messages": 251}
+    assert summary["end_s"] == pytest.approx(5.0)
+    _, t, message = next(m for m in read_messages(outcome.stage_dir / "sim.mcap", TOPIC_CONTACTS) if m[1] > 2.0)
+    arrows = message["entities"][0]["arrows"]
+    assert len(arrows) >= 4                      # the foot boxes touch at their corners
+    assert sum(a["shaft_length"] for a in arrows) / 0.002 == pytest.approx(COMAN_WEIGHT_N, rel=0.05)
+    _, _, joints = next(read_messages(outcome.stage_dir / "sim.mcap", TOPIC_JOINTS))
+    assert [j["name"] for j in joints["joints"]] == robot.joint_names
+
+    # deterministic: a forced re-run gives the same bytes; no wall-clock time in the artifacts
+    again = run_stage("validate", tmp_path / "demo", out_root=tmp_path / "out", force=True)
+    assert again.manifest["outputs"] == outcome.manifest["outputs"]
+    assert "wall" not in (outcome.stage_dir / "validation.json").read_text()
+
+
+def test_hand_contact_never_made_fails_contact_fidelity(tmp_path, robot):
+    outcome, validation = _validate(tmp_path, robot, extra={"LHand": ("obstacle_top", (0.05, 0.15, 0.25))})
+    assert validation["verdict"] == "fail"
+    assert "contact_fidelity_force" in validation["failed"]
+    assert "contact_fidelity_position" in validation["failed"]
+    assert not any(name.startswith("no_fall") for name in validation["failed"])
+    hand = next(c for c in validation["stages"][0]["contacts"] if c["link"] == "LHand")
+    assert hand["force_n"] == 0.0 and hand["touching_surface"] is None and not hand["passed"]
+    assert hand["distance_m"] > 0.3              # the hand hangs at the side, 0.35 m from the table top
+    assert validation["criteria"]["contact_fidelity_force"]["detail"] == {
+        "stage": 0, "link": "LHand", "surface": "obstacle_top"}
+    assert outcome.manifest["summary"]["verdict"] == "fail"
+
+
+def test_contact_left_out_of_plan_is_unplanned(tmp_path, robot):
+    """Negative control: a plan whose stage lost its RFoot contact, played on a robot standing on both feet."""
+    demo, out = _demo(tmp_path, robot)
+    upstream = out / "robot_h0.250" / "transitions"
+    contacts = pq.read_table(upstream / "stage_contacts.parquet").to_pandas()
+    pq.write_table(pa.Table.from_pandas(contacts[contacts["link"] != "RFoot"], preserve_index=False),
+                   upstream / "stage_contacts.parquet")
+    write_json_atomic(upstream / "manifest.json", {"stage": "transitions", "status": "ok", "outputs": {
+        p.name: sha256_file(p) for p in (upstream / "trajectory.parquet", upstream / "stage_contacts.parquet")}})
+    validation = json.loads((run_stage("validate", demo, out_root=out).stage_dir / "validation.json").read_text())
+    assert validation["failed"] == ["unplanned_contact", "final_floor_contact"]
+    assert validation["criteria"]["unplanned_contact"]["detail"] == {"stage": 0, "shape": "RFoot"}
+    assert _value(validation, "unplanned_contact") == pytest.approx(COMAN_WEIGHT_N / 2, rel=0.1)
+
+
+def test_falling_posture_fails_no_fall_and_cli_exits_1(tmp_path, robot, capsys):
+    demo, out = _demo(tmp_path, robot, q=_pitched_home(robot, 25.0))
+    assert cli.main(["stage", "validate", str(demo), "--out", str(out)]) == 1
+    validation = json.loads((out / "robot_h0.250" / "validate" / "validation.json").read_text())
+    assert validation["verdict"] == "fail"
+    for name in ("no_fall_base_position", "no_fall_base_angle", "no_fall_trunk_contact"):
+        assert name in validation["failed"]
+    assert _value(validation, "no_fall_base_angle") > 30.0     # it ends on its chest
+    assert _value(validation, "no_fall_trunk_contact") > 50.0
+    assert '"verdict": "fail"' in capsys.readouterr().out
+
+
+def test_bad_trajectory_is_an_input_error_naming_file_and_frame(tmp_path, robot):
+    traj_path, contacts_path = handmade.standing_plan(tmp_path, robot, duration_s=0.5)
+    table = pq.read_table(traj_path)
+    times = table.column("time_s").to_numpy().copy()
+    times[7] = times[6]
+    pq.write_table(table.set_column(0, "time_s", pa.array(times)), traj_path)
+    with pytest.raises(InputError, match=r"trajectory.parquet.*frame 7.*increase"):
+        load_plan(traj_path, contacts_path, robot.joint_names)
+    pq.write_table(table.drop(["LKneeSag"]), traj_path)
+    with pytest.raises(InputError, match=r"missing columns \['LKneeSag'\]"):
+        load_plan(traj_path, contacts_path, robot.joint_names)
+
+
+def test_plan_interpolates_joints_and_base(tmp_path, robot):
+    q0, q1 = robot.home_q(x=-0.3), robot.home_q(x=-0.2)
+    q1[robot.q_index["LKneeSag"]] = 0.9
+    first = handmade.trajectory_table(robot, q0, 0.0, ["LFoot", "RFoot"])
+    second = handmade.trajectory_table(robot, q1, 0.0, ["LFoot"], stage=1)
+    table = pa.concat_tables([first, second.set_column(0, "time_s", pa.array([0.1]))])
+    paths = handmade.write_plan(tmp_path, table, handmade.stage_contacts_table(robot, q0, {"LFoot": "floor"}))
+    plan = load_plan(*paths, robot.joint_names)
+    knee = robot.joint_names.index("LKneeSag")
+    assert plan.joints_at(np.array([0.025]))[0, knee] == pytest.approx(0.5 + 0.25 * 0.4)
+    assert plan.base_at(np.array([0.05]))[0][0, 0] == pytest.approx(-0.25)
+    assert plan.active_at(np.array([0.05, 0.1, 0.2])).tolist() == [
+        [link in ("LFoot", "RFoot") for link in LINKS], [link == "LFoot" for link in LINKS],
+        [link == "LFoot" for link in LINKS]]
+    assert plan.mid_hold_time(1) == pytest.approx(0.1)

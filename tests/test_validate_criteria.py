@@ -1,0 +1,133 @@
+"""The validation criteria as pure functions, on hand-made numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from schemas.transitions import SURFACES
+from stages.validate import criteria as C
+
+FLOOR, TOP, FRONT = (SURFACES.index(s) for s in ("floor", "obstacle_top", "obstacle_front"))
+
+
+def test_criterion_compares_both_ways_and_none_passes():
+    assert C.criterion(0.004, 0.005)["passed"] is True
+    assert C.criterion(0.006, 0.005)["passed"] is False
+    assert C.criterion(0.5, 1.0, ">=")["passed"] is False
+    assert C.criterion(12.0, 1.0, ">=", "N")["passed"] is True
+    empty = C.criterion(None, 1.0, ">=")
+    assert empty["passed"] is True and empty["value"] is None
+    with pytest.raises(ValueError):
+        C.criterion(1.0, 1.0, "<")
+
+
+def test_verdict_names_failed_criteria_in_order():
+    results = {"a": C.criterion(1, 2), "b": C.criterion(3, 2), "c": C.criterion(0.5, 1, ">=")}
+    assert C.verdict(results) == ("fail", ["b", "c"])
+    assert C.verdict({"a": C.criterion(1, 2)}) == ("pass", [])
+
+
+def test_base_deviation_distance_and_angle():
+    plan_pos = np.zeros((3, 3))
+    pos = np.array([[0.0, 0.0, 0.0], [0.03, 0.04, 0.0], [0.0, 0.0, -0.12]])
+    half = np.radians(30.0) / 2  # 30 deg about y, and its negated (same rotation) quaternion
+    quat = np.array([[1, 0, 0, 0], [np.cos(half), 0, np.sin(half), 0], [-np.cos(half), 0, -np.sin(half), 0]])
+    distance, angle = C.base_deviation(pos, quat, plan_pos, np.tile([1.0, 0, 0, 0], (3, 1)))
+    np.testing.assert_allclose(distance, [0.0, 0.05, 0.12], atol=1e-12)
+    np.testing.assert_allclose(angle, [0.0, 30.0, 30.0], atol=1e-6)
+
+
+def test_trunk_force_sums_surfaces_of_each_trunk_shape():
+    force = np.zeros((2, 4, len(SURFACES)))
+    force[1, 2, FLOOR], force[1, 2, FRONT] = 3.0, 4.0  # shape 2 on floor and front face
+    force[1, 0, TOP] = 50.0                            # shape 0 is a foot, not trunk
+    np.testing.assert_allclose(C.trunk_force(force, [2, 3]), [0.0, 7.0])
+    np.testing.assert_allclose(C.trunk_force(force, []), [0.0, 0.0])
+
+
+def test_window_mask_takes_nearest_sample_when_window_is_empty():
+    t = np.arange(0, 1.0, 0.1)
+    assert C.window_mask(t, 0.5, 0.2).sum() == 3
+    only = C.window_mask(t, 0.52, 0.0)
+    assert only.sum() == 1 and only[5]
+
+
+def test_stage_fidelity_averages_force_distance_and_flags_other_shapes():
+    n, shapes = 4, 3
+    force = np.zeros((n, shapes, len(SURFACES)))
+    force[:, 0, FLOOR] = [100, 110, 120, 130]       # shape 0 = LFoot on the floor: mean 115 N
+    force[:, 1, FRONT] = [2.0, 2.0, 2.0, 2.0]       # shape 1 = LHand pushes the front face, not the top
+    force[:, 2, TOP] = [0.0, 6.0, 6.0, 0.0]         # shape 2 belongs to no planned link: mean 3 N
+    frames = np.zeros((n, 8, 3))
+    frames[:, 2] = [0.1, 0.0, 0.25 + 0.01]          # LHand frame 1 cm above its planned point
+    planned = [{"link": 0, "surface": FLOOR, "point": (0.0, 0.0, 0.0)},
+               {"link": 2, "surface": TOP, "point": (0.1, 0.0, 0.25)}]
+    result = C.stage_fidelity(force, frames, np.ones(n, bool), planned, {0: 0, 2: 1})
+    foot, hand = result["contacts"]
+    assert foot["force_n"] == pytest.approx(115.0) and foot["distance_m"] == pytest.approx(0.0)
+    assert hand["force_n"] == 0.0 and hand["touching_surface"] == FRONT
+    assert hand["distance_m"] == pytest.approx(0.01)
+    assert result["unplanned"] == {2: pytest.approx(3.0)}
+
+
+def test_final_floor_force_ignores_planned_floor_shapes_and_the_plan_part():
+    force = np.zeros((3, 3, len(SURFACES)))
+    force[:, 0, FLOOR] = 140.0           # a planned foot
+    force[0, 1, FLOOR] = 30.0            # shape 1 on the floor before the final hold: not judged
+    force[2, 2, FLOOR] = 0.4             # shape 2 grazes the floor during the final hold
+    final = np.array([False, True, True])
+    assert C.final_floor_force(force, final, {0}) == pytest.approx(0.4)
+    assert C.final_floor_force(force, final, {0, 2}) == 0.0
+    assert C.final_floor_force(force, np.zeros(3, bool), set()) == 0.0
+
+
+def test_base_drift_from_start_of_final_hold():
+    pos = np.array([[0.0, 0, 0.5], [0.2, 0, 0.5], [0.203, 0.004, 0.5], [0.2, 0.0, 0.5]])
+    final = np.array([False, True, True, True])
+    assert C.base_drift(pos, final) == pytest.approx(0.005)
+
+
+def test_contact_phases():
+    assert C.contact_phases(np.array([0, 1, 1, 0, 1], bool)) == [(1, 3), (4, 5)]
+    assert C.contact_phases(np.zeros(3, bool)) == []
+
+
+def test_phase_slip_is_tangential_and_only_while_touching():
+    # a hand on the top: sinks 3 mm (no slip), slides 2 cm along x, then lifts 5 cm away (not touching)
+    frames = np.array([[0.10, 0, 0.25], [0.10, 0, 0.247], [0.12, 0, 0.247], [0.30, 0, 0.30]])
+    force = np.zeros((4, len(SURFACES)))
+    force[:3, TOP] = 20.0
+    assert C.phase_slip(frames, force, 1.0) == pytest.approx(0.02)
+    # the same motion against the front face: x is its normal (pressing, no slip), the 3 mm down is slip
+    force_front = np.zeros((4, len(SURFACES)))
+    force_front[:3, FRONT] = 20.0
+    assert C.phase_slip(frames, force_front, 1.0) == pytest.approx(0.003)
+    assert C.phase_slip(frames, np.zeros((4, len(SURFACES))), 1.0) == 0.0
+
+
+def test_support_slip_takes_worst_phase_per_link():
+    n = 6
+    frames = np.zeros((n, 2, 3))
+    frames[:, 0, 0] = [0, 0.001, 0.002, 0.0, 0.03, 0.035]  # link 0: phase 1 slides 2 mm, phase 2 slides 5 mm
+    force = np.zeros((n, 2, len(SURFACES)))
+    force[:, 0, FLOOR] = 100.0
+    active = np.zeros((n, 2), bool)
+    active[:3, 0] = True
+    active[4:, 0] = True
+    slip = C.support_slip(frames, force, active, 1.0)
+    np.testing.assert_allclose(slip, [0.005, 0.0], atol=1e-12)
+
+
+def test_tracking_error_mean_over_samples_and_links():
+    frames = np.zeros((2, 2, 3))
+    planned = np.zeros((2, 2, 3))
+    planned[:, 1, 2] = 0.04  # link 1 is 4 cm off everywhere
+    mean, per_link = C.tracking_error(frames, planned)
+    assert mean == pytest.approx(0.02)
+    np.testing.assert_allclose(per_link, [0.0, 0.04])
+
+
+def test_saturation_fraction_per_joint():
+    torque = np.array([[50.0, 10.0], [-50.0, 49.0], [20.0, 49.99], [0.0, -50.0]])
+    np.testing.assert_allclose(C.saturation_fraction(torque, np.array([50.0, 50.0]), 0.999), [0.5, 0.5])
