@@ -34,19 +34,49 @@ contacts:
   # Feet first (a sole is a 6D contact), legs before arms, proximal before distal.
   reference_order: [RFoot, LFoot, RKnee, LKnee, RElbow, LElbow, RHand, LHand]
   # Chains, precedence and soft weights come from models/coman/contacts.yaml.
+  # --- contact points (stages/contacts/tracks.py) ---
+  # Per link: the Xsens segment it belongs to, its contact point in that segment's frame
+  # (x forward, y left, z up in the identity pose; in units of body height), and the
+  # OptiTrack skin markers on it.
+  link_points:
+    LFoot:  {segment: LeftFoot,      point: [-0.020, 0.000, -0.039], markers: [LHeel]}        # sole under the heel
+    RFoot:  {segment: RightFoot,     point: [-0.020, 0.000, -0.039], markers: [RHeel]}
+    LHand:  {segment: LeftHand,      point: [0.000, 0.040, -0.006],  markers: [LHandBack]}    # palm
+    RHand:  {segment: RightHand,     point: [0.000, -0.040, -0.006], markers: [RHandBack]}
+    LElbow: {segment: LeftForeArm,   point: [-0.016, 0.012, -0.012], markers: [LOlecranon]}   # forearm under the olecranon
+    RElbow: {segment: RightForeArm,  point: [-0.016, -0.012, -0.012], markers: [ROlecranon]}
+    LKnee:  {segment: LeftLowerLeg,  point: [0.027, 0.000, -0.017],  markers: [LPatella]}     # front of the shin
+    RKnee:  {segment: RightLowerLeg, point: [0.027, 0.000, -0.017],  markers: [RPatella]}
+  max_marker_offset_m: 0.06  # marker-to-contact-point offsets up to this are taken from Xsens (m)
+  max_resample_gap_s: 0.05   # markers are interpolated onto the Xsens clock across at most this (s)
   # --- detection (stages/contacts/detect.py), on each link's contact point ---
   enter_distance_m: 0.015  # a contact starts below this distance to the nearest surface (m)
   exit_distance_m: 0.03    # ... and ends above this one (hysteresis) (m)
   enter_speed_mps: 0.15    # a contact starts only when the point is slower than this (m/s)
   exit_speed_mps: 0.5      # a contact ends when the point moves faster than this (m/s)
   smooth_window_s: 0.1     # positions are averaged over this window before differentiating (s)
+  settle_speed_mps: 0.08   # touchdown / release: where the point gets slower / faster than this (m/s)
+  max_settle_shift_s: 0.25 # ... searched at most this far inside the gated contact (s)
+  settle_hold_s: 0.05      # ... and only where it stays that slow this long (s)
   min_duration_s: 0.15     # contacts and releases shorter than this are discarded (s)
   max_rest_offset_m: 0.04  # largest height of a tracked point above a surface its link rests on (m)
   rest_quantile: 0.25      # quantile of the resting distances taken as that height (-)
   # --- segmentation ---
   merge_interval_s: 0.1    # contact-set changes closer than this form one transition (s)
+  point_margin_s: 0.1      # contact points average a stage without its first and last this long (s)
+  # --- contacts.mcap ---
+  mcap_rate_hz: 30.0       # contact-point spheres are written at this rate (Hz)
+  mcap_sphere_radius_m: 0.03  # radius of a contact-point sphere (m)
 
-retarget: {}
+retarget:
+  max_joint_speed_rps: 4.0        # velocity limit applied to the retargeted joints (rad/s; COMAN's URDF limit is 4)
+  twist_from_hinge_deg: [10.0, 25.0]  # limb twist (ShYaw, HipYaw): taken from the segment rotation below the first
+                                  # elbow/knee bend (deg), from the forearm/shin plane above the second, blended between
+  hint_window_fraction: 0.3       # posture hint = mean posture over this middle fraction of each stage (-)
+  human_hip_height_ratio: 0.52    # the demonstrator's hip-joint height / body height, for the body-size ratio (-)
+  edge_margin_m: 0.03             # contact references kept this far inside the robot obstacle face they touch (m)
+  floor_gap_m: 0.12               # a floor contact reference stays at least this far in front of the near face (m)
+  mcap_rate_hz: 30.0              # frame rate of retarget.mcap (Hz; 0 = every frame)
 
 postures: {}
 

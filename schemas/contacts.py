@@ -39,8 +39,9 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-# Surfaces of the obstacle frame: the floor, then the box faces (front is the near face x = 0).
-SURFACES = ("floor", "top", "front", "back", "left", "right")
+# Surfaces of the obstacle frame: the floor, then the box faces (front is the near face x = 0,
+# left the face at y = +width/2).
+SURFACES = ("floor", "obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left", "obstacle_right")
 SOURCES = ("markers", "xsens", "none")
 
 _links = pa.list_(pa.string())

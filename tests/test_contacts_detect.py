@@ -28,7 +28,7 @@ def test_distances_to_floor_and_box_faces():
         [np.nan, 0.0, 0.0],
     ])
     d, s = surface_distance(points, BOX)
-    assert surface_names(s) == ["floor", "top", "front", "top", "front", "left", None]
+    assert surface_names(s) == ["floor", "obstacle_top", "obstacle_front", "obstacle_top", "obstacle_front", "obstacle_left", None]
     np.testing.assert_allclose(d[:6], [0.02, 0.02, 0.03, -0.01, 0.20, 0.05], atol=1e-12)
     assert np.isnan(d[6])
 
@@ -92,7 +92,7 @@ def test_hand_placed_rested_and_lifted_with_noise_and_a_long_gap():
     assert 1.40 <= start <= 1.62 and 3.38 <= end <= 3.60
     assert abs(offset) < 0.003
     resting = (t > 1.8) & (t < 1.95)
-    assert np.all(np.asarray(surface_names(result.surface[resting])) == "top")
+    assert np.all(np.asarray(surface_names(result.surface[resting])) == "obstacle_top")
     assert np.nanmax(np.abs(result.distance_m[resting])) < 0.01
     assert np.isnan(result.distance_m[(t > 2.1) & (t < 2.8)]).all()
     assert np.nanmedian(result.speed_mps[resting]) < 0.05

@@ -1,0 +1,84 @@
+"""Stage contacts: tag which body parts touch which surface, and cut the demonstration into contact stages.
+
+Reads ingest's xsens_segments.parquet and/or markers.parquet (obstacle frame)
+and, when present, the demo's tags.csv; writes contacts.parquet,
+stages.parquet, contact_points.parquet and contacts.mcap (schemas/contacts.py).
+
+    tracks.py      each link's contact point over time (Xsens body model and/or skin markers)
+    detect.py      distance to the nearest surface, speed, hysteresis contact state
+    tags.py        manual overrides from tags.csv
+    segment.py     contact-set changes -> stages C0..Cn
+    priorities.py  Csup, added/removed, reference link, priority table, soft weights
+    analysis.py    the pure chain of the above, tracks in, tables out
+    report.py      format_stage_table (for `mcplan inspect`) and contacts.mcap
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from mcplan.errors import StageError
+from schemas.contacts import CONTACT_POINTS_SCHEMA, CONTACTS_SCHEMA, STAGES_SCHEMA
+from schemas.ingest import MARKERS, XSENS_SEGMENTS
+from stages.contacts.analysis import analyse
+from stages.contacts.priorities import load_chain_table
+from stages.contacts.report import format_stage_table, write_mcap
+from stages.contacts.tags import read_tags
+from stages.contacts.tracks import Recordings, link_tracks
+
+UPSTREAM = ("ingest",)
+RAW_INPUTS = ("scene.yaml",)
+OPTIONAL_INPUTS = ("tags.csv",)
+PARAM_SECTIONS = ("contacts",)
+CODE_DEPS = ("models/coman/contacts.yaml",)
+
+__all__ = ["run", "format_stage_table", "analyse"]
+
+
+def _read_optional(ctx, filename: str) -> pd.DataFrame | None:
+    path = ctx.upstream["ingest"] / filename
+    if not path.is_file():
+        return None
+    try:
+        return pq.read_table(path).to_pandas()
+    except (OSError, pa.ArrowException) as exc:
+        raise StageError(f"cannot read ingest artifact {filename}: {exc}", stage="contacts", file=path) from None
+
+
+def _table(df: pd.DataFrame, schema: pa.Schema) -> pa.Table:
+    return pa.Table.from_pandas(df[schema.names], schema=schema, preserve_index=False)
+
+
+def run(ctx) -> dict:
+    params = ctx.params
+    human = ctx.scene["human"]
+    size = [float(v) for v in human["obstacle"]["size"]]
+    recordings = Recordings(_read_optional(ctx, XSENS_SEGMENTS), _read_optional(ctx, MARKERS))
+    if recordings.segments is None and recordings.markers is None:
+        raise StageError("ingest wrote neither xsens_segments.parquet nor markers.parquet", stage="contacts")
+    times, tracks = link_tracks(recordings, params, float(human["body_height"]))
+    tags_path = ctx.raw("tags.csv")
+    tags = read_tags(tags_path) if tags_path else []
+    result = analyse(times, tracks, size, params, load_chain_table(), tags)
+
+    ctx.write_parquet(_table(result.contacts, CONTACTS_SCHEMA), "contacts.parquet")
+    ctx.write_parquet(_table(result.stages, STAGES_SCHEMA), "stages.parquet",
+                      rest_offsets_m={k: round(v, 6) for k, v in result.offsets.items()})
+    ctx.write_parquet(_table(result.contact_points, CONTACT_POINTS_SCHEMA), "contact_points.parquet")
+    states = {link: group["in_contact"].to_numpy()
+              for link, group in result.contacts.groupby("link", sort=False)}
+    write_mcap(ctx.out_dir / "contacts.mcap", times, tracks, states, result.stages, size,
+               params["mcap_rate_hz"], params["mcap_sphere_radius_m"], ctx.metadata())
+    return {
+        "stages": len(result.stages),
+        "sequence": [_change(row) for _, row in result.stages.iterrows()],
+        "boundaries_s": [round(float(t), 4) for t in result.stages["t_start"].iloc[1:]],
+        "tagged": bool(tags),
+    }
+
+
+def _change(row) -> str:
+    changes = [f"+{link}" for link in row["added"]] + [f"-{link}" for link in row["removed"]]
+    return " ".join(changes) or "C0 " + " ".join(row["contacts"])

@@ -15,6 +15,8 @@ The contact state:
   noise around one threshold does not chatter);
 - otherwise, and wherever the point is missing, the state holds — so a gap
   in the recording never creates or ends a contact by itself;
+- each contact's boundaries then move to where the point comes to rest and
+  leaves it (settle_runs): the touchdown and the release, not the gates;
 - runs shorter than ``min_duration_s`` are removed: first brief contacts,
   then brief releases between two contacts.
 """
@@ -30,11 +32,11 @@ from schemas.contacts import SURFACES
 # Outward normal of each surface, in the order of schemas.contacts.SURFACES.
 NORMALS = {
     "floor": (0.0, 0.0, 1.0),
-    "top": (0.0, 0.0, 1.0),
-    "front": (-1.0, 0.0, 0.0),
-    "back": (1.0, 0.0, 0.0),
-    "left": (0.0, 1.0, 0.0),
-    "right": (0.0, -1.0, 0.0),
+    "obstacle_top": (0.0, 0.0, 1.0),
+    "obstacle_front": (-1.0, 0.0, 0.0),
+    "obstacle_back": (1.0, 0.0, 0.0),
+    "obstacle_left": (0.0, 1.0, 0.0),
+    "obstacle_right": (0.0, -1.0, 0.0),
 }
 
 
@@ -53,8 +55,8 @@ def _box_faces(size):
     depth, width, height = (float(v) for v in size)
     lo, hi = np.array([0.0, -width / 2, 0.0]), np.array([depth, width / 2, height])
     faces = []
-    for name, axis, value in (("top", 2, height), ("front", 0, 0.0), ("back", 0, depth),
-                              ("left", 1, width / 2), ("right", 1, -width / 2)):
+    for name, axis, value in (("obstacle_top", 2, height), ("obstacle_front", 0, 0.0), ("obstacle_back", 0, depth),
+                              ("obstacle_left", 1, width / 2), ("obstacle_right", 1, -width / 2)):
         a, b = lo.copy(), hi.copy()
         a[axis] = b[axis] = value
         faces.append((name, a, b))
@@ -159,6 +161,36 @@ def drop_short_runs(times: np.ndarray, state: np.ndarray, value: bool, min_durat
     return state
 
 
+def settle_runs(times: np.ndarray, state: np.ndarray, speed_: np.ndarray, params: dict) -> np.ndarray:
+    """Move each contact's start to where the point has settled and its end to where it starts moving.
+
+    The distance gate fires while the link is still arriving (and the exit
+    gate once it is already lifting); the touchdown is when the point comes to
+    rest, the release when it leaves rest.  Each boundary moves inwards to the
+    start (end) of the first (last) stretch slower than ``settle_speed_mps``
+    lasting ``settle_hold_s`` — a single slow sample of noise is no rest — by
+    at most ``max_settle_shift_s``; a run that never settles keeps its boundaries.
+    """
+    state = np.asarray(state, dtype=bool).copy()
+    with np.errstate(invalid="ignore"):
+        slow = speed_ < params["settle_speed_mps"]
+    slow_starts, slow_stops, slow_values = runs(slow)
+    rests = [(a, b) for a, b, v in zip(slow_starts, slow_stops, slow_values)
+             if v and times[b - 1] - times[a] >= params["settle_hold_s"]]
+    max_shift = params["max_settle_shift_s"]
+    starts, stops, values = runs(state)
+    for start, stop, value in zip(starts, stops, values):
+        inside = [(max(a, start), min(b, stop)) for a, b in rests if a < stop and b > start]
+        if not value or not inside:
+            continue
+        first, last = inside[0][0], inside[-1][1] - 1
+        if start > 0 and times[first] - times[start] <= max_shift:
+            state[start:first] = False
+        if stop < len(state) and times[stop - 1] - times[last] <= max_shift:
+            state[last + 1:stop] = False
+    return state
+
+
 def rest_offset(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, params: dict) -> float:
     """How far the tracked point sits above the surface while its link rests there (m).
 
@@ -191,6 +223,7 @@ def detect_link(times: np.ndarray, points: np.ndarray, size, params: dict, *, of
         offset = rest_offset(times, distance, link_speed, params)
     distance = distance - offset
     state = hysteresis(distance, link_speed, params)
+    state = settle_runs(times, state, link_speed, params)
     state = drop_short_runs(times, state, True, params["min_duration_s"])
     state = drop_short_runs(times, state, False, params["min_duration_s"])
     return LinkContacts(distance, surface, link_speed, state), offset

@@ -1,0 +1,165 @@
+"""Each contact link's contact point over time, from the ingest tables (obstacle frame).
+
+Two recordings can see a link, and neither sees the contact point itself:
+
+- Xsens: the segment a link belongs to (``link_points[link].segment``) and a
+  point fixed in that segment's frame, given in units of body height
+  (``point``: sole under the heel, palm, forearm under the olecranon, front of
+  the shin below the patella).  Complete, but only as good as the body model
+  and the Xsens-to-obstacle alignment.
+- OptiTrack: skin markers (``link_points[link].markers``), accurate in the
+  obstacle frame but 1–3 cm off the contact point.  When Xsens is present the
+  marker-to-contact-point offset is estimated in the segment frame (median over
+  the frames both see, accepted up to ``max_marker_offset_m``), so the marker
+  carries the body-model point with the marker's accuracy.
+
+Reconciled per sample: the marker-derived point where a marker is valid (or
+filled by ingest), else the Xsens point shifted by the median disagreement of
+the two over the frames both see; NaN where neither covers the link.  The
+remaining height of the point above a surface it rests on is removed later
+(detect.rest_offset).  Everything is sampled on the Xsens time axis when
+Xsens is present (ingest already puts markers on the Xsens clock), else on the
+OptiTrack one.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from mcplan.errors import ConfigError, StageError
+from schemas import LINKS
+from schemas.ingest import marker_columns, segment_columns
+from stages.contacts.analysis import LinkTrack
+
+
+@dataclass
+class Recordings:
+    """The ingest tables this stage reads (either may be missing)."""
+
+    segments: pd.DataFrame | None      # xsens_segments.parquet
+    markers: pd.DataFrame | None       # markers.parquet
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions w,x,y,z -> (N, 3, 3) rotation matrices."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=1)
+
+
+def link_spec(params: dict, link: str) -> dict:
+    spec = params.get("link_points", {}).get(link)
+    if not isinstance(spec, dict):
+        raise ConfigError(f"missing parameter 'contacts.link_points.{link}' (segment, point, markers)")
+    return spec
+
+
+def xsens_point(segments: pd.DataFrame, spec: dict, body_height: float):
+    """(points (N,3), rotations (N,3,3)) of a link's model point, or (None, None) without its segment."""
+    columns = segment_columns(spec["segment"])
+    if segments is None or any(c not in segments.columns for c in columns):
+        return None, None
+    data = segments[columns].to_numpy(dtype=float)
+    rotation = quat_to_matrix(np.nan_to_num(data[:, 3:], nan=0.0) + np.array([1e-12, 0, 0, 0]))
+    local = np.asarray(spec["point"], dtype=float) * body_height
+    points = data[:, :3] + rotation @ local
+    points[np.isnan(data).any(axis=1)] = np.nan
+    return points, rotation
+
+
+def marker_track(markers: pd.DataFrame, names) -> np.ndarray | None:
+    """Mean position of a link's markers where measured or gap-filled (NaN elsewhere); None without any."""
+    tracks = []
+    for name in names or ():
+        x, y, z, valid, filled = marker_columns(name)
+        if markers is None or x not in markers.columns:
+            continue
+        pts = markers[[x, y, z]].to_numpy(dtype=float)
+        ok = markers[valid].to_numpy(dtype=bool)
+        if filled in markers.columns:
+            ok = ok | markers[filled].to_numpy(dtype=bool)
+        pts[~ok] = np.nan
+        tracks.append(pts)
+    if not tracks:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN frames stay NaN
+        return np.nanmean(np.stack(tracks), axis=0)
+
+
+def resample(t_from: np.ndarray, values: np.ndarray, t_to: np.ndarray, max_gap_s: float) -> np.ndarray:
+    """Linear interpolation per column between valid samples no further apart than ``max_gap_s``."""
+    out = np.full((len(t_to), values.shape[1]), np.nan)
+    ok = ~np.isnan(values).any(axis=1)
+    tf, vf = t_from[ok], values[ok]
+    if len(tf) < 2:
+        return out
+    right = np.clip(np.searchsorted(tf, t_to), 1, len(tf) - 1)
+    left = right - 1
+    span = tf[right] - tf[left]
+    inside = (t_to >= tf[left] - 1e-9) & (t_to <= tf[right] + 1e-9) & (span <= max_gap_s)
+    w = np.where(span > 0, (t_to - tf[left]) / np.where(span > 0, span, 1), 0.0)[:, None]
+    interp = vf[left] * (1 - w) + vf[right] * w
+    out[inside] = interp[inside]
+    return out
+
+
+def _both(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return ~np.isnan(a).any(axis=1) & ~np.isnan(b).any(axis=1)
+
+
+def reconcile(marker: np.ndarray | None, model: np.ndarray | None, rotation, params: dict):
+    """One contact-point track and its source per sample from a marker track and a model-point track."""
+    n = len(marker) if marker is not None else len(model)
+    points = np.full((n, 3), np.nan)
+    source = np.full(n, "none", dtype=object)
+    if marker is not None and model is not None:
+        both = _both(marker, model)
+        if both.any():
+            local = np.einsum("nji,nj->ni", rotation[both], model[both] - marker[both])
+            offset = np.median(local, axis=0)
+            if np.linalg.norm(offset) <= params["max_marker_offset_m"]:
+                marker = marker + np.einsum("nij,j->ni", rotation, offset)
+            bias = np.median(marker[both] - model[both], axis=0)
+            model = model + bias
+    if model is not None:
+        ok = ~np.isnan(model).any(axis=1)
+        points[ok], source[ok] = model[ok], "xsens"
+    if marker is not None:
+        ok = ~np.isnan(marker).any(axis=1)
+        points[ok], source[ok] = marker[ok], "markers"
+    return points, source
+
+
+def link_tracks(rec: Recordings, params: dict, body_height: float) -> tuple[np.ndarray, dict[str, LinkTrack]]:
+    """The common time axis and every link's reconciled contact-point track."""
+    if rec.segments is not None and len(rec.segments):
+        times = rec.segments["time_s"].to_numpy(dtype=float)
+    elif rec.markers is not None and len(rec.markers):
+        times = rec.markers["time_s"].to_numpy(dtype=float)
+    else:
+        raise StageError("the ingest tables hold no frames (neither Xsens segments nor OptiTrack markers)",
+                         stage="contacts")
+    tracks = {}
+    for link in LINKS:
+        spec = link_spec(params, link)
+        model, rotation = xsens_point(rec.segments, spec, body_height)
+        marker = marker_track(rec.markers, spec.get("markers"))
+        if marker is not None and rec.segments is not None and len(rec.segments):
+            marker = resample(rec.markers["time_s"].to_numpy(dtype=float), marker, times,
+                              params["max_resample_gap_s"])
+        if model is None and marker is None:
+            tracks[link] = LinkTrack(np.full((len(times), 3), np.nan), np.full(len(times), "none", dtype=object))
+            continue
+        points, source = reconcile(marker, model, rotation, params)
+        tracks[link] = LinkTrack(points, source)
+    return times, tracks
