@@ -20,8 +20,8 @@ def _links(values) -> str:
     return " ".join(SHORT.get(v, v) for v in values) or "-"
 
 
-def _changes(row) -> str:
-    parts = [f"+{SHORT.get(v, v)}" for v in row["added"]] + [f"-{SHORT.get(v, v)}" for v in row["removed"]]
+def _changes(row, names=SHORT) -> str:
+    parts = [f"+{names.get(v, v)}" for v in row["added"]] + [f"-{names.get(v, v)}" for v in row["removed"]]
     return " ".join(parts) or "(start)"
 
 
@@ -79,7 +79,7 @@ def _links_entity(t: float, points: dict, state: dict, radius: float) -> dict:
 
 def _stage_entity(t: float, row, size) -> dict:
     text = f"C{int(row['stage'])}: {' '.join(row['contacts']) or '(no contact)'}"
-    change = _changes(row)
+    change = _changes(row, names={})
     if change != "(start)":
         text += f"   [{change}]"
     return {"timestamp": stamp(t), "frame_id": FRAME, "id": "stage", "frame_locked": True,

@@ -68,7 +68,7 @@ def xsens_point(segments: pd.DataFrame, spec: dict, body_height: float):
     columns = segment_columns(spec["segment"])
     if segments is None or any(c not in segments.columns for c in columns):
         return None, None
-    data = segments[columns].to_numpy(dtype=float)
+    data = segments[columns].to_numpy(dtype=float, copy=True)
     rotation = quat_to_matrix(np.nan_to_num(data[:, 3:], nan=0.0) + np.array([1e-12, 0, 0, 0]))
     local = np.asarray(spec["point"], dtype=float) * body_height
     points = data[:, :3] + rotation @ local
@@ -83,7 +83,7 @@ def marker_track(markers: pd.DataFrame, names) -> np.ndarray | None:
         x, y, z, valid, filled = marker_columns(name)
         if markers is None or x not in markers.columns:
             continue
-        pts = markers[[x, y, z]].to_numpy(dtype=float)
+        pts = np.array(markers[[x, y, z]].to_numpy(dtype=float))
         ok = markers[valid].to_numpy(dtype=bool)
         if filled in markers.columns:
             ok = ok | markers[filled].to_numpy(dtype=bool)
