@@ -1,0 +1,248 @@
+"""Apply models/xsens_to_coman.yaml: Xsens segment orientations -> COMAN's 23 joint angles.
+
+Read models/xsens_to_coman.yaml first: it explains the frames and the chain
+kinds.  In short, every COMAN link is attached to an Xsens segment with the
+fixed rotation ``A[segment]`` it has when the human stands in Xsens's
+identity pose (computed here from COMAN's own forward kinematics at each
+chain's ``identity_pose``), so that
+
+    COMAN link rotation in the world = R_segment(t) @ A[segment]
+
+and a chain's COMAN rotation is ``A[parent]^T R_parent^T R_child A[child]``,
+decomposed onto COMAN's joint axes.  Everything is vectorised over frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from mcplan.errors import ConfigError
+from stages.retarget import rotations as rot
+
+MAP_PATH = Path(__file__).resolve().parents[2] / "models" / "xsens_to_coman.yaml"
+CHAIN_KINDS = ("rotation3", "rotation2", "limb")
+# COMAN's limbs hang along -z of their link frames at q = 0 (all URDF origins have rpy 0).
+BONE = np.array([0.0, 0.0, -1.0])
+
+
+@dataclass(frozen=True)
+class JointAxis:
+    """A revolute joint as the decomposition needs it: axis in the parent link frame, limits."""
+    name: str
+    axis: np.ndarray
+    lower: float
+    upper: float
+
+
+@dataclass
+class Chain:
+    name: str
+    kind: str
+    parent: str                      # Xsens segment of the chain's COMAN parent link
+    child: str                       # Xsens segment of the proximal link (rotation kinds: the child)
+    distal: str | None               # limb only: the segment beyond the hinge
+    joints: list[JointAxis]
+    identity_pose: dict[str, float]  # rad
+    lower: np.ndarray = field(init=False)
+    upper: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        self.lower = np.array([j.lower for j in self.joints])
+        self.upper = np.array([j.upper for j in self.joints])
+
+    @property
+    def segments(self) -> list[str]:
+        return [s for s in (self.parent, self.child, self.distal) if s]
+
+    def link_rotation(self, angles: dict[str, float]) -> tuple[np.ndarray, np.ndarray | None]:
+        """COMAN rotation of the proximal link (and of the distal link for a limb) in the parent frame."""
+        r = np.eye(3)
+        count = 3 if self.kind == "limb" else len(self.joints)
+        for joint in self.joints[:count]:
+            r = r @ rot.axis_angle(joint.axis, [angles.get(joint.name, 0.0)])[0]
+        if self.kind != "limb":
+            return r, None
+        hinge = self.joints[3]
+        return r, r @ rot.axis_angle(hinge.axis, [angles.get(hinge.name, 0.0)])[0]
+
+
+class XsensToComan:
+    """The joint map: ``map(rotations)`` -> (N, 23) COMAN joint angles in ``joint_names`` order."""
+
+    def __init__(self, chains: list[Chain], joint_names: list[str], sign: dict[str, float],
+                 offset: dict[str, float], params: dict):
+        self.chains = chains
+        self.joint_names = list(joint_names)
+        self.sign = np.array([sign[n] for n in self.joint_names])
+        self.offset = np.array([offset[n] for n in self.joint_names])
+        self.params = params
+        self.alignment = self._alignments()
+        self.lower = np.empty(len(self.joint_names))
+        self.upper = np.empty(len(self.joint_names))
+        for chain in chains:
+            for joint in chain.joints:
+                i = self.joint_names.index(joint.name)
+                self.lower[i], self.upper[i] = joint.lower, joint.upper
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_robot(cls, robot, params: dict, path: Path = MAP_PATH) -> "XsensToComan":
+        """Build the map with the joint axes and limits of the Pinocchio model."""
+        return cls.from_axes(joint_axes_from_model(robot), robot.joint_names, params, path)
+
+    @classmethod
+    def from_axes(cls, axes: dict[str, JointAxis], joint_names, params: dict,
+                  path: Path = MAP_PATH) -> "XsensToComan":
+        spec = load_map(path)
+        missing = sorted(set(spec["joints"]) ^ set(joint_names))
+        if missing:
+            raise ConfigError(f"joint map and COMAN model disagree on joints {missing}", file=path)
+        chains = []
+        for name, c in spec["chains"].items():
+            joints = [axes[j] for j in c["coman_joints"]]
+            pose = {k: np.radians(float(v)) for k, v in (c.get("identity_pose_deg") or {}).items()}
+            chains.append(Chain(name=name, kind=c["kind"], parent=c["parent"],
+                                child=c.get("proximal", c.get("child")), distal=c.get("distal"),
+                                joints=joints, identity_pose=pose))
+        sign = {n: float(j["sign"]) for n, j in spec["joints"].items()}
+        offset = {n: float(j["offset"]) for n, j in spec["joints"].items()}
+        return cls(chains, joint_names, sign, offset, params)
+
+    def _alignments(self) -> dict[str, np.ndarray]:
+        """A[segment]: COMAN link rotation (in the pelvis frame) at Xsens's identity pose."""
+        align = {}
+        pending = list(self.chains)
+        roots = {c.parent for c in self.chains} - {s for c in self.chains for s in c.segments[1:]}
+        for root in roots:
+            align[root] = np.eye(3)
+        while pending:
+            ready = [c for c in pending if c.parent in align]
+            if not ready:
+                raise ConfigError(f"chains {[c.name for c in pending]} do not connect to the pelvis", file=MAP_PATH)
+            for chain in ready:
+                proximal, distal = chain.link_rotation(chain.identity_pose)
+                align[chain.child] = align[chain.parent] @ proximal
+                if chain.distal:
+                    align[chain.distal] = align[chain.parent] @ distal
+                pending.remove(chain)
+        return align
+
+    @property
+    def segments(self) -> list[str]:
+        return sorted({s for c in self.chains for s in c.segments})
+
+    # ------------------------------------------------------------------ mapping
+    def map(self, rotations: dict[str, np.ndarray]) -> np.ndarray:
+        """Xsens segment rotations (name -> (N, 3, 3), world frame) -> (N, 23) joint angles (rad)."""
+        missing = [s for s in self.segments if s not in rotations]
+        if missing:
+            raise KeyError(f"Xsens segments missing: {missing}")
+        n = len(next(iter(rotations.values())))
+        out = np.zeros((n, len(self.joint_names)))
+        for chain in self.chains:
+            angles = self._chain_angles(chain, rotations)
+            for k, joint in enumerate(chain.joints):
+                out[:, self.joint_names.index(joint.name)] = angles[:, k]
+        out = self.sign * out + self.offset
+        return rot.wrap_into(out, self.lower, self.upper)
+
+    def _relative(self, rotations, parent: str, child: str) -> np.ndarray:
+        """COMAN rotation of ``child``'s link in ``parent``'s link frame: A_p^T R_p^T R_c A_c."""
+        rp = rotations[parent] @ self.alignment[parent]
+        rc = rotations[child] @ self.alignment[child]
+        return rot.transpose(rp) @ rc
+
+    def _chain_angles(self, chain: Chain, rotations) -> np.ndarray:
+        relative = self._relative(rotations, chain.parent, chain.child)
+        axes = [j.axis for j in chain.joints]
+        if chain.kind == "rotation3":
+            first, second = rot.decompose3(relative, *axes)
+            return rot.pick_branch(first, second, chain.lower, chain.upper)
+        if chain.kind == "rotation2":
+            third = np.cross(axes[0], axes[1])     # a virtual twist axis, dropped
+            first, second = rot.decompose3(relative, axes[0], axes[1], third)
+            return rot.pick_branch(first[:, :2], second[:, :2], chain.lower, chain.upper)
+        return self._limb_angles(chain, relative, rotations)
+
+    def _limb_angles(self, chain: Chain, proximal_rot: np.ndarray, rotations) -> np.ndarray:
+        """3-DOF proximal joint + hinge; see the `limb` kind in models/xsens_to_coman.yaml."""
+        n1, n2, n3, hinge = (j.axis for j in chain.joints)
+        lower, upper = chain.lower, chain.upper
+        first, second = rot.decompose3(proximal_rot, n1, n2, n3)
+        sag, lat, twist_rot = rot.pick_branch(first, second, lower[:3], upper[:3]).T
+        # the distal segment's direction in the frame reached after sag and lat
+        distal_rot = self._relative(rotations, chain.parent, chain.distal)
+        distal_dir = distal_rot @ BONE
+        before_twist = rot.axis_angle(n1, sag) @ rot.axis_angle(n2, lat)
+        k = np.einsum("nji,nj->ni", before_twist, distal_dir)
+        along = k @ BONE
+        perpendicular = k - along[:, None] * BONE
+        bend = np.arctan2(np.linalg.norm(perpendicular, axis=1), along)   # 0 = straight
+        swing = np.cross(hinge, BONE)               # where a positive hinge angle moves the bone
+        candidates = []
+        for side in (1.0, -1.0):
+            twist = rot._signed_angle(n3, np.broadcast_to(side * swing, k.shape), perpendicular)
+            guess = np.stack([twist, side * bend], axis=1)
+            candidates.append(rot.wrap_into(guess, lower[2:], upper[2:]))
+        take_second = (rot.violation(candidates[1], lower[2:], upper[2:])
+                       < rot.violation(candidates[0], lower[2:], upper[2:]) - 1e-9)
+        twist_dir = np.where(take_second, candidates[1][:, 0], candidates[0][:, 0])
+        lo, hi = np.radians(self.params["twist_from_hinge_deg"])
+        weight = np.clip((bend - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+        twist = twist_rot + weight * (np.mod(twist_dir - twist_rot + np.pi, rot.TWO_PI) - np.pi)
+        # hinge angle in the plane the final twist defines (exact when weight = 1)
+        in_plane = np.einsum("nji,nj->ni", rot.axis_angle(n3, twist), k)
+        hinge_angle = rot._signed_angle(hinge, np.broadcast_to(BONE, k.shape), in_plane)
+        return np.stack([sag, lat, twist, hinge_angle], axis=1)
+
+
+# ---------------------------------------------------------------------- reading
+def load_map(path: Path = MAP_PATH) -> dict:
+    """Read and check the joint map file."""
+    path = Path(path)
+    try:
+        spec = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"cannot read the joint map: {exc}", file=path) from None
+    if not isinstance(spec, dict) or "chains" not in spec or "joints" not in spec:
+        raise ConfigError("the joint map needs 'chains' and 'joints'", file=path)
+    listed = []
+    for name, chain in spec["chains"].items():
+        if chain.get("kind") not in CHAIN_KINDS:
+            raise ConfigError(f"chain '{name}': kind must be one of {CHAIN_KINDS}", file=path)
+        need = {"rotation3": 3, "rotation2": 2, "limb": 4}[chain["kind"]]
+        if len(chain.get("coman_joints", [])) != need:
+            raise ConfigError(f"chain '{name}' ({chain['kind']}) needs {need} COMAN joints", file=path)
+        listed += chain["coman_joints"]
+    for name, joint in spec["joints"].items():
+        for key in ("chain", "sign", "offset", "why"):
+            if key not in joint:
+                raise ConfigError(f"joint '{name}' lacks '{key}'", file=path)
+        if joint["sign"] not in (1, -1):
+            raise ConfigError(f"joint '{name}': sign must be 1 or -1", file=path)
+    if sorted(listed) != sorted(spec["joints"]):
+        raise ConfigError("every COMAN joint must belong to exactly one chain", file=path)
+    return spec
+
+
+def joint_axes_from_model(robot) -> dict[str, JointAxis]:
+    """Axis (parent link frame) and limits of every revolute joint of the Pinocchio model."""
+    import pinocchio as pin
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    axes = {}
+    for i, name in enumerate(robot.joint_names):
+        jid = model.getJointId(name)
+        if not np.allclose(model.jointPlacements[jid].rotation, np.eye(3), atol=1e-9):
+            # the map's alignment rotations assume COMAN's zero has every link aligned
+            raise ConfigError(f"joint {name} has a rotated origin; the joint map assumes rpy 0",
+                              file=getattr(robot, "urdf_path", None))
+        subspace = np.asarray(data.joints[jid].S).reshape(-1)
+        axes[name] = JointAxis(name, subspace[3:6] / np.linalg.norm(subspace[3:6]),
+                               float(robot.lower[i]), float(robot.upper[i]))
+    return axes
