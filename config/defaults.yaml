@@ -47,8 +47,9 @@ contacts:
     RElbow: {segment: RightForeArm,  point: [-0.016, -0.012, -0.012], markers: [ROlecranon]}
     LKnee:  {segment: LeftLowerLeg,  point: [0.027, 0.000, -0.017],  markers: [LPatella]}     # front of the shin
     RKnee:  {segment: RightLowerLeg, point: [0.027, 0.000, -0.017],  markers: [RPatella]}
-  max_marker_offset_m: 0.06  # marker-to-contact-point offsets up to this are taken from Xsens (m)
-  max_resample_gap_s: 0.05   # markers are interpolated onto the Xsens clock across at most this (s)
+  max_marker_offset_m: 0.06 # marker-to-contact-point offsets up to this are taken from Xsens (m)
+  bias_prior: 0.0001       # ridge on the Xsens-world shift against the skin offset in their joint fit (-)
+  max_resample_gap_s: 0.05 # markers are interpolated onto the Xsens clock across at most this (s)
   # --- detection (stages/contacts/detect.py), on each link's contact point ---
   enter_distance_m: 0.015  # a contact starts below this distance to the nearest surface (m)
   exit_distance_m: 0.03    # ... and ends above this one (hysteresis) (m)

@@ -44,7 +44,7 @@ def _plane_value(surface: str, size) -> tuple[int, float]:
             "obstacle_left": (1, width / 2), "obstacle_right": (1, -width / 2)}[surface]
 
 
-def _check_coverage(tracks: dict[str, LinkTrack], tags: list[Tag]) -> None:
+def _check_coverage(tracks: dict[str, LinkTrack]) -> None:
     uncovered = [link for link in LINKS if link not in tracks or np.isnan(tracks[link].points).all()]
     if uncovered:
         raise StageError(f"no recording covers contact link(s) {', '.join(uncovered)}: neither an OptiTrack "
@@ -117,7 +117,7 @@ def contact_point(times, track: LinkTrack, detected_link, stage: Stage, surface:
 def analyse(times, tracks: dict[str, LinkTrack], size, params: dict, table: ChainTable,
             tags: list[Tag] = ()) -> Analysis:
     times = np.asarray(times, dtype=float)
-    _check_coverage(tracks, list(tags))
+    _check_coverage(tracks)
     detected, offsets = detect_all(times, tracks, size, params, list(tags))
     states = {link: detected[link]["in_contact"] for link in LINKS}
     stages = segment(times, states, params["merge_interval_s"])

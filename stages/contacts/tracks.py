@@ -9,13 +9,13 @@ Two recordings can see a link, and neither sees the contact point itself:
   and the Xsens-to-obstacle alignment.
 - OptiTrack: skin markers (``link_points[link].markers``), accurate in the
   obstacle frame but 1–3 cm off the contact point.  When Xsens is present the
-  marker-to-contact-point offset is estimated in the segment frame (median over
-  the frames both see, accepted up to ``max_marker_offset_m``), so the marker
+  marker-to-contact-point offset is fitted in the segment frame, together with
+  the residual shift of the Xsens world, over the frames both see
+  (skin_offset_and_bias; accepted up to ``max_marker_offset_m``), so the marker
   carries the body-model point with the marker's accuracy.
 
 Reconciled per sample: the marker-derived point where a marker is valid (or
-filled by ingest), else the Xsens point shifted by the median disagreement of
-the two over the frames both see; NaN where neither covers the link.  The
+filled by ingest), else the Xsens point with the fitted shift removed; NaN where neither covers the link.  The
 remaining height of the point above a surface it rests on is removed later
 (detect.rest_offset).  Everything is sampled on the Xsens time axis when
 Xsens is present (ingest already puts markers on the Xsens clock), else on the
@@ -117,20 +117,41 @@ def _both(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return ~np.isnan(a).any(axis=1) & ~np.isnan(b).any(axis=1)
 
 
+def skin_offset_and_bias(marker: np.ndarray, model: np.ndarray, rotation: np.ndarray, prior: float):
+    """Fit model − marker = bias + R·offset over the frames both see (least squares).
+
+    ``offset`` is the contact point relative to the skin marker in the segment
+    frame; ``bias`` the residual shift of the Xsens world against the obstacle
+    frame.  The two separate only when the segment turns; a small ridge
+    (``prior`` × frames on the bias) gives a still segment's difference to the
+    offset.  Returns (offset, bias), or None without common frames.
+    """
+    both = _both(marker, model)
+    if not both.any():
+        return None
+    r, d = rotation[both], (model - marker)[both]
+    n = len(d)
+    a = np.concatenate([np.tile(np.eye(3), (n, 1)), r.reshape(-1, 3)], axis=1)     # rows: [I, R_n]
+    ridge = np.concatenate([np.sqrt(prior * n) * np.eye(3), np.zeros((3, 3))], axis=1)
+    solution, *_ = np.linalg.lstsq(np.vstack([a, ridge]), np.concatenate([d.reshape(-1), np.zeros(3)]),
+                                   rcond=None)
+    return solution[3:], solution[:3]
+
+
 def reconcile(marker: np.ndarray | None, model: np.ndarray | None, rotation, params: dict):
     """One contact-point track and its source per sample from a marker track and a model-point track."""
     n = len(marker) if marker is not None else len(model)
     points = np.full((n, 3), np.nan)
     source = np.full(n, "none", dtype=object)
     if marker is not None and model is not None:
-        both = _both(marker, model)
-        if both.any():
-            local = np.einsum("nji,nj->ni", rotation[both], model[both] - marker[both])
-            offset = np.median(local, axis=0)
+        fit = skin_offset_and_bias(marker, model, rotation, params["bias_prior"])
+        if fit is not None:
+            offset, bias = fit
             if np.linalg.norm(offset) <= params["max_marker_offset_m"]:
                 marker = marker + np.einsum("nij,j->ni", rotation, offset)
-            bias = np.median(marker[both] - model[both], axis=0)
-            model = model + bias
+            else:
+                bias = np.median((model - marker)[_both(marker, model)], axis=0)
+            model = model - bias
     if model is not None:
         ok = ~np.isnan(model).any(axis=1)
         points[ok], source[ok] = model[ok], "xsens"
