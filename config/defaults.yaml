@@ -89,7 +89,7 @@ validate:
   settle_time_s: 1.0            # servos hold the first posture this long before the plan starts (s)
   final_hold_s: 2.0             # servos hold the last posture this long after the plan ends (s)
   log_rate_hz: 100.0            # sample rate of sim.parquet and the criteria (Hz)
-  mcap_rate_hz: 50.0            # sample rate of sim.mcap (Hz)
+  mcap_rate_hz: 25.0            # sample rate of sim.mcap (Hz); JSON encoding is most of the stage's own time
   force_arrow_m_per_n: 0.002    # length of a contact-force arrow in sim.mcap per newton (m/N)
   # --- criteria (stages/validate/criteria.py); a value passes when <= its threshold unless noted ---
   base_position_tolerance_m: 0.10   # no fall: largest distance of the simulated base from the planned base (m)
@@ -107,3 +107,4 @@ validate:
   tracking_error_mean_m: 0.03       # mean distance of the 8 contact frames from their planned positions (m)
   saturation_fraction_max: 0.05     # largest fraction of samples a joint's servo spends at its effort limit (-)
   saturation_ratio: 0.999           # a servo counts as saturated at |torque| >= this x effort limit (-)
+

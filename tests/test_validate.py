@@ -19,6 +19,7 @@ from mcplan.errors import InputError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from models import load_robot
 from schemas import BASE_COLUMNS, LINKS
+from schemas.transitions import SURFACES
 from schemas.validate import (CRITERIA, FORCE_COLUMNS, SIM_METRICS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
                               TOPIC_TRANSFORMS, TRACK_COLUMNS)
 from stages.runner import run_stage
@@ -119,18 +120,22 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     assert sim["base_z"].iloc[-1] == pytest.approx(robot.home_q()[2], abs=0.005)
     assert parquet_metadata(outcome.stage_dir / "sim.parquet")["stage"] == "validate"
 
-    # sim.mcap: robot transforms, joints and contacts at 50 Hz, the scene once
+    # sim.mcap: robot transforms, joints and contacts at 25 Hz, the scene once
     summary = summarize_mcap(outcome.stage_dir / "sim.mcap")
     topics = summary["topics"]
     assert topics[TOPIC_SCENE] == {"schema": "foxglove.SceneUpdate", "messages": 1}
     for topic, schema in ((TOPIC_TRANSFORMS, "foxglove.FrameTransforms"), (TOPIC_JOINTS, "foxglove.JointStates"),
                           (TOPIC_CONTACTS, "foxglove.SceneUpdate")):
-        assert topics[topic] == {"schema": schema, "messages": 251}
+        assert topics[topic] == {"schema": schema, "messages": 126}
     assert summary["end_s"] == pytest.approx(5.0)
     _, t, message = next(m for m in read_messages(outcome.stage_dir / "sim.mcap", TOPIC_CONTACTS) if m[1] > 2.0)
     arrows = message["entities"][0]["arrows"]
-    assert len(arrows) >= 4                      # the foot boxes touch at their corners
+    assert len(arrows) == 2                      # one centre of pressure per sole, pushing up
     assert sum(a["shaft_length"] for a in arrows) / 0.002 == pytest.approx(COMAN_WEIGHT_N, rel=0.05)
+    for arrow, sphere in zip(arrows, message["entities"][0]["spheres"]):
+        assert arrow["pose"]["orientation"]["y"] == pytest.approx(-np.sqrt(0.5), abs=1e-4)  # +x turned to +z
+        assert abs(sphere["pose"]["position"]["y"]) == pytest.approx(0.0726, abs=0.005)      # under each sole
+        assert sphere["pose"]["position"]["z"] == pytest.approx(0.0, abs=0.001)
     _, _, joints = next(read_messages(outcome.stage_dir / "sim.mcap", TOPIC_JOINTS))
     assert [j["name"] for j in joints["joints"]] == robot.joint_names
 
@@ -209,3 +214,31 @@ def test_plan_interpolates_joints_and_base(tmp_path, robot):
         [link in ("LFoot", "RFoot") for link in LINKS], [link == "LFoot" for link in LINKS],
         [link == "LFoot" for link in LINKS]]
     assert plan.mid_hold_time(1) == pytest.approx(0.1)
+
+
+def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
+    import mujoco
+
+    from models import build_mujoco_scene
+    from stages.validate.simulate import ContactReader
+
+    scene = build_mujoco_scene(obstacle_size=(0.8, 1.2, 0.25), friction=0.5, robot=robot)
+    q = robot.home_q(x=-0.3)
+    scene.set_qpos_from_pin(q)
+    scene.hold(q)
+    mujoco.mj_step(scene.model, scene.data, nstep=250)
+    reader = ContactReader(scene, (0.8, 1.2, 0.25))
+    force, deepest, centres = reader.read(with_points=True)
+    wrench, reference = np.zeros(6), 0.0
+    for i in range(scene.data.ncon):
+        mujoco.mj_contactForce(scene.model, scene.data, i, wrench)
+        reference += wrench[0]
+    assert scene.data.ncon == 8                                   # four corners of each foot box
+    assert force.sum() == pytest.approx(reference, rel=1e-9)
+    assert force.sum() == pytest.approx(COMAN_WEIGHT_N, rel=0.02)
+    assert 0.0 < deepest < 0.001
+    assert [round(c[2]) for c in centres] == [round(f) for f in force.sum(axis=1) if f > 0]
+    faces = reader.obstacle_faces(np.array([[0.4, 0.1, 0.25], [0.0, 0.2, 0.1], [0.8, 0.0, 0.1],
+                                            [0.3, 0.6, 0.1], [0.3, -0.6, 0.1]]))
+    assert [SURFACES[f] for f in faces] == ["obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left",
+                                            "obstacle_right"]

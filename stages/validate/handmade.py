@@ -77,3 +77,23 @@ def standing_plan(folder: Path, robot, x: float = -0.3, duration_s: float = 3.0,
         surfaces[link], points[link] = surface, point
     return write_plan(folder, trajectory_table(robot, q, duration_s, list(surfaces)),
                       stage_contacts_table(robot, q, surfaces, points))
+
+
+def squat_table(robot, x: float = -0.3, duration_s: float = 4.0, knee_min: float = 0.5, knee_max: float = 1.0,
+                rate_hz: float = 100.0) -> pa.Table:
+    """COMAN squatting once (knee flexion knee_min -> knee_max -> knee_min, cosine profile), soles flat on
+    the floor: a moving trajectory with constant contacts {LFoot, RFoot}."""
+    n = int(round(duration_s * rate_hz)) + 1
+    time_s = np.arange(n) / rate_hz
+    knee = knee_min + 0.5 * (knee_max - knee_min) * (1 - np.cos(2 * np.pi * time_s / duration_s))
+    tables = []
+    for k in knee:
+        joints = robot.home_joints()
+        for side in "LR":
+            joints[f"{side}HipSag"], joints[f"{side}KneeSag"], joints[f"{side}AnkSag"] = -0.5 * k, k, -0.5 * k
+        q = robot.q_from_joints((x, 0.0, 0.0), (1, 0, 0, 0), joints)
+        data = robot.forward(q)
+        q[2] -= min(robot.frame_position(data, f)[2] for f in ("l_sole", "r_sole"))
+        tables.append(trajectory_table(robot, q, 0.0, ["LFoot", "RFoot"], rate_hz=rate_hz))
+    table = pa.concat_tables(tables)
+    return table.set_column(0, "time_s", pa.array(time_s))

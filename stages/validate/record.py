@@ -5,11 +5,13 @@ message per sample (world -> every body), the robot's shapes once as
 frame-locked primitives on those body frames (a capsule = a cylinder and two
 spheres), the floor and obstacle, and per sample the contact points with an
 arrow along the push on the robot whose length is proportional to the
-normal force.
+normal force (one point and arrow per touching shape and surface: the centre
+of pressure and the total normal force).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -52,15 +54,17 @@ def _rotate(quat_wxyz, vector) -> np.ndarray:
     return out
 
 
-def _quat_x_to(direction: np.ndarray) -> np.ndarray:
+def _quat_x_to(direction) -> tuple:
     """Shortest rotation (w,x,y,z) taking +x onto ``direction`` (Foxglove arrows point along +x)."""
-    d = direction / (np.linalg.norm(direction) or 1.0)
-    x = np.array([1.0, 0.0, 0.0])
-    w = 1.0 + float(x @ d)
+    dx, dy, dz = (float(v) for v in direction)
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz) or 1.0
+    dx, dy, dz = dx / norm, dy / norm, dz / norm
+    w = 1.0 + dx
     if w < 1e-9:
-        return np.array([0.0, 0.0, 0.0, 1.0])  # opposite: half turn about z
-    q = np.concatenate([[w], np.cross(x, d)])
-    return q / np.linalg.norm(q)
+        return (0.0, 0.0, 0.0, 1.0)  # opposite: half turn about z
+    # q = (1 + x.d, x × d) normalised, with x × d = (0, -dz, dy)
+    scale = 1.0 / math.sqrt(w * w + dz * dz + dy * dy)
+    return (round(w * scale, 6), 0.0, round(-dz * scale, 6), round(dy * scale, 6))
 
 
 def _shape_primitives(model, geom: int) -> dict:
@@ -103,9 +107,10 @@ def _scene_entities(scene, obstacle_size) -> list[dict]:
 def _contact_entity(t: float, points: list, arrow_m_per_n: float) -> dict:
     spheres, arrows = [], []
     for point, push, force in points:
+        point = np.round(point, 5)
         spheres.append({"pose": pose(point), "size": vec3((0.015,) * 3), "color": CONTACT_COLOR})
         if force > 0:
-            arrows.append({"pose": pose(point, _quat_x_to(push)), "shaft_length": force * arrow_m_per_n,
+            arrows.append({"pose": pose(point, _quat_x_to(push)), "shaft_length": round(force * arrow_m_per_n, 5),
                            "shaft_diameter": 0.006, "head_length": 0.02, "head_diameter": 0.015,
                            "color": CONTACT_COLOR})
     return {"timestamp": stamp(t), "frame_id": WORLD_FRAME, "id": "contacts", "frame_locked": False,
@@ -119,10 +124,13 @@ def write_sim_mcap(path: Path, log: SimLog, scene, joint_names: list[str], param
         writer.write(TOPIC_SCENE, "foxglove.SceneUpdate", 0.0,
                      {"deletions": [], "entities": _scene_entities(scene, obstacle_size)})
         for t, xpos, xquat, points, joints, velocities, torques in log.frames:
+            # rounded to 10 µm and 1e-6: far below what a viewer shows, and half the JSON to encode
+            xpos, xquat = np.round(xpos, 5).tolist(), np.round(xquat, 6).tolist()
             writer.write(TOPIC_TRANSFORMS, "foxglove.FrameTransforms", t, {"transforms": [
                 frame_transform(t, WORLD_FRAME, body, xpos[i], xquat[i]) for i, body in enumerate(log.body_names)]})
+            state = zip(np.round(joints, 6).tolist(), np.round(velocities, 5).tolist(), np.round(torques, 4).tolist())
             writer.write(TOPIC_JOINTS, "foxglove.JointStates", t, {"timestamp": stamp(t), "joints": [
-                {"name": name, "position": float(joints[j]), "velocity": float(velocities[j]),
-                 "effort": float(torques[j])} for j, name in enumerate(joint_names)]})
+                {"name": name, "position": p, "velocity": v, "effort": e}
+                for name, (p, v, e) in zip(joint_names, state)]})
             writer.write(TOPIC_CONTACTS, "foxglove.SceneUpdate", t,
                          {"deletions": [], "entities": [_contact_entity(t, points, arrow)]})

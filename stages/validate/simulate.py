@@ -26,7 +26,7 @@ from schemas import LINKS
 from schemas.transitions import SURFACES
 from stages.validate.plan import Plan
 
-FLOOR, TOP = SURFACES.index("floor"), SURFACES.index("obstacle_top")
+FLOOR = SURFACES.index("floor")
 
 
 @dataclass
@@ -48,49 +48,92 @@ class SimLog:
 
 
 class ContactReader:
-    """Sorts MuJoCo's contacts into (robot shape, surface, normal force, penetration)."""
+    """Sorts MuJoCo's contacts into (robot shape, surface, normal force, penetration), vectorised.
+
+    The normal force of a contact is what mj_contactForce reports, read straight from the
+    constraint forces: the first row for elliptic cones, the sum of the 2 (dim - 1) pyramid
+    edges for pyramidal ones.
+    """
+
+    OBSTACLE_FACES = ("obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left", "obstacle_right")
 
     def __init__(self, scene, obstacle_size):
         model = scene.model
         self.model, self.data = model, scene.data
         self.shape_names = [s.name for s in scene.robot.shapes]
-        self.shape_of_geom = {scene.geom_index[name]: i for i, name in enumerate(self.shape_names)}
+        self.shape_of_geom = np.full(model.ngeom, -1)
+        for i, name in enumerate(self.shape_names):
+            self.shape_of_geom[scene.geom_index[name]] = i
         self.floor = model.geom("floor").id
         self.obstacle = model.geom("obstacle").id if obstacle_size is not None else -1
+        self.is_env = np.zeros(model.ngeom, bool)
+        self.is_env[[g for g in (self.floor, self.obstacle) if g >= 0]] = True
         self.size = None if obstacle_size is None else np.asarray(obstacle_size, dtype=float)
-        self._wrench = np.zeros(6)
+        self.face_index = np.array([SURFACES.index(f) for f in self.OBSTACLE_FACES])
+        self.elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
 
-    def obstacle_face(self, point: np.ndarray) -> int:
-        """The face of the obstacle box (near face x = 0, centred on y = 0) nearest to a point on it."""
+    def obstacle_faces(self, points: np.ndarray) -> np.ndarray:
+        """Surface index of the obstacle face (near face x = 0, centred on y = 0) nearest to each point."""
         depth, width, height = self.size
-        gaps = {"obstacle_top": abs(point[2] - height), "obstacle_front": abs(point[0]),
-                "obstacle_back": abs(point[0] - depth), "obstacle_left": abs(point[1] - width / 2),
-                "obstacle_right": abs(point[1] + width / 2)}
-        return SURFACES.index(min(gaps, key=gaps.get))
+        gaps = np.abs(np.stack([points[:, 2] - height, points[:, 0], points[:, 0] - depth,
+                                points[:, 1] - width / 2, points[:, 1] + width / 2], axis=1))
+        return self.face_index[np.argmin(gaps, axis=1)]
+
+    def normal_forces(self, address: np.ndarray, dim: np.ndarray) -> np.ndarray:
+        efc = self.data.efc_force
+        if self.elliptic:
+            rows = np.ones_like(dim)
+        else:
+            rows = np.where(dim > 1, 2 * (dim - 1), 1)
+        total = np.concatenate([[0.0], np.cumsum(efc)])
+        valid = address >= 0
+        out = np.zeros(len(address))
+        out[valid] = total[address[valid] + rows[valid]] - total[address[valid]]
+        return out
 
     def read(self, with_points: bool = False):
-        """(force (S, F), deepest penetration m, [(point, push direction, force)] if with_points)."""
+        """(force (S, F), deepest penetration m, [(centre of pressure, push direction, force)] if with_points)."""
         data = self.data
         force = np.zeros((len(self.shape_names), len(SURFACES)))
-        deepest, points = 0.0, []
-        for i in range(data.ncon):
-            g1, g2 = data.contact.geom[i]
-            if g1 in self.shape_of_geom and g2 in (self.floor, self.obstacle):
-                robot_geom, env_geom, sign = g1, g2, -1.0
-            elif g2 in self.shape_of_geom and g1 in (self.floor, self.obstacle):
-                robot_geom, env_geom, sign = g2, g1, 1.0
-            else:
-                continue  # self-contact
-            mujoco.mj_contactForce(self.model, data, i, self._wrench)
-            normal_force = self._wrench[0]
-            point = data.contact.pos[i]
-            surface = FLOOR if env_geom == self.floor else self.obstacle_face(point)
-            force[self.shape_of_geom[robot_geom], surface] += normal_force
-            deepest = max(deepest, -float(data.contact.dist[i]))
-            if with_points:
-                # the frame's first row is the normal from geom1 to geom2: the push on geom2
-                points.append((point.copy(), sign * data.contact.frame[i][:3].copy(), float(normal_force)))
-        return force, deepest, points
+        n = data.ncon
+        if n == 0:
+            return force, 0.0, []
+        geom = data.contact.geom[:n]
+        shape_a, shape_b = self.shape_of_geom[geom[:, 0]], self.shape_of_geom[geom[:, 1]]
+        robot_first = (shape_a >= 0) & self.is_env[geom[:, 1]]
+        robot_second = (shape_b >= 0) & self.is_env[geom[:, 0]]
+        keep = robot_first | robot_second  # self-contacts are not judged here
+        if not keep.any():
+            return force, 0.0, []
+        shape = np.where(robot_first, shape_a, shape_b)[keep]
+        env = np.where(robot_first, geom[:, 1], geom[:, 0])[keep]
+        normal = self.normal_forces(data.contact.efc_address[:n][keep], data.contact.dim[:n][keep])
+        points = data.contact.pos[:n][keep]
+        surface = np.full(len(shape), FLOOR)
+        on_obstacle = env == self.obstacle
+        if on_obstacle.any():
+            surface[on_obstacle] = self.obstacle_faces(points[on_obstacle])
+        np.add.at(force, (shape, surface), normal)
+        deepest = max(0.0, -float(data.contact.dist[:n][keep].min()))
+        if not with_points:
+            return force, deepest, []
+        # the contact frame's first row is the normal from geom1 to geom2: the push on geom2
+        sign = np.where(robot_first, -1.0, 1.0)[keep]
+        push = sign[:, None] * data.contact.frame[:n][keep][:, :3]
+        return force, deepest, self.pressure_centres(shape, surface, points, push, normal)
+
+    @staticmethod
+    def pressure_centres(shape, surface, points, push, normal) -> list:
+        """One (centre of pressure, mean push direction, total normal force) per touching shape and surface
+        (a foot box flat on the floor touches at its four corners: one point, one arrow)."""
+        out = []
+        for key in sorted(set(zip(shape.tolist(), surface.tolist()))):
+            rows = (shape == key[0]) & (surface == key[1])
+            total = float(normal[rows].sum())
+            weights = normal[rows] / total if total > 0 else np.full(rows.sum(), 1.0 / rows.sum())
+            direction = weights @ push[rows]
+            out.append((weights @ points[rows], direction / (np.linalg.norm(direction) or 1.0), total))
+        return out
 
 
 def _steps_per(rate_hz: float, timestep: float, name: str) -> int:
