@@ -20,6 +20,8 @@ ingest:
   clock_grid_s: 0.005              # s, resampling step of the speed signals correlated for the clock offset
   speed_smoothing_s: 0.05          # s, moving-average window applied to positions before taking speeds
   max_clock_offset_s: 10.0         # s, largest |OptiTrack start - Xsens start| searched
+  clock_min_overlap: 0.5           # fraction of a marker's recording that must overlap Xsens at a tried offset (-)
+  clock_candidates: 3              # correlation peaks tried in turn when the registration rejects the best one (-)
   refine_clock_offset: true        # refine the correlated clock offset jointly with the registration
   registration_dof: 4              # 4 = yaw + translation (both worlds gravity-aligned, Z-up), 6 = full rotation
   registration_samples: 400        # samples per body marker used by the registration fit (-)

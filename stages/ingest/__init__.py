@@ -187,11 +187,21 @@ def _register(rec, take, optitrack, R0, t0, params, human):
     seg_xyz = {seg: pos[:, k] for k, seg in enumerate(rec.segments)}
     seg_quat = {seg: quat[:, k] for k, seg in enumerate(rec.segments)}
     # speeds do not depend on the unknown rotation: correlate in the Xsens world directly
-    clock = F.estimate_clock_offset(rec.time_s, seg_xyz, take.time_s, body, params)
-    reg = F.register_xsens(rec.time_s, seg_xyz, seg_quat, take.time_s, body, clock, R0, t0, params,
-                           refine_clock=bool(params["refine_clock_offset"]))
-    reg.correlation_offset_s = clock.offset_s
-    reg.correlation_peak = clock.peak_score
+    best = None
+    for clock in F.estimate_clock_offset(rec.time_s, seg_xyz, take.time_s, body, params):
+        try:  # the highest correlation peak first; a lower one only when the fit says the first was wrong
+            reg = F.register_xsens(rec.time_s, seg_xyz, seg_quat, take.time_s, body, clock, R0, t0, params,
+                                   refine_clock=bool(params["refine_clock_offset"]))
+        except StageError:
+            continue
+        reg.correlation_offset_s, reg.correlation_peak = clock.offset_s, clock.peak_score
+        if best is None or reg.rms_m < best.rms_m:
+            best = reg
+        if reg.rms_m <= float(params["max_registration_rms_m"]):
+            break
+    if best is None:
+        raise StageError("no body marker overlaps the Xsens recording at any plausible clock offset", stage="ingest")
+    reg = best
     if reg.rms_m > float(params["max_registration_rms_m"]):
         raise StageError(f"registering Xsens to the OptiTrack markers failed: RMS residual {reg.rms_m * 1000:.1f} mm "
                          f"> {float(params['max_registration_rms_m']) * 1000:.0f} mm (markers "

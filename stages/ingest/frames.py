@@ -13,8 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from mcplan.errors import InputError, StageError
@@ -154,6 +152,7 @@ def fill_gaps(xyz: np.ndarray, valid: np.ndarray, max_gap_frames: int, method: s
         return out, filled
     where = np.concatenate(targets)
     if method == "cubic" and len(idx) >= 4:
+        from scipy.interpolate import CubicSpline  # imported here: scipy.interpolate costs 0.5 s to import
         out[where] = CubicSpline(idx, xyz[idx], axis=0)(where)
     elif method in ("cubic", "linear"):
         for k in range(3):
@@ -216,8 +215,10 @@ class ClockEstimate:
 
 
 def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t, markers: dict,
-                          params: dict) -> ClockEstimate:
+                          params: dict) -> list[ClockEstimate]:
     """Cross-correlate marker speeds with Xsens segment speeds over the allowed lags.
+
+    Returns the best few peaks, best first (the registration tries them in turn).
 
     ``markers``: name -> (xyz (n,3), valid (n,)).  The score of a lag is the
     mean over markers of the best-matching segment's normalised correlation,
@@ -226,6 +227,7 @@ def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t,
     grid = float(params["clock_grid_s"])
     smooth = float(params["speed_smoothing_s"])
     max_lag = float(params["max_clock_offset_s"])
+    min_overlap = float(params["clock_min_overlap"])
     seg_sig = {}
     all_valid = np.ones(len(xsens_t), dtype=bool)
     for name, xyz in segment_xyz.items():
@@ -254,7 +256,7 @@ def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t,
         for seg, (ssig, sok) in seg_sig.items():
             overlap = _xcorr(sok, ok, n_fft)
             corr = _xcorr(ssig, sig, n_fft) / np.maximum(overlap, 1.0)
-            corr[overlap < 0.3 * ok.sum()] = 0.0   # too little overlap to mean anything
+            corr[overlap < min_overlap * ok.sum()] = 0.0   # too little overlap to mean anything
             scores[seg] = corr
             best = corr if best is None else np.maximum(best, corr)
         per_marker[name] = (offsets, keep, scores)
@@ -263,19 +265,33 @@ def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t,
         total = aligned if total is None else total + aligned
     lag_axis = np.arange(-max_lag, max_lag + grid / 2, grid)
     total /= len(mk_sig)
-    k = int(np.argmax(total))
-    offset = lag_axis[k]
-    if 0 < k < len(total) - 1:  # parabolic refinement of the peak
-        y0, y1, y2 = total[k - 1], total[k], total[k + 1]
-        denom = y0 - 2 * y1 + y2
-        if denom < 0:
-            offset += 0.5 * (y0 - y2) / denom * grid
-    candidates = {}
-    for name, (offsets, keep, scores) in per_marker.items():
-        at = {seg: float(np.interp(offset, offsets[np.argsort(offsets)], corr[np.argsort(offsets)]))
-              for seg, corr in scores.items()}
-        candidates[name] = sorted(at, key=at.get, reverse=True)
-    return ClockEstimate(float(offset), float(total[k]), candidates, lag_axis, total)
+    estimates = []
+    for k in _peaks(total, int(params["clock_candidates"]), max(1, int(round(0.2 / grid)))):
+        offset = lag_axis[k]
+        if 0 < k < len(total) - 1:  # parabolic refinement of the peak
+            y0, y1, y2 = total[k - 1], total[k], total[k + 1]
+            denom = y0 - 2 * y1 + y2
+            if denom < 0:
+                offset += 0.5 * (y0 - y2) / denom * grid
+        candidates = {}
+        for name, (offsets, keep, scores) in per_marker.items():
+            order = np.argsort(offsets)
+            at = {seg: float(np.interp(offset, offsets[order], corr[order])) for seg, corr in scores.items()}
+            candidates[name] = sorted(at, key=at.get, reverse=True)
+        estimates.append(ClockEstimate(float(offset), float(total[k]), candidates, lag_axis, total))
+    return estimates
+
+
+def _peaks(score: np.ndarray, count: int, separation: int) -> list[int]:
+    """Indices of the ``count`` highest local maxima at least ``separation`` samples apart."""
+    order = np.argsort(score)[::-1]
+    chosen: list[int] = []
+    for k in order:
+        if all(abs(int(k) - c) >= separation for c in chosen):
+            chosen.append(int(k))
+            if len(chosen) == count:
+                break
+    return chosen
 
 
 # -- registration: Xsens world -> obstacle ----------------------------------------
@@ -322,6 +338,8 @@ def register_xsens(xsens_t, segment_xyz, segment_quat, marker_t, markers, clock:
     marker's fixed position on it and c the clock offset.  A robust loss keeps
     a few stray samples from pulling the fit.
     """
+    from scipy.optimize import least_squares
+
     dof = int(params["registration_dof"])
     if dof not in (4, 6):
         raise StageError(f"ingest.registration_dof must be 4 or 6, got {dof}", stage="ingest")

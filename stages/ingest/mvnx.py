@@ -289,24 +289,24 @@ class _Reader:
 
     def _stream(self, name: str, text: str, frame_no, frame_type) -> np.ndarray | None:
         known = name in self.expected or name in ("centerOfMass",)
-        where = f"frame {frame_no}" if frame_no is not None else f"the {frame_type} frame"
+        where = "" if frame_no is not None else f" of the {frame_type} frame"  # a normal frame's number is in the message
         try:
             row = self._numbers(text, name)
-        except InputError:
+        except InputError as exc:
             if not known:
                 self.ignored.add(name)  # an element we do not know and that is not numbers: not ours
                 return None
-            raise
+            raise InputError(f"{exc.cause}{where}", file=self.path, line=exc.line, frame=frame_no) from None
         if not known and row.size == 0:
             self.ignored.add(name)
             return None
         want = self.expected.get(name)
         if want is not None and row.size != want:
-            self.fail(f"wrong value count in <{name}> of {where}: {row.size} values, expected {want}",
+            self.fail(f"wrong value count in <{name}>{where}: {row.size} values, expected {want}",
                       line=self.frame_line_start, frame=frame_no)
         if not np.all(np.isfinite(row)):
             bad = int(np.flatnonzero(~np.isfinite(row))[0])
-            self.fail(f"non-finite value '{row[bad]}' in <{name}> (value {bad + 1}) of {where}",
+            self.fail(f"non-finite value '{row[bad]}' in <{name}> (value {bad + 1}){where}",
                       line=self.frame_line_start, frame=frame_no)
         return row
 

@@ -101,7 +101,7 @@ def write_mcap(path: Path, *, segments: pa.Table | None, segment_names, markers:
                 "frame_locked": True, "cubes": [cube]}]})
         if segments is not None and segments.num_rows:
             _write_segments(writer, segments, segment_names, frame, origin)
-        if markers is not None and markers.num_rows:
+        if markers is not None and markers.num_rows and marker_names:
             _write_markers(writer, markers, marker_names, frame, origin, radius)
     return origin
 
