@@ -200,8 +200,10 @@ class Robot:
 
     def place_objects(self, objects: dict[str, fcl.CollisionObject], data: pin.Data) -> None:
         for shape in self.shapes:
-            m = self.shape_pose(data, shape)
-            objects[shape.name].setTransform(fcl.Transform(m.rotation, m.translation))
+            m = data.oMi[shape.parent_joint] * shape.placement
+            obj = objects[shape.name]
+            obj.setRotation(m.rotation)
+            obj.setTranslation(m.translation)
 
     def pair_distances(self, data: pin.Data, pairs=None, objects=None) -> list[PairDistance]:
         """Signed distances and world nearest points of ``pairs`` (default: the self-collision pairs)."""
