@@ -75,6 +75,9 @@ retarget:
   max_joint_speed_rps: 4.0        # velocity limit applied to the retargeted joints (rad/s; COMAN's URDF limit is 4)
   twist_from_hinge_deg: [10.0, 25.0]  # limb twist (ShYaw, HipYaw): taken from the segment rotation below the first
                                   # elbow/knee bend (deg), from the forearm/shin plane above the second, blended between
+  limb_fit_weights: [1.0, 1.0]    # where a limb's exact angles leave COMAN's limits: weights of the proximal and
+                                  # distal segment direction errors in the refit within limits (-)
+  limb_fit_iterations: 12         # Gauss-Newton iterations of that refit (-)
   hint_window_fraction: 0.3       # posture hint = mean posture over this middle fraction of each stage (-)
   human_hip_height_ratio: 0.52    # the demonstrator's hip-joint height / body height, for the body-size ratio (-)
   edge_margin_m: 0.03             # contact references kept this far inside the robot obstacle face they touch (m)

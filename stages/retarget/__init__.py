@@ -37,9 +37,10 @@ def run(ctx) -> dict:
 
     segments_path = ctx.upstream_file("ingest", XSENS_SEGMENTS)
     time_s, rotations, pelvis_pos, pelvis_quat = read_segments(segments_path, joint_map.segments)
-    mapped = fill_missing(joint_map.map(rotations), segments_path)
+    exact, within = joint_map.map_within_limits(rotations)
+    mapped, within = fill_missing(exact, segments_path), fill_missing(within, segments_path)
     speed = np.minimum(robot.velocity_limit, float(params["max_joint_speed_rps"]))
-    joints, report = apply_limits(mapped, time_s, robot.lower, robot.upper, speed)
+    joints, report = apply_limits(mapped, time_s, robot.lower, robot.upper, speed, within=within)
     clamp_summary = clamp_report(robot.joint_names, report)
     ctx.write_parquet(coman_joints_table(time_s, robot.joint_names, joints, report.clamped, mapped),
                       S.COMAN_JOINTS, joints=list(robot.joint_names), clamp_report=clamp_summary)

@@ -19,7 +19,7 @@ import numpy as np
 @dataclass
 class LimitReport:
     """Per joint (arrays in joint order): what the limits changed."""
-    position_clamped: np.ndarray      # (N, J) bool: the sample was outside its position limits
+    position_clamped: np.ndarray      # (N, J) bool: moved to respect the position limits (clamped or refitted)
     velocity_limited: np.ndarray      # (N, J) bool: the rate limiter moved the sample
     max_violation: np.ndarray         # (J,) largest distance outside the position limits before clamping (rad)
     max_speed_before: np.ndarray      # (J,) largest |dq/dt| after the clamp, before the rate limiter (rad/s)
@@ -82,9 +82,18 @@ def rate_limit(q: np.ndarray, time_s: np.ndarray, max_speed: np.ndarray) -> np.n
 
 
 def apply_limits(q: np.ndarray, time_s: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                 max_speed: np.ndarray, tolerance: float = 1e-12) -> tuple[np.ndarray, LimitReport]:
-    """Clamp to the position limits, then velocity-limit; report per sample and joint what changed."""
+                 max_speed: np.ndarray, within: np.ndarray | None = None,
+                 tolerance: float = 1e-12) -> tuple[np.ndarray, LimitReport]:
+    """Clamp to the position limits, then velocity-limit; report per sample and joint what changed.
+
+    ``q`` is the exact map; ``within`` (optional) its own version inside the
+    position limits (the joint map refits limbs rather than clamping each
+    angle) and replaces the plain clamp.  Violations are measured on ``q``.
+    """
     clamped, position_mask, max_violation = clamp_positions(q, lower, upper)
+    if within is not None:
+        clamped = np.clip(within, lower, upper)
+        position_mask = np.abs(clamped - q) > tolerance
     speed = np.abs(np.diff(clamped, axis=0)) / np.diff(time_s)[:, None] if len(q) > 1 else np.zeros((0, q.shape[1]))
     limited = rate_limit(clamped, time_s, max_speed)
     limited = np.clip(limited, lower, upper)          # rounding only

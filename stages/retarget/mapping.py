@@ -137,18 +137,45 @@ class XsensToComan:
 
     # ------------------------------------------------------------------ mapping
     def map(self, rotations: dict[str, np.ndarray]) -> np.ndarray:
-        """Xsens segment rotations (name -> (N, 3, 3), world frame) -> (N, 23) joint angles (rad)."""
+        """Xsens segment rotations (name -> (N, 3, 3), world frame) -> (N, 23) joint angles (rad).
+
+        The exact map: an angle may lie outside COMAN's limits (see ``map_within_limits``).
+        """
+        return self.map_within_limits(rotations)[0]
+
+    def map_within_limits(self, rotations: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(exact angles, angles within the position limits), both (N, 23) in ``joint_names`` order.
+
+        Within limits, a waist or ankle angle is clamped; a limb whose exact
+        angles leave the limits is refitted (``fit_limb``): the angles inside
+        the limits whose proximal and distal segment directions are closest to
+        the human's, which is much closer than clamping each angle on its own.
+        """
         missing = [s for s in self.segments if s not in rotations]
         if missing:
             raise KeyError(f"Xsens segments missing: {missing}")
         n = len(next(iter(rotations.values())))
-        out = np.zeros((n, len(self.joint_names)))
+        exact = np.zeros((n, len(self.joint_names)))
+        fitted = np.zeros_like(exact)
         for chain in self.chains:
-            angles = self._chain_angles(chain, rotations)
-            for k, joint in enumerate(chain.joints):
-                out[:, self.joint_names.index(joint.name)] = angles[:, k]
-        out = self.sign * out + self.offset
-        return rot.wrap_into(out, self.lower, self.upper)
+            columns = [self.joint_names.index(j.name) for j in chain.joints]
+            sign, offset = self.sign[columns], self.offset[columns]
+            angles, targets = self._chain_angles(chain, rotations)
+            q = rot.wrap_into(sign * angles + offset, chain.lower, chain.upper)
+            inside = np.clip(q, chain.lower, chain.upper)
+            if chain.kind == "limb":
+                outside = np.flatnonzero(np.any(q != inside, axis=1))
+                if len(outside):
+                    # fit in the decomposition's own angles, whose limits follow from sign and offset
+                    raw_lo = np.minimum((chain.lower - offset) * sign, (chain.upper - offset) * sign)
+                    raw_hi = np.maximum((chain.lower - offset) * sign, (chain.upper - offset) * sign)
+                    start = np.clip((inside[outside] - offset) * sign, raw_lo, raw_hi)
+                    best = fit_limb(chain, start, targets[0][outside], targets[1][outside], raw_lo, raw_hi,
+                                    self.params)
+                    inside[outside] = sign * best + offset
+            exact[:, columns] = q
+            fitted[:, columns] = inside
+        return exact, fitted
 
     def _relative(self, rotations, parent: str, child: str) -> np.ndarray:
         """COMAN rotation of ``child``'s link in ``parent``'s link frame: A_p^T R_p^T R_c A_c."""
@@ -161,15 +188,19 @@ class XsensToComan:
         axes = [j.axis for j in chain.joints]
         if chain.kind == "rotation3":
             first, second = rot.decompose3(relative, *axes)
-            return rot.pick_branch(first, second, chain.lower, chain.upper)
+            return rot.pick_branch(first, second, chain.lower, chain.upper), None
         if chain.kind == "rotation2":
             third = np.cross(axes[0], axes[1])     # a virtual twist axis, dropped
             first, second = rot.decompose3(relative, axes[0], axes[1], third)
-            return rot.pick_branch(first[:, :2], second[:, :2], chain.lower, chain.upper)
+            return rot.pick_branch(first[:, :2], second[:, :2], chain.lower, chain.upper), None
         return self._limb_angles(chain, relative, rotations)
 
-    def _limb_angles(self, chain: Chain, proximal_rot: np.ndarray, rotations) -> np.ndarray:
-        """3-DOF proximal joint + hinge; see the `limb` kind in models/xsens_to_coman.yaml."""
+    def _limb_angles(self, chain: Chain, proximal_rot: np.ndarray, rotations):
+        """3-DOF proximal joint + hinge; see the `limb` kind in models/xsens_to_coman.yaml.
+
+        Returns the (N, 4) angles and the human's proximal and distal segment
+        directions in the chain's parent frame (the targets of ``fit_limb``).
+        """
         n1, n2, n3, hinge = (j.axis for j in chain.joints)
         lower, upper = chain.lower, chain.upper
         first, second = rot.decompose3(proximal_rot, n1, n2, n3)
@@ -197,7 +228,48 @@ class XsensToComan:
         # hinge angle in the plane the final twist defines (exact when weight = 1)
         in_plane = np.einsum("nji,nj->ni", rot.axis_angle(n3, twist), k)
         hinge_angle = rot._signed_angle(hinge, np.broadcast_to(BONE, k.shape), in_plane)
-        return np.stack([sag, lat, twist, hinge_angle], axis=1)
+        angles = np.stack([sag, lat, twist, hinge_angle], axis=1)
+        return angles, (proximal_rot @ BONE, distal_dir)
+
+
+def limb_directions(chain: Chain, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """COMAN's proximal and distal bone directions (parent frame) for (N, 4) limb angles."""
+    n1, n2, n3, hinge = (j.axis for j in chain.joints)
+    proximal = rot.axis_angle(n1, angles[:, 0]) @ rot.axis_angle(n2, angles[:, 1]) @ rot.axis_angle(n3, angles[:, 2])
+    distal = proximal @ rot.axis_angle(hinge, angles[:, 3])
+    return proximal @ BONE, distal @ BONE
+
+
+def fit_limb(chain: Chain, start: np.ndarray, proximal_dir: np.ndarray, distal_dir: np.ndarray,
+             lower: np.ndarray, upper: np.ndarray, params: dict) -> np.ndarray:
+    """Limb angles within [lower, upper] whose segment directions best match the human's.
+
+    Minimises w_p |d_p(q) - h_p|^2 + w_d |d_d(q) - h_d|^2 by projected, damped
+    Gauss-Newton from ``start`` (vectorised over frames; finite-difference
+    Jacobian).  A variable on a bound that the step pushes outward is frozen.
+    """
+    w_prox, w_dist = (float(w) for w in params["limb_fit_weights"])
+    q = np.clip(start, lower, upper)
+    eps, damping = 1e-6, 1e-4
+
+    def residual(angles):
+        p, d = limb_directions(chain, angles)
+        return np.concatenate([w_prox * (p - proximal_dir), w_dist * (d - distal_dir)], axis=1)
+
+    for _ in range(int(params["limb_fit_iterations"])):
+        r = residual(q)
+        jac = np.stack([(residual(q + eps * np.eye(4)[k]) - r) / eps for k in range(4)], axis=2)
+        free = np.ones_like(q, dtype=bool)
+        for _pass in range(2):
+            jf = jac * free[:, None, :]
+            normal = np.einsum("nri,nrj->nij", jf, jf) + damping * np.eye(4)
+            step = -np.linalg.solve(normal, np.einsum("nri,nr->ni", jf, r)[..., None])[..., 0]
+            pushing_out = ((q <= lower + 1e-12) & (step < 0)) | ((q >= upper - 1e-12) & (step > 0))
+            if not np.any(pushing_out & free):
+                break
+            free &= ~pushing_out
+        q = np.clip(q + step * free, lower, upper)
+    return q
 
 
 # ---------------------------------------------------------------------- reading
