@@ -242,3 +242,24 @@ def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
                                             [0.3, 0.6, 0.1], [0.3, -0.6, 0.1]]))
     assert [SURFACES[f] for f in faces] == ["obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left",
                                             "obstacle_right"]
+
+
+def test_squat_trajectory_is_tracked_and_passes(tmp_path, robot):
+    q = robot.home_q(x=-0.3)
+    paths = handmade.write_plan(tmp_path / "plan", handmade.squat_table(robot, duration_s=2.0, knee_max=1.1),
+                                handmade.stage_contacts_table(robot, q, {"LFoot": "floor", "RFoot": "floor"}))
+    plan = load_plan(*paths, robot.joint_names)
+    config = load_config(None, ())
+    from stages.validate import validate_plan
+    validation, log, series, _ = validate_plan(plan, config["validate"], config["model"], (0.8, 1.2, 0.25))
+    assert validation["verdict"] == "pass", validation["failed"]
+    # the pelvis goes down by about 5 cm and back; the simulated one follows within a few millimetres
+    knee = robot.joint_names.index("LKneeSag")
+    assert log.joints[:, knee].max() == pytest.approx(1.1, abs=0.05)
+    planned_drop = plan.base[:, 2].max() - plan.base[:, 2].min()
+    assert planned_drop > 0.04
+    assert log.base_pos[:, 2].max() - log.base_pos[:, 2].min() == pytest.approx(planned_drop, abs=0.005)
+    assert _value(validation, "no_fall_base_position") < 0.02        # the servos lag the motion a little
+    assert _value(validation, "tracking_error") < 0.01
+    assert _value(validation, "support_slip") < 0.002
+    assert series["torque_ratio"].max() < 0.8          # knees work harder, far from the 50 Nm limit

@@ -131,3 +131,15 @@ def test_tracking_error_mean_over_samples_and_links():
 def test_saturation_fraction_per_joint():
     torque = np.array([[50.0, 10.0], [-50.0, 49.0], [20.0, 49.99], [0.0, -50.0]])
     np.testing.assert_allclose(C.saturation_fraction(torque, np.array([50.0, 50.0]), 0.999), [0.5, 0.5])
+
+
+def test_slip_keeps_reference_through_chatter_but_not_through_a_regrasp():
+    frames = np.zeros((8, 3))
+    frames[:, 0] = [0.0, 0.002, 0.004, 0.006, 0.10, 0.10, 0.103, 0.104]
+    force = np.zeros((8, len(SURFACES)))
+    force[[0, 2, 3], FLOOR] = 50.0   # touching, one-sample break at 1 (chatter)
+    force[[6, 7], FLOOR] = 50.0      # lifted for 2 samples at 4-5, placed again 10 cm further on
+    assert C.touching_runs(force.sum(axis=1) > 1.0, 1) == [(0, 4), (6, 8)]
+    assert C.phase_slip(frames, force, 1.0, max_gap=1) == pytest.approx(0.006)
+    assert C.phase_slip(frames, force, 1.0, max_gap=0) == pytest.approx(0.002)  # every run afresh
+    assert C.phase_slip(frames, force, 1.0, max_gap=3) == pytest.approx(0.104)  # one run: the regrasp is slip

@@ -136,26 +136,40 @@ def contact_phases(active: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2]))
 
 
-def phase_slip(frame_pos: np.ndarray, surface_force: np.ndarray, touch_n: float) -> float:
+def touching_runs(touching: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
+    """[start, end) runs of touching samples; runs separated by at most ``max_gap`` samples are one run
+    (a contact that chatters keeps its reference, one lifted and placed again gets a new one)."""
+    runs = []
+    for start, end in contact_phases(touching):
+        if runs and start - runs[-1][1] <= max_gap:
+            runs[-1] = (runs[-1][0], end)
+        else:
+            runs.append((start, end))
+    return runs
+
+
+def phase_slip(frame_pos: np.ndarray, surface_force: np.ndarray, touch_n: float, max_gap: int = 0) -> float:
     """Tangential slide (m) of one contact frame over one contact phase.
 
     ``frame_pos`` (n, 3) and ``surface_force`` (n, F) cover the phase. The reference is the frame's
     position at the first sample where it pushes with more than ``touch_n``; the slide is measured
     in the plane of the surface it pushed on most there, over the samples where it still pushes
-    (sinking into the soft contact or lifting off is no slip).
+    (sinking into the soft contact or lifting off is no slip). A break in touching longer than
+    ``max_gap`` samples starts a new reference.
     """
     touching = surface_force.sum(axis=1) > touch_n
-    if not touching.any():
-        return 0.0
-    first = int(np.argmax(touching))
-    normal = SURFACE_NORMALS[int(np.argmax(surface_force[first]))]
-    offset = frame_pos[touching] - frame_pos[first]
-    tangential = offset - np.outer(offset @ normal, normal)
-    return float(np.linalg.norm(tangential, axis=1).max())
+    worst = 0.0
+    for start, end in touching_runs(touching, max_gap):
+        normal = SURFACE_NORMALS[int(np.argmax(surface_force[start]))]
+        rows = np.flatnonzero(touching[start:end]) + start
+        offset = frame_pos[rows] - frame_pos[start]
+        tangential = offset - np.outer(offset @ normal, normal)
+        worst = max(worst, float(np.linalg.norm(tangential, axis=1).max()))
+    return worst
 
 
 def support_slip(frame_pos: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray,
-                 touch_n: float) -> np.ndarray:
+                 touch_n: float, max_gap: int = 0) -> np.ndarray:
     """Per link: the largest slip (m) over its planned contact phases.
 
     ``link_force`` (N, L, F): force of each link's touching shape per surface; ``planned_active``
@@ -165,7 +179,7 @@ def support_slip(frame_pos: np.ndarray, link_force: np.ndarray, planned_active: 
     for link in range(planned_active.shape[1]):
         for start, end in contact_phases(planned_active[:, link]):
             worst[link] = max(worst[link], phase_slip(frame_pos[start:end, link], link_force[start:end, link],
-                                                      touch_n))
+                                                      touch_n, max_gap))
     return worst
 
 

@@ -81,7 +81,9 @@ def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
     plan_frames = planned_frames(robot, plan, plan_times)
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
     link_force = log.shape_force[:, [link_shapes[i] for i in range(len(LINKS))], :]
-    slip = C.support_slip(log.frame_pos, link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]))
+    log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
+    slip = C.support_slip(log.frame_pos, link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]),
+                          int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
     saturation = C.saturation_fraction(log.torque, robot.effort_limit, float(params["saturation_ratio"]))
     stages = _stage_details(plan, log, link_shapes, params)
     planned_contacts = [{**c, "stage": s["stage"]} for s in stages for c in s["contacts"]]
