@@ -152,9 +152,11 @@ def build_mujoco_scene(obstacle_size="default", friction=None, kp=None, kd=None,
                        params: dict | None = None) -> MujocoScene:
     """COMAN on the floor in front of an obstacle box (``obstacle_size=None``: no obstacle).
 
-    Unset arguments take the `model:` section of config/defaults.yaml (``params``).
+    Unset arguments take ``params`` (a `model:` config section): by default the robot's own, else
+    the one of config/defaults.yaml.
     """
-    params = params if params is not None else model_params()
+    if params is None:
+        params = robot.params if robot is not None else model_params()
     robot = robot or load_robot(params)
     obstacle_size = params["obstacle_size"] if obstacle_size == "default" else obstacle_size
     friction = params["friction"] if friction is None else friction
