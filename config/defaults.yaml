@@ -101,7 +101,7 @@ validate:
   base_angle_tolerance_deg: 20.0    # no fall: largest rotation between simulated and planned base (deg)
   trunk_shapes: [Waist, DWL, DWS, DWYTorso]  # no fall: shapes of pelvis and torso (COMAN has no head shape)
   trunk_contact_force_n: 0.0        # no fall: largest force a trunk shape may take from floor or obstacle (N)
-  contact_force_min_n: 1.0          # fidelity: a planned contact must push with more than this (N); also "touching" for slip
+  contact_force_min_n: 1.0          # fidelity: a planned contact must push with at least this (N); slip: above it a contact "touches"
   contact_position_tolerance_m: 0.02  # fidelity: planned contact frame within this of its planned point (m)
   unplanned_force_max_n: 5.0        # fidelity: largest force on a shape of no planned contact link (N)
   fidelity_window_s: 0.1            # fidelity: forces and positions averaged over this window at mid-hold (s)

@@ -263,3 +263,16 @@ def test_squat_trajectory_is_tracked_and_passes(tmp_path, robot):
     assert _value(validation, "tracking_error") < 0.01
     assert _value(validation, "support_slip") < 0.002
     assert series["torque_ratio"].max() < 0.8          # knees work harder, far from the 50 Nm limit
+
+
+def test_log_rate_must_divide_the_physics_rate(tmp_path, robot):
+    from mcplan.errors import ConfigError
+    from stages.validate import validate_plan
+
+    plan = load_plan(*handmade.standing_plan(tmp_path, robot, duration_s=0.2), robot.joint_names)
+    config = load_config(None, ())
+    with pytest.raises(ConfigError, match=r"validate.log_rate_hz=300.* 500 Hz"):
+        validate_plan(plan, {**config["validate"], "log_rate_hz": 300.0}, config["model"], (0.8, 1.2, 0.25))
+    with pytest.raises(ConfigError, match=r"trunk_shapes.*\['Head'\]"):
+        validate_plan(plan, {**config["validate"], "trunk_shapes": ["Waist", "Head"]}, config["model"],
+                      (0.8, 1.2, 0.25))

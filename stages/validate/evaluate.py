@@ -47,7 +47,7 @@ def _stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int], params:
         result = C.stage_fidelity(log.shape_force, log.frame_pos, mask, planned, link_shapes)
         contacts = []
         for entry in result["contacts"]:
-            ok = (entry["force_n"] > params["contact_force_min_n"]
+            ok = (entry["force_n"] >= params["contact_force_min_n"]
                   and entry["distance_m"] <= params["contact_position_tolerance_m"])
             contacts.append({"link": LINKS[entry["link"]], "surface": SURFACES[entry["surface"]],
                              "force_n": round(entry["force_n"], 3), "distance_m": round(entry["distance_m"], 5),
@@ -71,58 +71,80 @@ def _final_floor_shapes(plan: Plan, link_shapes: dict[int, int]) -> set[int]:
     return {link_shapes[i] for i in np.flatnonzero(plan.active[-1])}
 
 
-def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
-    """(validation.json content, per-sample series for sim.parquet)."""
-    plan_times = np.minimum(plan.time_s[0] + log.time_s, plan.time_s[-1])
-    plan_pos, plan_quat = plan.base_at(plan_times)
-    base_error, base_angle = C.base_deviation(log.base_pos, log.base_quat, plan_pos, plan_quat)
+def _no_fall(log: SimLog, base_error: np.ndarray, base_angle: np.ndarray, params: dict) -> dict:
     trunk = C.trunk_force(log.shape_force, _trunk_indices(log.shape_names, params["trunk_shapes"]))
-    link_shapes = {i: log.shape_names.index(robot.contact_links[link].shape) for i, link in enumerate(LINKS)}
-    plan_frames = planned_frames(robot, plan, plan_times)
-    track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
-    link_force = log.shape_force[:, [link_shapes[i] for i in range(len(LINKS))], :]
-    log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
-    slip = C.support_slip(log.frame_pos, link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]),
-                          int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
-    saturation = C.saturation_fraction(log.torque, robot.effort_limit, float(params["saturation_ratio"]))
-    stages = _stage_details(plan, log, link_shapes, params)
-    planned_contacts = [{**c, "stage": s["stage"]} for s in stages for c in s["contacts"]]
-    weakest = min(planned_contacts, key=lambda c: c["force_n"], default=None)
-    farthest = max(planned_contacts, key=lambda c: c["distance_m"], default=None)
-    unplanned = [(f, s["stage"], shape) for s in stages for shape, f in s["unplanned"].items()]
-    worst_unplanned = max(unplanned, default=(0.0, None, None))
-    worst_joint = int(np.argmax(saturation))
-    worst_slip = int(np.argmax(slip))
-
-    def where(contact):
-        return None if contact is None else {k: contact[k] for k in ("stage", "link", "surface")}
-
-    results = {
+    return {
         "no_fall_base_position": C.criterion(base_error.max(), params["base_position_tolerance_m"], "<=", "m",
                                              {"time_s": round(float(log.time_s[np.argmax(base_error)]), 4)}),
         "no_fall_base_angle": C.criterion(base_angle.max(), params["base_angle_tolerance_deg"], "<=", "deg",
                                           {"time_s": round(float(log.time_s[np.argmax(base_angle)]), 4)}),
         "no_fall_trunk_contact": C.criterion(trunk.max(), params["trunk_contact_force_n"], "<=", "N"),
+    }
+
+
+def _fidelity(stages: list[dict], params: dict) -> dict:
+    """The weakest and the farthest planned contact, and the strongest unplanned one, over all mid-holds."""
+    planned = [{**c, "stage": s["stage"]} for s in stages for c in s["contacts"]]
+    weakest = min(planned, key=lambda c: c["force_n"], default=None)
+    farthest = max(planned, key=lambda c: c["distance_m"], default=None)
+    unplanned = max(((f, s["stage"], shape) for s in stages for shape, f in s["unplanned"].items()),
+                    default=(0.0, None, None))
+
+    def where(contact):
+        return None if contact is None else {k: contact[k] for k in ("stage", "link", "surface")}
+
+    return {
         "contact_fidelity_force": C.criterion(None if weakest is None else weakest["force_n"],
                                               params["contact_force_min_n"], ">=", "N", where(weakest)),
         "contact_fidelity_position": C.criterion(None if farthest is None else farthest["distance_m"],
                                                  params["contact_position_tolerance_m"], "<=", "m",
                                                  where(farthest)),
-        "unplanned_contact": C.criterion(worst_unplanned[0], params["unplanned_force_max_n"], "<=", "N",
-                                         None if worst_unplanned[1] is None else
-                                         {"stage": worst_unplanned[1], "shape": worst_unplanned[2]}),
-        "final_floor_contact": C.criterion(
-            C.final_floor_force(log.shape_force, log.final_hold, _final_floor_shapes(plan, link_shapes)),
-            params["final_floor_force_max_n"], "<=", "N"),
+        "unplanned_contact": C.criterion(unplanned[0], params["unplanned_force_max_n"], "<=", "N",
+                                         None if unplanned[1] is None else
+                                         {"stage": unplanned[1], "shape": unplanned[2]}),
+    }
+
+
+def _final_state(plan: Plan, log: SimLog, link_shapes: dict[int, int], params: dict) -> dict:
+    floor = C.final_floor_force(log.shape_force, log.final_hold, _final_floor_shapes(plan, link_shapes))
+    return {
+        "final_floor_contact": C.criterion(floor, params["final_floor_force_max_n"], "<=", "N"),
         "final_base_drift": C.criterion(C.base_drift(log.base_pos, log.final_hold), params["final_base_drift_m"],
                                         "<=", "m"),
+    }
+
+
+def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan_times: np.ndarray,
+               plan_frames: np.ndarray, params: dict) -> dict:
+    """Penetration, slip, tracking and servo saturation over the whole run."""
+    link_force = log.shape_force[:, [link_shapes[i] for i in range(len(LINKS))], :]
+    log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
+    slip = C.support_slip(log.frame_pos, link_force, plan.active_at(plan_times),
+                          float(params["contact_force_min_n"]), int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
+    track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
+    saturation = C.saturation_fraction(log.torque, robot.effort_limit, float(params["saturation_ratio"]))
+    return {
         "max_penetration": C.criterion(log.penetration.max(), params["max_penetration_m"], "<=", "m"),
-        "support_slip": C.criterion(slip.max(), params["support_slip_m"], "<=", "m", {"link": LINKS[worst_slip]}),
+        "support_slip": C.criterion(slip.max(), params["support_slip_m"], "<=", "m",
+                                    {"link": LINKS[int(np.argmax(slip))]}),
         "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
                                       {link: round(float(e), 5) for link, e in zip(LINKS, track_per_link)}),
         "servo_saturation": C.criterion(saturation.max(), params["saturation_fraction_max"], "<=", "fraction",
-                                        {"joint": robot.joint_names[worst_joint]}),
+                                        {"joint": robot.joint_names[int(np.argmax(saturation))]}),
     }
+
+
+def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
+    """(validation.json content, per-sample series for sim.parquet)."""
+    plan_times = np.minimum(plan.time_s[0] + log.time_s, plan.time_s[-1])  # the final hold keeps the last pose
+    plan_pos, plan_quat = plan.base_at(plan_times)
+    base_error, base_angle = C.base_deviation(log.base_pos, log.base_quat, plan_pos, plan_quat)
+    link_shapes = {i: log.shape_names.index(robot.contact_links[link].shape) for i, link in enumerate(LINKS)}
+    plan_frames = planned_frames(robot, plan, plan_times)
+    stages = _stage_details(plan, log, link_shapes, params)
+    results = {**_no_fall(log, base_error, base_angle, params), **_fidelity(stages, params),
+               **_final_state(plan, log, link_shapes, params),
+               **_execution(plan, log, robot, link_shapes, plan_times, plan_frames, params)}
     assert tuple(results) == CRITERIA
     outcome, failed = C.verdict(results)
     validation = {"verdict": outcome, "failed": failed, "criteria": results, "stages": stages,

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from mcplan.errors import ConfigError
+from models.mujoco_scene import FREE_JOINT
 from schemas import LINKS
 from schemas.transitions import SURFACES
 from stages.validate.plan import Plan
@@ -184,7 +185,7 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     site_ids = [model.site(robot.contact_links[link].frame).id for link in LINKS]
     qpos_of = [scene.qpos_index[name] for name in plan.joint_names]
     dof_of = [scene.dof_index[name] for name in plan.joint_names]
-    free_adr = model.joint("root").qposadr[0]
+    free_adr = model.joint(FREE_JOINT).qposadr[0]
     bodies = [model.body(i).name for i in range(1, model.nbody)]
 
     n_log = total // per_log + 1
