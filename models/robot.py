@@ -294,7 +294,13 @@ def _read_contacts(path: Path, model: pin.Model, shape_names: set[str]):
         raise ConfigError("contact description not found", file=path) from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"invalid YAML: {exc}", file=path) from None
+    try:
+        return _contact_description(spec, path, model, shape_names)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"malformed contact description ({type(exc).__name__}: {exc})", file=path) from None
 
+
+def _contact_description(spec: dict, path: Path, model: pin.Model, shape_names: set[str]):
     chains = {name: list(order) for name, order in spec["chains"].items()}
     links = {}
     for name, entry in spec["contact_links"].items():

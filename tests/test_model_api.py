@@ -69,3 +69,10 @@ def test_velocities_map_between_engines():
             mujoco.mj_objectVelocity(scene.model, scene.data, mujoco.mjtObj.mjOBJ_SITE,
                                      scene.model.site(c.frame).id, vel, 0)
             assert vel[3:] == pytest.approx(expected, abs=1e-9)
+
+
+def test_contact_file_missing_a_section_is_a_config_error(tmp_path):
+    bad = tmp_path / "contacts.yaml"
+    bad.write_text(CONTACTS_PATH.read_text().replace("symmetric_pairs:", "symmetric_pair:"))
+    with pytest.raises(ConfigError, match="malformed contact description"):
+        load_robot(contacts_path=bad)
