@@ -22,10 +22,12 @@ Time comes from Frame / Export Frame Rate (the Time column is rounded).
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from mcplan.errors import InputError
 
@@ -33,7 +35,6 @@ UNITS_TO_M = {"meters": 1.0, "millimeters": 1e-3, "centimeters": 1e-2}
 HEADER_LABELS = ("Type", "Name", "ID", "Parent")
 MARKER_TYPES = ("Marker", "Rigid Body Marker", "Bone Marker")
 BODY_TYPES = ("Rigid Body", "Bone")
-LENGTH_QUANTITIES = ("Position", "Mean Marker Error", "Error Per Marker")
 
 
 @dataclass
@@ -118,9 +119,7 @@ class _Csv:
         data_lines = lines[frame_row + 1:]
         while data_lines and not data_lines[-1].strip():
             data_lines.pop()
-        first_data_line = frame_row + 2
-        cells = self._data(data_lines, width, first_data_line)
-        return self._assemble(metadata, columns, cells, frame_cells, n_lead, first_data_line)
+        return self._assemble(metadata, columns, data_lines, frame_cells, n_lead, frame_row + 2)
 
     # -- text and metadata -----------------------------------------------------
     def _text(self) -> str:
@@ -204,44 +203,59 @@ class _Csv:
         return columns
 
     # -- data ------------------------------------------------------------------
-    def _data(self, data_lines: list[str], width: int, first_line: int) -> np.ndarray:
-        """All data cells as a string array (n, width); every row must have exactly ``width`` cells."""
-        rows = []
+    def _data(self, data_lines: list[str], width: int, n_lead: int, first_line: int, names: list[str]):
+        """The data rows as floats (n, width), blank -> NaN, plus the TimeCode strings when present.
+
+        Every row must have exactly ``width`` cells.  pandas' C parser reads the
+        numbers; only when it fails (or the text holds a literal NaN / inf) are the
+        rows walked in Python, to name the offending line and column.
+        """
         for offset, line in enumerate(data_lines):
-            cells = line.split(",")
-            if len(cells) != width:
-                self.fail(f"row has {len(cells)} cells, the header has {width} (truncated or malformed row)",
+            if line.count(",") != width - 1:
+                self.fail(f"row has {line.count(',') + 1} cells, the header has {width} (truncated or malformed row)",
                           line=first_line + offset)
-            rows.append(cells)
-        if not rows:
-            return np.empty((0, width), dtype="<U1")
-        return np.array(rows, dtype=str)
+        if not data_lines:
+            return np.empty((0, width)), ([] if n_lead == 3 else None)
+        text = "\n".join(data_lines)
+        values = None
+        lowered = text.lower()
+        if "nan" not in lowered and "inf" not in lowered:  # a literal NaN / inf is an error, a blank is missing
+            dtypes = {j: np.float64 for j in range(width)}
+            if n_lead == 3:
+                dtypes[2] = str
+            try:
+                frame = pd.read_csv(io.StringIO(text), header=None, names=list(range(width)), dtype=dtypes,
+                                    keep_default_na=False, na_values=[""], engine="c")
+                timecode = frame[2].str.strip().tolist() if n_lead == 3 else None
+                if n_lead == 3:
+                    frame[2] = np.nan
+                values = frame.to_numpy(dtype=np.float64)
+            except (ValueError, pd.errors.ParserError):
+                values = None
+        if values is None:
+            self._locate_bad_cell(data_lines, n_lead, first_line, names)
+            self.fail("unreadable data rows", line=first_line)
+        return values, timecode
 
-    def _numbers(self, cells: np.ndarray, columns: list[int], first_line: int, names) -> np.ndarray:
-        """Cells of the given columns as float, blank -> NaN; anything else unreadable is an error."""
-        block = np.char.strip(cells[:, columns]) if cells.size else cells[:, columns]
-        blank = block == ""
-        filled = np.where(blank, "nan", block)
-        try:
-            values = filled.astype(np.float64)
-        except ValueError:
-            values = None
-        if values is None or not np.all(np.isfinite(values[~blank])):
-            for (r, c) in zip(*np.nonzero(~blank)):
+    def _locate_bad_cell(self, data_lines, n_lead, first_line, names) -> None:
+        for offset, line in enumerate(data_lines):
+            for j, cell in enumerate(line.split(",")):
+                cell = cell.strip()
+                if not cell or (n_lead == 3 and j == 2):
+                    continue
                 try:
-                    ok = np.isfinite(float(block[r, c]))
+                    finite = np.isfinite(float(cell))
                 except ValueError:
-                    ok = False
-                if not ok:
-                    kind = "non-finite" if _is_float(block[r, c]) else "non-numeric"
-                    self.fail(f"{kind} value '{block[r, c][:20]}' in column {names[c]}", line=first_line + r)
-        return values
+                    self.fail(f"non-numeric value '{cell[:20]}' in column {names[j]}", line=first_line + offset)
+                if not finite:
+                    self.fail(f"non-finite value '{cell[:20]}' in column {names[j]}", line=first_line + offset)
 
-    def _assemble(self, metadata, columns, cells, frame_cells, n_lead, first_line) -> MotiveTake:
+    def _assemble(self, metadata, columns, data_lines, frame_cells, n_lead, first_line) -> MotiveTake:
         rate = self._rate(metadata)
         unit, scale = self._unit(metadata)
-        lead = self._numbers(cells, [0, 1], first_line, ["Frame", "Time"])
-        frame = lead[:, 0]
+        names = ["Frame", "Time", "TimeCode"][:n_lead] + ["/".join(k for k in key if k) for key in columns]
+        values, timecode = self._data(data_lines, n_lead + len(columns), n_lead, first_line, names)
+        frame = values[:, 0]
         if np.any(np.isnan(frame)):
             self.fail("blank Frame number", line=first_line + int(np.flatnonzero(np.isnan(frame))[0]))
         if np.any(frame != np.round(frame)):
@@ -251,14 +265,11 @@ class _Csv:
             r = int(np.flatnonzero(steps <= 0)[0]) + 1
             self.fail(f"inconsistent frame numbering: frame {int(frame[r])} follows {int(frame[r - 1])}",
                       line=first_line + r, frame=int(frame[r]))
-        timecode = [str(c).strip() for c in cells[:, 2]] if n_lead == 3 else None
-        names = ["/".join(k for k in key if k) for key in columns]
-        data = self._numbers(cells, list(range(n_lead, n_lead + len(columns))), first_line, names) \
-            if columns else np.empty((len(frame), 0))
+        data = values[:, n_lead:]
         markers, bodies, ignored = self._group(columns, data, scale, first_line)
         return MotiveTake(path=self.path, metadata=metadata, format_version=metadata.get("Format Version", ""),
                           frame_rate=rate, length_unit=unit, frame=frame.astype(np.int64),
-                          time_column_s=lead[:, 1], timecode=timecode, markers=markers, rigid_bodies=bodies,
+                          time_column_s=values[:, 1], timecode=timecode, markers=markers, rigid_bodies=bodies,
                           ignored_columns=ignored)
 
     def _rate(self, metadata) -> float:
@@ -321,14 +332,6 @@ def _take(data: np.ndarray, cols: dict, quantity: str, axes) -> np.ndarray | Non
     if not all((quantity, a) in cols for a in axes):
         return None
     return data[:, [cols[(quantity, a)] for a in axes]]
-
-
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
-        return True
-    except ValueError:
-        return False
 
 
 def read_motive_csv(path) -> MotiveTake:

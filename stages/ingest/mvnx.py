@@ -135,7 +135,8 @@ class _Reader:
     def read(self) -> MvnxRecording:
         parser = ET.XMLPullParser(events=("start", "end"))
         try:
-            with open(self.path, "rb") as fh:
+            with open(self.path, "rb") as fh, warnings.catch_warnings():
+                warnings.simplefilter("error", DeprecationWarning)  # np.fromstring stopping at a bad token
                 for raw_line in fh:
                     self.line += 1
                     parser.feed(raw_line)
@@ -304,21 +305,30 @@ class _Reader:
         if want is not None and row.size != want:
             self.fail(f"wrong value count in <{name}>{where}: {row.size} values, expected {want}",
                       line=self.frame_line_start, frame=frame_no)
-        if not np.all(np.isfinite(row)):
-            bad = int(np.flatnonzero(~np.isfinite(row))[0])
-            self.fail(f"non-finite value '{row[bad]}' in <{name}> (value {bad + 1}){where}",
-                      line=self.frame_line_start, frame=frame_no)
+        if frame_no is None and not np.all(np.isfinite(row)):  # normal frames are checked in bulk at the end
+            self._non_finite(name, row, where, frame_no)
         return row
+
+    def _non_finite(self, name, row, where, frame_no, line=None):
+        bad = int(np.flatnonzero(~np.isfinite(row))[0])
+        self.fail(f"non-finite value '{row[bad]}' in <{name}> (value {bad + 1}){where}",
+                  line=self.frame_line_start if line is None else line, frame=frame_no)
+
+    def _check_finite(self, streams: dict[str, np.ndarray]) -> None:
+        """NaN / inf anywhere: name the first frame that has one."""
+        for name, values in streams.items():
+            bad_rows = np.flatnonzero(~np.all(np.isfinite(values), axis=1))
+            if len(bad_rows):
+                r = int(bad_rows[0])
+                self._non_finite(name, values[r], "", int(self.index[r]), line=int(self.lines[r]))
 
     def _numbers(self, text: str, name: str) -> np.ndarray:
         """Whitespace-separated numbers; numpy parses the whole string in C."""
         if not text.strip():
             return np.empty(0)  # np.fromstring would return [-1.] for blank text
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("error", DeprecationWarning)  # older numpy only warns at a bad token
-                return np.fromstring(text, sep=" ")
-        except (ValueError, DeprecationWarning):
+            return np.fromstring(text, sep=" ")
+        except (ValueError, DeprecationWarning):  # numpy < 2.3 warns (turned into an error in read())
             pass
         for position, token in enumerate(text.split()):  # slow path, only to name the bad value
             try:
@@ -342,6 +352,8 @@ class _Reader:
             self.fail(f"<subject> frameRate must be positive, got {rate_text}")
         if self.expected is None:
             self._check_header()
+        streams = {name: blocks.array() for name, blocks in self.blocks.items()}
+        self._check_finite(streams)
         return MvnxRecording(
             path=self.path, mvnx_version=self.header["mvnx_version"], mvn_version=self.header["mvn_version"],
             frame_rate=frame_rate, configuration=self.subject_attrib.get("configuration", ""),
@@ -349,7 +361,7 @@ class _Reader:
             sensors=self.header["sensors"], joints=self.header["joints"], ergo_joints=self.header["ergo_joints"],
             foot_contacts=self.header["foot_contacts"],
             frame_index=np.asarray(self.index, dtype=np.int64), frame_line=np.asarray(self.lines, dtype=np.int64),
-            streams={name: blocks.array() for name, blocks in self.blocks.items()},
+            streams=streams,
             calibration_frames=self.calibration, ignored_elements=sorted(self.ignored))
 
 
