@@ -52,9 +52,16 @@ def test_digest_ignores_key_order_but_not_values():
 
 
 def test_defaults_file_is_documented():
-    """Every parameter line in defaults.yaml carries a comment with its unit and meaning."""
+    """Every parameter of a section carries a comment (inline, or on the lines just above it).
+
+    Deeper lines (rows of a table parameter) are covered by their parameter's comment.
+    """
+    previous = ""
     for number, line in enumerate(DEFAULTS_PATH.read_text().splitlines(), 1):
         stripped = line.strip()
-        if not stripped or stripped.startswith("#") or stripped.endswith(":") or stripped.endswith("{}"):
-            continue
-        assert "#" in line, f"defaults.yaml:{number} has no comment: {line!r}"
+        indent = len(line) - len(line.lstrip())
+        is_parameter = indent == 2 and not stripped.startswith("#") and not stripped.endswith(":")
+        if is_parameter:
+            assert "#" in line or previous.startswith("#"), f"defaults.yaml:{number} has no comment: {line!r}"
+        if stripped:
+            previous = stripped
