@@ -133,18 +133,22 @@ def test_self_collision_pairs_cover_the_thesis_set(robot):
     assert not pairs & excluded
 
 
+CLEARANCE = 15 * MM  # checked pairs start further apart than the planner's safety distance (10 mm)
+
+
 def test_checked_pairs_are_clear_at_zero_and_home(robot):
     for q in (robot.q_from_joints((0, 0, 1)), robot.home_q()):
         distances = robot.pair_distances(robot.forward(q))
         closest = min(distances, key=lambda d: d.distance)
-        assert closest.distance > 5 * MM, closest
+        assert closest.distance > CLEARANCE, closest
 
 
-def test_excluded_pairs_really_overlap_at_zero(robot):
+def test_excluded_pairs_are_too_close_at_zero(robot):
     data = robot.forward(robot.q_from_joints((0, 0, 1)))
     pairs = [tuple(e["pair"]) for e in robot.excluded_pairs]
     for entry, d in zip(robot.excluded_pairs, robot.pair_distances(data, pairs)):
-        assert d.distance == pytest.approx(-entry["overlap_mm"] * MM, abs=2 * MM), entry
+        assert d.distance == pytest.approx(entry["distance_at_zero_mm"] * MM, abs=2 * MM), entry
+        assert d.distance < CLEARANCE
 
 
 def test_fcl_nearest_points_are_consistent(robot):

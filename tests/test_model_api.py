@@ -16,7 +16,7 @@ def test_model_command_prints_both_engines(capsys):
     out = capsys.readouterr().out
     assert "nq 30, nv 29, 23 joints, mass 28.893 kg" in out
     assert out.count("mass 28.893 kg") == 2
-    assert "self-collision pairs checked: 40" in out
+    assert "self-collision pairs checked: 39" in out
     assert "l_knee" in out and "standing 0.2 s" in out
 
 

@@ -34,7 +34,8 @@ symmetric_pairs:
 
 # Shape pairs checked for self-collision (FCL velocity dampers in the
 # planner; the same body pairs are the only self-contacts MuJoCo computes).
-# Every pair is clear at the zero posture and at the home posture.
+# Every pair is at least 15 mm apart at the zero posture and at the home
+# posture, more than the planner's self-collision safety distance.
 self_collision_pairs:
   # left against right (the thesis' set)
   - [LElb, RElb]
@@ -43,7 +44,6 @@ self_collision_pairs:
   - [LFoot, RFoot]
   - [LLowLeg, RLowLeg]
   - [LThighLowLeg, RThighLowLeg]
-  - [LThighUpLeg, RThighUpLeg]
   - [LElb, RForearm]
   - [RElb, LForearm]
   - [LFootmot, RFootmot]
@@ -83,20 +83,22 @@ self_collision_pairs:
   - [RLowLeg, DWYTorso]
 
 # Every pair not listed above is unchecked: pairs inside one chain or inside
-# the trunk move (nearly) rigidly together, and the pairs below overlap at the
-# zero posture by construction of the capsule fits (overlap in mm at q = 0,
-# measured with FCL; tests/test_model.py asserts they really overlap), so a
-# damper on them could never be satisfied.
+# the trunk move (nearly) rigidly together, and the pairs below are closer
+# than the safety distance at the zero posture by construction of the capsule
+# fits (signed distance at q = 0 in mm, negative = overlap, measured with FCL;
+# tests/test_model.py asserts these numbers), so a damper on them could never
+# be satisfied.
 excluded_pairs:
-  - {pair: [Waist, LHipMot], overlap_mm: 53, why: "hip motor capsule sits inside the pelvis capsule"}
-  - {pair: [Waist, RHipMot], overlap_mm: 53, why: "hip motor capsule sits inside the pelvis capsule"}
-  - {pair: [Waist, LThighUpLeg], overlap_mm: 65, why: "upper thigh capsule reaches into the pelvis capsule"}
-  - {pair: [Waist, RThighUpLeg], overlap_mm: 65, why: "upper thigh capsule reaches into the pelvis capsule"}
-  - {pair: [DWYTorso, LShp], overlap_mm: 75, why: "shoulder pitch capsule is inside the chest capsule"}
-  - {pair: [DWYTorso, RShp], overlap_mm: 75, why: "shoulder pitch capsule is inside the chest capsule"}
-  - {pair: [DWYTorso, LShr], overlap_mm: 25, why: "shoulder roll capsule overlaps the chest capsule"}
-  - {pair: [DWYTorso, RShr], overlap_mm: 25, why: "shoulder roll capsule overlaps the chest capsule"}
-  - {pair: [DWYTorso, LShy], overlap_mm: 22, why: "upper arm capsule overlaps the chest capsule with the arm down"}
-  - {pair: [DWYTorso, RShy], overlap_mm: 24, why: "upper arm capsule overlaps the chest capsule with the arm down"}
-  - {pair: [LThighUpLeg, LForearm], overlap_mm: 22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
-  - {pair: [RThighUpLeg, RForearm], overlap_mm: 22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
+  - {pair: [Waist, LHipMot], distance_at_zero_mm: -53, why: "hip motor capsule sits inside the pelvis capsule"}
+  - {pair: [Waist, RHipMot], distance_at_zero_mm: -53, why: "hip motor capsule sits inside the pelvis capsule"}
+  - {pair: [Waist, LThighUpLeg], distance_at_zero_mm: -65, why: "upper thigh capsule reaches into the pelvis capsule"}
+  - {pair: [Waist, RThighUpLeg], distance_at_zero_mm: -65, why: "upper thigh capsule reaches into the pelvis capsule"}
+  - {pair: [DWYTorso, LShp], distance_at_zero_mm: -75, why: "shoulder pitch capsule is inside the chest capsule"}
+  - {pair: [DWYTorso, RShp], distance_at_zero_mm: -75, why: "shoulder pitch capsule is inside the chest capsule"}
+  - {pair: [DWYTorso, LShr], distance_at_zero_mm: -25, why: "shoulder roll capsule overlaps the chest capsule"}
+  - {pair: [DWYTorso, RShr], distance_at_zero_mm: -25, why: "shoulder roll capsule overlaps the chest capsule"}
+  - {pair: [DWYTorso, LShy], distance_at_zero_mm: -22, why: "upper arm capsule overlaps the chest capsule with the arm down"}
+  - {pair: [DWYTorso, RShy], distance_at_zero_mm: -24, why: "upper arm capsule overlaps the chest capsule with the arm down"}
+  - {pair: [LThighUpLeg, LForearm], distance_at_zero_mm: -22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
+  - {pair: [RThighUpLeg, RForearm], distance_at_zero_mm: -22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
+  - {pair: [LThighUpLeg, RThighUpLeg], distance_at_zero_mm: 10, why: "the hip links' capsules nearly touch between the legs; the lower-thigh pair guards the legs crossing"}
