@@ -1,0 +1,105 @@
+"""Quadratic programs of IK size behind one interface.
+
+    minimise   1/2 x' H x + f' x
+    subject to lb <= x <= ub,  G x <= h,  A x = b
+
+`ClarabelQP` calls Clarabel directly (the reference interior-point solver);
+`DaqpQP` calls DAQP (a dual active-set solver, about ten times faster at this
+size).  Both return a `QPResult`; tests check that they agree to 1e-6.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import clarabel
+import daqp
+import numpy as np
+from scipy import sparse
+
+INFINITY = 1e20  # bounds beyond this are treated as absent
+
+
+@dataclass
+class QPResult:
+    x: np.ndarray | None
+    ok: bool
+    status: str
+
+
+class DaqpQP:
+    name = "daqp"
+
+    def __init__(self, primal_tol: float = 1e-9, iter_limit: int = 2000):
+        self.primal_tol = primal_tol
+        self.iter_limit = iter_limit
+
+    def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None) -> QPResult:
+        n = H.shape[0]
+        rows = [np.zeros((0, n))]
+        upper, lower, sense = [np.minimum(ub, INFINITY)], [np.maximum(lb, -INFINITY)], [np.zeros(n, np.int32)]
+        if G is not None and len(G):
+            rows.append(G)
+            upper.append(h)
+            lower.append(np.full(len(h), -INFINITY))
+            sense.append(np.zeros(len(h), np.int32))
+        if A is not None and len(A):
+            rows.append(A)
+            upper.append(b)
+            lower.append(b)
+            sense.append(np.full(len(b), 5, np.int32))  # 5: equality
+        x, _, exitflag, _ = daqp.solve(
+            np.ascontiguousarray(H, float), np.ascontiguousarray(f, float),
+            np.ascontiguousarray(np.vstack(rows), float),
+            np.ascontiguousarray(np.concatenate(upper), float),
+            np.ascontiguousarray(np.concatenate(lower), float),
+            np.ascontiguousarray(np.concatenate(sense), np.int32),
+            primal_tol=self.primal_tol, iter_limit=self.iter_limit)
+        ok = exitflag in (1, 2)  # 1 optimal, 2 soft-optimal
+        return QPResult(np.asarray(x) if ok else None, ok, f"daqp exitflag {exitflag}")
+
+
+class ClarabelQP:
+    name = "clarabel"
+
+    def __init__(self, tol: float = 1e-10, max_iter: int = 200):
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
+        settings.max_iter = max_iter
+        self.settings = settings
+
+    def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None) -> QPResult:
+        n = H.shape[0]
+        eye = np.eye(n)
+        finite_up, finite_low = ub < INFINITY, lb > -INFINITY
+        blocks, rhs, cones = [], [], []
+        if A is not None and len(A):
+            blocks.append(A)
+            rhs.append(b)
+            cones.append(clarabel.ZeroConeT(len(b)))
+        ineq_rows = [eye[finite_up], -eye[finite_low]]
+        ineq_rhs = [ub[finite_up], -lb[finite_low]]
+        if G is not None and len(G):
+            ineq_rows.append(G)
+            ineq_rhs.append(h)
+        ineq = np.vstack(ineq_rows)
+        if len(ineq):
+            blocks.append(ineq)
+            rhs.append(np.concatenate(ineq_rhs))
+            cones.append(clarabel.NonnegativeConeT(len(ineq)))
+        P = sparse.triu(sparse.csc_matrix(H), format="csc")
+        Acon = sparse.csc_matrix(np.vstack(blocks)) if blocks else sparse.csc_matrix((0, n))
+        bcon = np.concatenate(rhs) if rhs else np.zeros(0)
+        solution = clarabel.DefaultSolver(P, np.asarray(f, float), Acon, bcon, cones, self.settings).solve()
+        status = str(solution.status)
+        ok = status in ("Solved", "AlmostSolved")
+        return QPResult(np.array(solution.x) if ok else None, ok, f"clarabel {status}")
+
+
+def make_backend(name: str):
+    if name == "daqp":
+        return DaqpQP()
+    if name == "clarabel":
+        return ClarabelQP()
+    raise ValueError(f"unknown QP backend {name!r} (daqp or clarabel)")

@@ -1,0 +1,354 @@
+"""The IK core (stages/ik): Jacobians against finite differences, the QP cascade, weights, limits, dampers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from models import load_robot
+from stages.ik import (ClarabelQP, CollisionModel, ComTask, Damper, DamperSettings, DaqpQP, FrameTask,
+                       HierarchicalIK, JointBounds, Kinematics, NormalAlignmentTask, PointTask, PostureTask,
+                       RelativeFrameTask, RelativePointTask, box_obstacle, floor_obstacle, robot_shapes)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot()
+
+
+def random_q(robot, seed):
+    """A random configuration well inside the joint limits, base somewhere near the origin."""
+    rng = np.random.default_rng(seed)
+    q = robot.random_q(rng, base_pos=rng.uniform(-0.3, 0.3, 3), margin=0.2)
+    return q
+
+
+def finite_difference(model, error_fn, q, step=1e-6):
+    """Central differences of error_fn along every tangent direction, perturbing with pin.integrate."""
+    columns = []
+    for k in range(model.nv):
+        dv = np.zeros(model.nv)
+        dv[k] = step
+        plus = error_fn(pin.integrate(model, q, dv))
+        minus = error_fn(pin.integrate(model, q, -dv))
+        columns.append((plus - minus) / (2 * step))
+    return np.array(columns).T
+
+
+def check_task_jacobian(robot, task, seeds=(1, 2, 3), tol=1e-5):
+    kin = Kinematics(robot.model)
+    for seed in seeds:
+        q = random_q(robot, seed)
+        _, jac = task.error_and_jacobian(kin.update(q))
+        numeric = finite_difference(robot.model, lambda x: task.error(Kinematics(robot.model).update(x)), q)
+        assert np.abs(jac - numeric).max() < tol, f"{task.name}: {np.abs(jac - numeric).max():.2e}"
+
+
+def some_pose(rotation_seed=0, translation=(0.1, 0.2, 0.5)):
+    rng = np.random.default_rng(rotation_seed)
+    return pin.SE3(pin.exp3(rng.normal(size=3)), np.array(translation))
+
+
+# -- Jacobians -------------------------------------------------------------------------------------------------
+
+
+def test_frame_task_jacobian(robot):
+    check_task_jacobian(robot, FrameTask("LFoot", frame_id=robot.frame_id("l_sole"), target=some_pose()))
+
+
+def test_relative_frame_task_jacobian(robot):
+    task = RelativeFrameTask("RHand in LFoot", frame_id=robot.frame_id("r_hand"),
+                             reference_id=robot.frame_id("l_sole"), target=some_pose(3))
+    check_task_jacobian(robot, task)
+
+
+def test_point_task_jacobian(robot):
+    task = PointTask("LHand", frame_id=robot.frame_id("l_hand"), target=np.array([0.3, 0.1, 0.2]),
+                     offset=np.array([0.01, -0.02, 0.03]))
+    check_task_jacobian(robot, task)
+
+
+def test_relative_point_task_jacobian(robot):
+    task = RelativePointTask("LKnee in RFoot", frame_id=robot.frame_id("l_knee"),
+                             reference_id=robot.frame_id("r_sole"), target=np.array([0.2, 0.1, 0.3]))
+    check_task_jacobian(robot, task)
+
+
+def test_normal_alignment_task_jacobian(robot):
+    task = NormalAlignmentTask("sole flat", frame_id=robot.frame_id("r_sole"), axis=np.array([0.0, 0.0, 1.0]),
+                               target_direction=np.array([0.1, -0.2, 1.0]))
+    check_task_jacobian(robot, task)
+
+
+def test_com_task_jacobian(robot):
+    check_task_jacobian(robot, ComTask("com", target=np.array([0.0, 0.0, 0.5])))
+
+
+def test_posture_task_jacobian(robot):
+    check_task_jacobian(robot, PostureTask("posture", q_hint=robot.home_q()))
+
+
+@pytest.fixture(scope="module")
+def collision(robot):
+    shapes = robot_shapes(robot.shapes)
+    obstacles = [floor_obstacle("floor", 0.0), box_obstacle("box", (0.8, 1.2, 0.25), (0.4, 0.0, 0.125))]
+    return CollisionModel(shapes, obstacles, robot.self_collision_pairs)
+
+
+def test_closed_form_distances_equal_fcl(robot, collision):
+    """Capsule pairs and shape-floor pairs use closed forms; FCL must agree on distance and points."""
+    kin = Kinematics(robot.model)
+    floor_pairs = [(s.name, "floor") for s in robot.shapes]
+    checked = 0
+    for seed in range(5):
+        collision.place(kin.update(random_q(robot, seed) + np.r_[0, 0, 0.6, np.zeros(27)]))
+        for pairs in (collision.self_pairs, floor_pairs):
+            fast = collision.plan(pairs).evaluate()
+            reference = collision.fcl_distances(pairs) if pairs is collision.self_pairs else None
+            if reference is None:  # FCL reference for the floor: a thick box whose top is z = 0
+                box_model = CollisionModel(robot_shapes(robot.shapes), [box_obstacle("floor", (50, 50, 2), (0, 0, -1))],
+                                           obstacle_pairs=floor_pairs)
+                box_model.place(kin)
+                reference = box_model.fcl_distances(floor_pairs)
+            by_pair = {p: k for k, p in enumerate(reference.pairs)}
+            nearest = {}  # a half-space pair gives one row per support point: keep the nearest
+            for k, pair in enumerate(fast.pairs):
+                if pair not in nearest or fast.distance[k] < fast.distance[nearest[pair]]:
+                    nearest[pair] = k
+            for pair, k in nearest.items():
+                r = by_pair[pair]
+                if reference.distance[r] < 0:
+                    continue  # overlapping: both report a depth, their witness points may differ
+                # FCL's GJK stops within tens of micrometres (relative 3e-4 at large distances) for
+                # capsules; the closed form is exact (see the sampling test below)
+                tolerance = 5e-5 + 3e-4 * reference.distance[r]
+                assert abs(fast.distance[k] - reference.distance[r]) < tolerance, pair
+                if fast.distance[k] > 1e-3 and pairs is collision.self_pairs:
+                    gap_fast = fast.point_first[k] - fast.point_second[k]
+                    assert abs(np.linalg.norm(gap_fast) - fast.distance[k]) < 1e-6
+                checked += 1
+    assert checked > 100
+
+
+def test_segment_distance_is_the_true_minimum():
+    """The vectorised segment-segment closest points against dense sampling, parallel cases included."""
+    from stages.ik.collision import _segment_closest
+    rng = np.random.default_rng(0)
+    samples = np.linspace(0.0, 1.0, 401)
+    for trial in range(60):
+        a0, a1, b0, b1 = (rng.normal(size=(1, 3)) for _ in range(4))
+        if trial % 3 == 0:
+            b1 = b0 + (a1 - a0) * 0.5
+        ca, cb = _segment_closest(a0, a1, b0, b1)
+        closest = np.linalg.norm(ca - cb)
+        A = a0 + samples[:, None] * (a1 - a0)
+        B = b0 + samples[:, None] * (b1 - b0)
+        sampled = np.min(np.linalg.norm(A[:, None] - B[None], axis=2))
+        assert sampled - 1e-2 < closest <= sampled + 1e-12
+
+
+def test_collision_distance_gradient(robot, collision):
+    """n . (J_p1 - J_p2) is the derivative of the signed distance: capsule pairs (closed form), box pairs
+    (FCL) and robot-obstacle pairs (floor closed form, obstacle box through FCL)."""
+    kin = Kinematics(robot.model)
+    pairs = [("LElb", "RElb"), ("LForearm", "RLowLeg"), ("LFoot", "RFoot"), ("RLowLeg", "LFoot"),
+             ("LForearm", "box"), ("RLowLeg", "floor"), ("RFoot", "floor")]
+    plan = collision.plan(pairs)
+
+    def distances(q):
+        collision.place(Kinematics(robot.model).update(q))
+        return plan.evaluate().distance
+
+    for seed in (15, 24, 25):  # configurations where every pair is separated
+        q = random_q(robot, seed) + np.r_[0.1, 0, 0.3, np.zeros(27)]
+        collision.place(kin.update(q))
+        d = plan.evaluate()
+        assert np.all(d.distance > 0.005), "the test wants separated shapes"
+        analytic = collision.distance_jacobians(kin, d)
+        # FCL's iterative distance is only precise to about 1e-6 m: a step of 1e-4 keeps its noise small
+        numeric = finite_difference(robot.model, distances, q, step=1e-4)
+        error = np.abs(analytic - numeric).max(axis=1)
+        assert error.max() < 2e-3, dict(zip(d.pairs, error))
+
+
+# -- the cascade ------------------------------------------------------------------------------------------------
+
+
+def wide_bounds(model):
+    """Bounds that never bind (so a single step can be compared with a closed-form least-squares solution)."""
+    return JointBounds(model, lower=np.full(model.nq, -1e9), upper=np.full(model.nq, 1e9),
+                       velocity_limit=np.full(model.nv, 1e6), base_velocity_limit=1e6)
+
+
+def constrained_least_squares(A, b, damping, C=None, d=None):
+    """argmin |A v - b|^2 + damping |v|^2  s.t.  C v = d, by the KKT system (numpy)."""
+    n = A.shape[1]
+    H = A.T @ A + damping * np.eye(n)
+    if C is None:
+        return np.linalg.solve(H, A.T @ b)
+    C_indep, d_indep = _independent(C, d)
+    K = np.block([[H, C_indep.T], [C_indep, np.zeros((len(C_indep), len(C_indep)))]])
+    return np.linalg.solve(K, np.concatenate([A.T @ b, d_indep]))[:n]
+
+
+def _independent(C, d):
+    U, S, Vt = np.linalg.svd(C, full_matrices=False)
+    keep = S > 1e-9 * S[0]
+    return Vt[keep], U[:, keep].T @ d / S[keep]
+
+
+@pytest.mark.parametrize("backend", ["daqp", "clarabel"])
+def test_two_levels_with_conflicting_tasks(robot, backend):
+    """Level 1: the left hand's point to A.  Level 2: the left hand's full pose at B (conflicts in position),
+    the CoM and a light posture term.  Level 1 is met exactly; level 2 is the best compromise in level 1's
+    null space, checked against the KKT solution of the equality-constrained least squares."""
+    model = robot.model
+    q = robot.home_q()
+    kin = Kinematics(model).update(q)
+    hand = robot.frame_id("l_hand")
+    here = kin.frame_pose(hand)
+    level1 = [PointTask("hand point", frame_id=hand, target=here.translation + [0.05, 0.0, 0.03], gain=1.0)]
+    level2 = [FrameTask("hand pose", frame_id=hand, target=pin.SE3(here.rotation, here.translation + [-0.04, 0.02, 0.0]),
+                        gain=1.0),
+              ComTask("com", target=kin.com() + [0.02, 0.0, 0.0], gain=1.0, weight=0.5),
+              # a light posture term makes level 2's optimum unique, so that an interior-point
+              # solver's answer is defined to 1e-6 and not only its cost
+              PostureTask("posture", q_hint=q, gain=1.0, weight=0.01)]
+    damping = 1e-10
+    ik = HierarchicalIK(model, [level1, level2], wide_bounds(model), dt=1.0, damping=damping, backend=backend)
+    step = ik.step(q)
+    A1, b1 = ik.level_rows(level1)
+    A2, b2 = ik.level_rows(level2)
+    assert np.abs(A1 @ step.v - b1).max() < 1e-6                  # level 1 satisfied
+    v1 = constrained_least_squares(A1, b1, damping)
+    expected = constrained_least_squares(A2, b2, damping, A1, A1 @ v1)
+    assert np.abs(step.v - expected).max() < 1e-6 * max(1.0, np.abs(expected).max())
+    assert step.level_residuals[1] > 0.01                           # the conflict is real: level 2 not met
+
+
+@pytest.mark.parametrize("weights", [(1.0, 1.0), (1.0, 0.1), (0.2, 3.0)])
+def test_weights_inside_a_level_are_weighted_least_squares(robot, weights):
+    """Two point tasks on the same point with different targets: J v = (w1 r1 + w2 r2) / (w1 + w2)."""
+    model = robot.model
+    q = robot.home_q()
+    kin = Kinematics(model).update(q)
+    elbow = robot.frame_id("l_elbow")
+    start = kin.frame_pose(elbow).translation
+    w1, w2 = weights
+    tasks = [PointTask("a", frame_id=elbow, target=start + [0.04, 0, 0], gain=1.0, weight=w1),
+             PointTask("b", frame_id=elbow, target=start + [0, 0.02, -0.03], gain=1.0, weight=w2)]
+    ik = HierarchicalIK(model, [tasks], wide_bounds(model), dt=1.0, damping=1e-12)
+    v = ik.step(q).v
+    _, J = tasks[0].error_and_jacobian(kin)
+    r1, r2 = -tasks[0].error(kin), -tasks[1].error(kin)
+    assert np.abs(J @ v - (w1 * r1 + w2 * r2) / (w1 + w2)).max() < 1e-6
+
+
+def test_joint_limits_never_violated(robot):
+    """A posture hint beyond the limits and a far hand target: every iterate stays within the limits."""
+    model = robot.model
+    q = robot.home_q()
+    hint = q.copy()
+    for name in ("LKneeSag", "LElbj", "WaistSag", "RShLat"):
+        k = robot.q_index[name]
+        hint[k] = robot.upper[robot.joint_names.index(name)] + 0.5
+    hand = robot.frame_id("r_hand")
+    tasks = [[PointTask("reach", frame_id=hand, target=np.array([0.6, -0.6, 1.2]))],
+             [PostureTask("hint", q_hint=hint, gain=0.5)]]
+    bounds = JointBounds(model)
+    ik = HierarchicalIK(model, tasks, bounds, dt=0.05)
+    lower, upper = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+    at_limit = 0
+    for _ in range(60):
+        q = bounds.clip(pin.integrate(model, q, ik.step(q).v * ik.dt))
+        assert np.all(q[7:] >= lower - 1e-9) and np.all(q[7:] <= upper + 1e-9)
+        at_limit = max(at_limit, int(np.sum(np.isclose(q[7:], upper, atol=1e-6))))
+    assert at_limit >= 3  # the hint really pushed joints onto their limits
+
+
+def test_velocity_damper_keeps_a_pair_apart(robot, collision):
+    """The left hand is pulled onto the right hand (a point task relative to the right hand): without the
+    damper the forearms collide, with it they stop at the safety distance."""
+    model = robot.model
+    q0 = robot.home_q()
+    kin = Kinematics(model).update(q0)
+    settings = DamperSettings(influence_distance=0.05, safety_distance=0.01, gain=0.5)
+    forearms = CollisionModel(robot_shapes(robot.shapes), [], [("LForearm", "RForearm")])
+    results = {}
+    for name, damper in (("free", None), ("damped", Damper(forearms, settings, settings))):
+        feet = [FrameTask(f, frame_id=robot.frame_id(f), target=kin.frame_pose(robot.frame_id(f)).copy())
+                for f in ("l_sole", "r_sole")]
+        together = RelativePointTask("hands together", frame_id=robot.frame_id("l_hand"),
+                                     reference_id=robot.frame_id("r_hand"), target=np.zeros(3))
+        tasks = [feet, [together],
+                 [PostureTask("posture", q_hint=q0, gain=0.1)]]
+        results[name] = HierarchicalIK(model, tasks, JointBounds(model), damper=damper).solve(q0, max_iterations=150)
+    forearms.place(kin.update(results["free"].q))
+    assert forearms.self_distances().distance[0] < 0.0      # the task alone drives them into each other
+    forearms.place(kin.update(results["damped"].q))
+    assert forearms.self_distances().distance[0] > 0.01 - 2e-4
+    assert results["damped"].min_self_distance > 0.01 - 2e-4
+
+
+def test_contact_shape_may_touch_but_not_sink(robot, collision):
+    """A sole pushed 3 cm below the floor stops within the allowed 5 mm penetration."""
+    model = robot.model
+    q0 = robot.home_q()
+    kin = Kinematics(model).update(q0)
+    sole = robot.frame_id("l_sole")
+    target = kin.frame_pose(sole).copy()
+    target.translation = target.translation - [0, 0, 0.03]
+    floor_only = CollisionModel(robot_shapes(robot.shapes), [floor_obstacle()], [],
+                                obstacle_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
+    damper = Damper(floor_only, contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")], allowed_penetration=0.005,
+                    contact_gain=0.5)
+    tasks = [[FrameTask("sink", frame_id=sole, target=target)], [PostureTask("posture", q_hint=q0)]]
+    result = HierarchicalIK(model, tasks, JointBounds(model), damper=damper).solve(q0, max_iterations=100)
+    depth = -damper.groups(Kinematics(model).update(result.q))["contact"].minimum()
+    assert 0.004 < depth < 0.005 + 1e-4
+    assert result.task_errors["sink"] > 0.02
+
+
+def test_backends_agree_on_random_problems():
+    """DAQP and Clarabel give the same QP solution (<= 1e-6) on random bounded, constrained, stacked problems."""
+    rng = np.random.default_rng(7)
+    daqp_qp, clarabel_qp = DaqpQP(), ClarabelQP()
+    for trial in range(20):
+        n = 29
+        J = rng.normal(size=(18, n))
+        H = J.T @ J + 1e-3 * np.eye(n)
+        f = rng.normal(size=n) * 3
+        lb, ub = -rng.uniform(0.2, 1.0, n), rng.uniform(0.2, 1.0, n)
+        G = rng.normal(size=(12, n))
+        h = rng.uniform(0.0, 0.5, 12)
+        A = rng.normal(size=(6, n)) if trial % 2 else None
+        b = A @ rng.uniform(-0.05, 0.05, n) if A is not None else None   # feasible: a point inside the bounds
+        x1 = daqp_qp.solve(H, f, lb, ub, G, h, A, b)
+        x2 = clarabel_qp.solve(H, f, lb, ub, G, h, A, b)
+        assert x1.ok and x2.ok, (x1.status, x2.status)
+        assert np.abs(x1.x - x2.x).max() < 1e-6
+
+
+def test_backends_agree_on_a_coman_cascade(robot, collision):
+    """One full cascade step with dampers active: the same velocity from both backends."""
+    model = robot.model
+    q0 = robot.home_q(x=-0.22)
+    kin = Kinematics(model).update(q0)
+    settings = DamperSettings(0.2, 0.01, 0.5)   # wide influence: every nearby pair gives a row
+    levels = stance_levels(robot, kin, q0)
+    steps = {}
+    for backend in ("daqp", "clarabel"):
+        damper = Damper(collision, settings, settings,
+                        contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
+        steps[backend] = HierarchicalIK(model, levels, JointBounds(model), damper=damper, backend=backend).step(q0)
+    # Clarabel's interior point stops at a relative accuracy of about 1e-6 on this 3-level stack
+    assert np.abs(steps["daqp"].v - steps["clarabel"].v).max() < 1e-5 * np.abs(steps["daqp"].v).max()
+
+
+def stance_levels(robot, kin, q_hint):
+    feet = [FrameTask(n, frame_id=robot.frame_id(f), target=kin.frame_pose(robot.frame_id(f)).copy())
+            for n, f in (("LFoot", "l_sole"), ("RFoot", "r_sole"))]
+    hands = [PointTask("LHand", frame_id=robot.frame_id("l_hand"), target=np.array([0.05, 0.12, 0.25])),
+             PointTask("RHand", frame_id=robot.frame_id("r_hand"), target=np.array([0.05, -0.12, 0.25]))]
+    return [feet, hands, [PostureTask("posture", q_hint=q_hint, gain=0.1)]]
