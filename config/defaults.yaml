@@ -84,7 +84,34 @@ retarget:
   floor_gap_m: 0.12               # a floor contact reference stays at least this far in front of the near face (m)
   mcap_rate_hz: 30.0              # frame rate of retarget.mcap (Hz; 0 = every frame)
 
-postures: {}
+postures:
+  ik:                              # hierarchical differential IK (stages/ik)
+    dt: 0.05                       # s, integration step: q <- q (+) v dt
+    task_gain: 0.5                 # fraction of a contact task's error removed per step (-)
+    posture_gain: 0.1              # fraction of the posture-hint error removed per step (-)
+    damping: 1.0e-6                # Tikhonov weight on |v|^2 in every level's QP (1/s^2, task-row units)
+    base_velocity_limit: 2.0       # free-flyer speed bound per axis (m/s, rad/s)
+    max_iterations: 300            # iteration cap of one IK solve (-)
+    step_tolerance: 1.0e-5         # rad: stop when the largest joint step |v dt| falls below this
+    backend: daqp                  # QP backend: daqp (fast) or clarabel (reference)
+  collision:                       # velocity dampers  n.(J1 - J2) v >= -gain (d - safety)/dt  for d < influence
+    self_influence_distance: 0.05  # delta_i for self-collision pairs (m)
+    self_safety_distance: 0.01     # delta_s for self-collision pairs (m)
+    self_gain: 0.5                 # epsilon for self-collision pairs (-)
+    obstacle_influence_distance: 0.05  # delta_i between robot shapes and the obstacle / floor (m)
+    obstacle_safety_distance: 0.01     # delta_s between non-contact shapes and the obstacle / floor (m)
+    obstacle_gain: 0.5             # epsilon for obstacle pairs (-)
+    contact_penetration: 0.005     # m, how deep a contact link's touching shape may sink into its surface
+    contact_gain: 0.5              # epsilon of the non-penetration rows of a touching shape (-)
+  tolerances:
+    support_m: 0.001               # a held support contact may move at most this (m)
+    new_contact_m: 0.005           # a new contact must end this close to its target (m)
+  stability:                       # static equilibrium, margin and torque check (stages/stability)
+    cone_edges: 4                  # edges of the inscribed linearised friction pyramid per contact point (-)
+    directions: 8                  # horizontal directions of the disturbance / CoM-shift margins (-)
+    margin_cap_n: 1000.0           # N, the disturbance margin is reported up to this (an LP bound)
+    com_margin_cap_m: 1.0          # m, the CoM-shift margin is reported up to this
+    solver_tolerance: 1.0e-8       # Clarabel feasibility / gap tolerance (-)
 
 transitions: {}
 
