@@ -112,6 +112,7 @@ postures:
     margin_cap_n: 1000.0           # N, the disturbance margin is reported up to this (an LP bound)
     com_margin_cap_m: 1.0          # m, the CoM-shift margin is reported up to this
     solver_tolerance: 1.0e-8       # Clarabel feasibility / gap tolerance (-)
+    backend: daqp                  # LP solver: daqp (block by block, fast) or clarabel (one LP, reference)
 
 transitions: {}
 

@@ -1,0 +1,319 @@
+"""Static contact stability and torque feasibility of a posture, as one linear program.
+
+Model.  Every contact is a point force f_i at a world point p_i, inside the
+friction pyramid inscribed in the Coulomb cone around the contact normal n_i
+(pointing from the surface into the robot):
+
+    f_i = sum_j lambda_ij (n_i + mu t_ij),   lambda_ij >= 0,
+
+with `cone_edges` tangent directions t_ij evenly spaced (4: the pyramid
+whose edges lie on the cone, so every force it allows is physically
+possible).  A foot is four such points at the corners of its sole.
+
+Quantities (W = m g the weight, c0 the centre of mass, u_k the `directions`
+horizontal unit vectors at angles 2 pi k / N):
+
+- equilibrium: sum f = W e_z and sum (p_i - c0) x f_i = 0 (gravity alone).
+- torque ratio t*: the smallest max_j |tau_j| / tau_max_j over all
+  equilibrium forces, with tau = g(q) - sum J_i^T f_i on the actuated joints
+  (Pinocchio's generalised gravity and contact Jacobians).  t* > 1: every
+  equilibrium needs a joint beyond its effort limit (rejected).
+- disturbance margin (N): for each u_k the largest s_k such that a force s_k u_k
+  applied at the CoM is still balanced (sum f = W e_z - s_k u_k, moments about
+  the CoM unchanged); the margin is min_k s_k, the push the posture resists in
+  its weakest direction.  For a point mass over four floor contacts and a push
+  along a pyramid edge direction this is mu W when friction binds, or
+  W a / h when tipping binds (a the CoM's horizontal distance to the support
+  edge, h its height).  It does not include the torque limits (those are
+  judged at the nominal equilibrium by t*).
+- CoM margin (m): for each u_k the largest shift c_k of the CoM along u_k
+  for which gravity is still balanced: the distance along u_k to the edge of
+  the static-equilibrium support region (the support polygon for coplanar
+  horizontal contacts); the margin is min_k c_k.
+
+All three are decoupled blocks of one LP (minimise t - sum s_k / W - sum c_k,
+each block has its own forces), solved by Clarabel in one call.  If the LP is
+infeasible there is no equilibrium at all.  The disturbance and CoM margins
+are capped (`margin_cap_n`, `com_margin_cap_m`) so the LP stays bounded when a
+direction is unlimited (e.g. contacts on opposite walls).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import clarabel
+import daqp
+import numpy as np
+import pinocchio as pin
+from scipy import sparse
+
+from stages.ik.kinematics import cross_rows
+
+GRAVITY = 9.81
+
+
+@dataclass
+class ContactPoint:
+    """A unilateral point contact on the robot."""
+
+    name: str
+    joint_id: int            # the Pinocchio joint whose body carries the point
+    position: np.ndarray     # world, m
+    normal: np.ndarray       # unit, from the surface into the robot
+
+
+@dataclass
+class StabilityResult:
+    status: str                    # "stable", "no_equilibrium", "torque_limit", "solver_error"
+    feasible: bool                 # stable: in equilibrium and within the effort limits
+    margin_n: float                # weakest-direction disturbance force resisted (N); 0 when not in equilibrium
+    com_margin_m: float            # weakest-direction CoM distance to the equilibrium region's edge (m); nan if none
+    torque_ratio: float            # min over equilibrium forces of max |tau| / limit; inf when no equilibrium
+    margins_n: np.ndarray          # per direction (N)
+    com_margins_m: np.ndarray      # per direction (m)
+    forces: np.ndarray             # contact forces of the torque-optimal equilibrium, one row per contact (N)
+    torques: np.ndarray            # the matching actuated joint torques (Nm)
+
+
+def point_contacts_on_frame(model: pin.Model, data: pin.Data, frame_id: int, local_points,
+                            normal_world, name: str) -> list[ContactPoint]:
+    """Contact points given in a frame (e.g. the four sole corners), with one world normal."""
+    frame = model.frames[frame_id]
+    pose = data.oMf[frame_id]
+    normal = np.asarray(normal_world, float) / np.linalg.norm(normal_world)
+    return [ContactPoint(f"{name}:{k}", frame.parentJoint, pose.act(np.asarray(p, float)), normal)
+            for k, p in enumerate(local_points)]
+
+
+def rectangle_corners(length: float, width: float, centre=(0.0, 0.0)) -> list[np.ndarray]:
+    """Corners of a length (x) by width (y) rectangle in its frame's z = 0 plane."""
+    cx, cy = centre
+    return [np.array([cx + sx * length / 2, cy + sy * width / 2, 0.0]) for sx in (1, -1) for sy in (1, -1)]
+
+
+def _tangents(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An orthonormal tangent pair; for a vertical normal t1 = x, t2 = y (pyramid edges along the axes)."""
+    helper = np.array([0.0, 1.0, 0.0]) if abs(normal[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    t1 = _cross(helper, normal)
+    t1 /= np.sqrt(t1 @ t1)
+    return t1, _cross(normal, t1)
+
+
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+class StabilityEvaluator:
+    """Evaluates postures of one robot model (reuses its Pinocchio data)."""
+
+    def __init__(self, model: pin.Model, params: dict, friction: float,
+                 effort_limit: np.ndarray | None = None):
+        self.model = model
+        self.data = model.createData()
+        self.friction = float(friction)
+        self.edges = int(params["cone_edges"])
+        self.directions = int(params["directions"])
+        self.margin_cap = float(params["margin_cap_n"])
+        self.com_cap = float(params["com_margin_cap_m"])
+        angles = 2 * np.pi * np.arange(self.directions) / self.directions
+        self.units = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
+        # moment of the weight about the CoM when the CoM shifts by c u_k:  -W (u_k x e_z) per unit c
+        self.shift_moments = np.stack([np.sin(angles), -np.cos(angles), np.zeros_like(angles)], axis=1)
+        self.actuated_v = np.array([j.idx_v for j in model.joints[1:] if j.nv == 1 and j.nq == 1], int)
+        limits = np.asarray(model.effortLimit if effort_limit is None else effort_limit, float)
+        self.effort = limits[self.actuated_v] if len(limits) == model.nv else limits
+        self.weight = pin.computeTotalMass(model) * GRAVITY
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        tol = float(params.get("solver_tolerance", 1e-8))
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
+        self.settings = settings
+        self.backend = params.get("backend", "daqp")
+        if self.backend not in ("daqp", "clarabel"):
+            raise ValueError(f"unknown stability backend {self.backend!r} (daqp or clarabel)")
+
+    # -- pieces of the LP --------------------------------------------------------------------
+    def generators(self, contacts: list[ContactPoint]) -> np.ndarray:
+        """3 x (n E): the pyramid edge vectors, contact by contact."""
+        angles = 2 * np.pi * np.arange(self.edges) / self.edges
+        columns = []
+        for contact in contacts:
+            n = np.asarray(contact.normal, float)
+            t1, t2 = _tangents(n)
+            for a in angles:
+                columns.append(n + self.friction * (np.cos(a) * t1 + np.sin(a) * t2))
+        return np.array(columns).T
+
+    def evaluate(self, q: np.ndarray, contacts: list[ContactPoint]) -> StabilityResult:
+        model, data = self.model, self.data
+        if not contacts:
+            return self._no_equilibrium(0)
+        gravity = pin.computeGeneralizedGravity(model, data, q)
+        com = pin.centerOfMass(model, data, q, False)
+        pin.computeJointJacobians(model, data, q)
+        gens = self.generators(contacts)                           # 3 x m
+        m = gens.shape[1]
+        points = np.repeat(np.array([c.position for c in contacts]), self.edges, axis=0)
+        moments = cross_rows(points - com, gens.T).T               # 3 x m, about the CoM
+        # torque map: tau = g_a - T lambda
+        T = np.zeros((len(self.actuated_v), m))
+        for i, contact in enumerate(contacts):
+            jac = pin.getJointJacobian(model, data, contact.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            offset = np.asarray(contact.position) - data.oMi[contact.joint_id].translation
+            point_jac = jac[:3] - _skew(offset) @ jac[3:]
+            block = slice(i * self.edges, (i + 1) * self.edges)
+            T[:, block] = point_jac[:, self.actuated_v].T @ gens[:, block]
+        solve = self._solve_daqp if self.backend == "daqp" else self._solve
+        solution = solve(gens, moments, T, gravity[self.actuated_v])
+        if solution is None:
+            return self._no_equilibrium(len(contacts))
+        return self._result(solution, gens, T, gravity[self.actuated_v], len(contacts))
+
+    # -- the LP --------------------------------------------------------------------------------
+    # Variables: 2N + 1 blocks of (m edge coefficients, one scalar): block 0 the nominal
+    # equilibrium and t, blocks 1..N a push along u_k and s_k, blocks N+1..2N a CoM shift along
+    # u_k and c_k.
+
+    def _solve(self, gens, moments, T, gravity_a):
+        m, N, W = gens.shape[1], self.directions, self.weight
+        blocks, width = 2 * N + 1, m + 1
+        n_var = blocks * width
+        balance = np.vstack([gens, moments])                                   # 6 x m
+        # equalities: balance @ lambda_b (+ scalar column) = [W e_z, 0]
+        r, c = np.nonzero(np.ones((6, m)))
+        eq_rows = [(6 * np.arange(blocks)[:, None] + r).ravel()]
+        eq_cols = [(width * np.arange(blocks)[:, None] + c).ravel()]
+        eq_vals = [np.tile(balance[r, c], blocks)]
+        ez = np.array([0.0, 0.0, 1.0])
+        push = np.arange(1, N + 1)
+        shift = np.arange(N + 1, 2 * N + 1)
+        eq_rows += [(6 * push[:, None] + np.arange(3)).ravel(), (6 * shift[:, None] + 3 + np.arange(3)).ravel()]
+        eq_cols += [np.repeat(width * push + m, 3), np.repeat(width * shift + m, 3)]
+        eq_vals += [self.units.ravel(), (-W * self.shift_moments).ravel()]
+        n_eq = 6 * blocks
+        # inequalities: |g_a - T lambda_0| <= t tau_max;  -lambda <= 0, -t <= 0;  s_k, c_k <= caps
+        n_a = len(gravity_a)
+        tr, tc = np.nonzero(np.ones((n_a, m)))
+        lam_cols = (width * np.arange(blocks)[:, None] + np.arange(m)).ravel()
+        sign_cols = np.concatenate([lam_cols, [m]])
+        scalar_cols = width * np.arange(1, blocks) + m
+        row0 = n_eq
+        in_rows = [row0 + tr, row0 + n_a + tr, row0 + np.arange(2 * n_a),
+                   row0 + 2 * n_a + np.arange(len(sign_cols)),
+                   row0 + 2 * n_a + len(sign_cols) + np.arange(len(scalar_cols))]
+        in_cols = [tc, tc, np.full(2 * n_a, m), sign_cols, scalar_cols]
+        in_vals = [-T[tr, tc], T[tr, tc], -np.concatenate([self.effort, self.effort]),
+                   -np.ones(len(sign_cols)), np.ones(len(scalar_cols))]
+        n_in = 2 * n_a + len(sign_cols) + len(scalar_cols)
+        A = sparse.csc_matrix((np.concatenate(eq_vals + in_vals),
+                               (np.concatenate(eq_rows + in_rows), np.concatenate(eq_cols + in_cols))),
+                              shape=(n_eq + n_in, n_var))
+        b = np.concatenate([np.tile(np.concatenate([W * ez, np.zeros(3)]), blocks),
+                            -gravity_a, gravity_a, np.zeros(len(sign_cols)),
+                            np.full(N, self.margin_cap), np.full(N, self.com_cap)])
+        # row scaling for the interior point: balance rows in units of the weight, torque rows in
+        # units of each joint's limit
+        scale = np.concatenate([np.full(n_eq, 1.0 / W), 1.0 / np.concatenate([self.effort, self.effort]),
+                                np.ones(n_in - 2 * n_a)])
+        A = (sparse.diags(scale) @ A).tocsc()
+        b = scale * b
+        cost = np.zeros(n_var)
+        cost[m] = 1.0
+        cost[width * push + m] = -1.0 / W
+        cost[width * shift + m] = -1.0
+        cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(n_in)]
+        P = sparse.csc_matrix((n_var, n_var))
+        result = clarabel.DefaultSolver(P, cost, A, b, cones, self.settings).solve()
+        status = str(result.status)
+        if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
+            return None
+        if status not in ("Solved", "AlmostSolved"):
+            raise RuntimeError(f"stability LP: Clarabel returned {status}")
+        return np.array(result.x)
+
+    def _solve_daqp(self, gens, moments, T, gravity_a):
+        """The same LP block by block (the blocks share no variable), each a small DAQP solve.
+
+        DAQP is an active-set QP solver; with a zero Hessian and proximal regularisation it solves
+        these LPs exactly (tests compare it with the single Clarabel LP).
+        """
+        m, N, W = gens.shape[1], self.directions, self.weight
+        width = m + 1
+        balance = np.zeros((6, width))
+        balance[:, :m] = np.vstack([gens, moments])
+        rhs = np.concatenate([W * np.array([0.0, 0.0, 1.0]), np.zeros(3)])
+        x = np.zeros((2 * N + 1) * width)
+        # block 0: min t  s.t. balance, |g_a - T lambda| <= t tau_max, lambda >= 0, t >= 0
+        n_a = len(gravity_a)
+        torque = np.zeros((2 * n_a, width))
+        torque[:n_a, :m], torque[n_a:, :m] = -T, T
+        torque[:, m] = -np.concatenate([self.effort, self.effort])
+        cost = np.zeros(width)
+        cost[m] = 1.0
+        lower = np.zeros(width)
+        nominal = _daqp_lp(cost, lower, np.full(width, _BIG), balance, rhs, torque,
+                           np.concatenate([-gravity_a, gravity_a]))
+        if nominal is None:
+            return None
+        x[:width] = nominal
+        # blocks 1..2N: max the scalar (s_k or c_k) below its cap; only the scalar's column changes
+        ez = np.array([0.0, 0.0, 1.0])
+        H = np.zeros((width, width))
+        cost = np.zeros(width)
+        cost[m] = -1.0
+        lower = np.concatenate([np.zeros(m), [-_BIG], rhs])
+        sense = np.concatenate([np.zeros(width, np.int32), np.full(6, 5, np.int32)])
+        columns = [(1 + k, np.concatenate([self.units[k], np.zeros(3)]), self.margin_cap) for k in range(N)]
+        columns += [(1 + N + k, np.concatenate([np.zeros(3), -W * self.shift_moments[k]]), self.com_cap)
+                    for k in range(N)]
+        for block, column, cap in columns:
+            balance[:, m] = column
+            upper = np.concatenate([np.full(m, _BIG), [cap], rhs])
+            solution, _, flag, _ = daqp.solve(H, cost, balance, upper, lower, sense, eps_prox=1e-2)
+            if flag < 0:
+                return None
+            x[block * width:(block + 1) * width] = solution
+        return x
+
+    def _result(self, x, gens, T, gravity_a, n_contacts) -> StabilityResult:
+        m, N = gens.shape[1], self.directions
+        width = m + 1
+        lam = np.maximum(x[:m], 0.0)
+        forces = (gens * lam).reshape(3, n_contacts, self.edges).sum(axis=2).T
+        torques = gravity_a - T @ lam
+        ratio = float(np.max(np.abs(torques) / self.effort)) if len(torques) else 0.0
+        margins = x[width * np.arange(1, N + 1) + m]
+        com_margins = x[width * np.arange(N + 1, 2 * N + 1) + m]
+        within = ratio <= 1.0 + 1e-6
+        return StabilityResult("stable" if within else "torque_limit", within,
+                               float(margins.min()), float(com_margins.min()), ratio,
+                               margins, com_margins, forces, torques)
+
+    def _no_equilibrium(self, n_contacts: int) -> StabilityResult:
+        N = self.directions
+        return StabilityResult("no_equilibrium", False, 0.0, float("nan"), float("inf"),
+                               np.zeros(N), np.full(N, np.nan), np.zeros((n_contacts, 3)),
+                               np.full(len(self.actuated_v), np.nan))
+
+
+_BIG = 1e20  # DAQP's "no bound"
+
+
+def _daqp_lp(cost, lower, upper, A_eq, b_eq, G=None, h=None):
+    """min cost.x  s.t. lower <= x <= upper, A_eq x = b_eq, G x <= h  (None when infeasible)."""
+    n = len(cost)
+    rows = [A_eq] + ([G] if G is not None and len(G) else [])
+    up = [upper, b_eq] + ([h] if G is not None and len(G) else [])
+    low = [lower, b_eq] + ([np.full(len(h), -_BIG)] if G is not None and len(G) else [])
+    sense = np.concatenate([np.zeros(n, np.int32), np.full(len(b_eq), 5, np.int32),
+                            np.zeros(len(h) if G is not None and len(G) else 0, np.int32)])
+    x, _, flag, _ = daqp.solve(np.zeros((n, n)), np.asarray(cost, float), np.ascontiguousarray(np.vstack(rows)),
+                               np.concatenate(up), np.concatenate(low), sense, eps_prox=1e-2)
+    if flag < 0:
+        return None
+    return np.asarray(x)
+
+
+def _skew(p):
+    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
