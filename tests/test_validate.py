@@ -276,3 +276,87 @@ def test_log_rate_must_divide_the_physics_rate(tmp_path, robot):
     with pytest.raises(ConfigError, match=r"trunk_shapes.*\['Head'\]"):
         validate_plan(plan, {**config["validate"], "trunk_shapes": ["Waist", "Head"]}, config["model"],
                       (0.8, 1.2, 0.25))
+
+
+# ---------------------------------------------------------------- a hand placed on the obstacle
+
+TABLE_HEIGHT = 0.5   # m: a table COMAN reaches from standing by leaning forward
+ARM = ("WaistSag", "LShSag", "LShLat", "LShYaw", "LElbj")
+
+
+def _reach(robot, q, target, joints=ARM, iterations=300):
+    """Damped least squares on a few joints: the l_hand frame at ``target`` with its z axis (the inward
+    surface normal) pointing up, as a hand lying on a table top needs."""
+    import pinocchio as pin
+
+    q = q.copy()
+    data, frame = robot.create_data(), robot.frame_id("l_hand")
+    v_cols = [robot.v_index[j] for j in joints]
+    q_rows = [robot.q_index[j] for j in joints]
+    k = [robot.joint_names.index(j) for j in joints]
+    for _ in range(iterations):
+        pin.framesForwardKinematics(robot.model, data, q)
+        placement = data.oMf[frame]
+        jac = pin.computeFrameJacobian(robot.model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
+        a = np.vstack([jac[:3, v_cols], jac[3:5, v_cols]])
+        error = np.concatenate([target - placement.translation, np.cross(placement.rotation[:, 2], (0, 0, 1))[:2]])
+        step = a.T @ np.linalg.solve(a @ a.T + 1e-3 * np.eye(len(error)), np.clip(error, -0.05, 0.05))
+        q[q_rows] = np.clip(q[q_rows] + step, robot.lower[k], robot.upper[k])
+    return q
+
+
+def _hand_on_table_plan(robot, folder, plan_the_hand: bool = True):
+    """C0 {LFoot, RFoot} held 1 s -> C1 {LFoot, RFoot, LHand}: the left forearm tip is lifted (elbow
+    flexed, so it clears the table edge), brought above the table, placed on its top and held 1.5 s."""
+    home = robot.home_q(x=-0.17)
+    point = np.array([0.04, 0.15, TABLE_HEIGHT])
+    contact = _reach(robot, home, point)
+    above = _reach(robot, contact, point + (0, 0, 0.03), joints=ARM[1:])
+    tucked, raised = home.copy(), home.copy()
+    tucked[robot.q_index["LElbj"]] = -2.2
+    for name, value in (("LShSag", -0.5), ("LElbj", -1.5), ("WaistSag", contact[robot.q_index["WaistSag"]])):
+        raised[robot.q_index[name]] = value
+    feet = {"LFoot": "floor", "RFoot": "floor"}
+    trajectory = handmade.concat_segments(
+        handmade.trajectory_table(robot, home, 1.0, list(feet), 0),
+        handmade.segment_table(robot, home, tucked, 1.0, list(feet), 1, "lift"),
+        handmade.segment_table(robot, tucked, raised, 1.0, list(feet), 1, "move"),
+        handmade.segment_table(robot, raised, above, 1.5, list(feet), 1, "move"),
+        handmade.segment_table(robot, above, contact, 1.0, list(feet), 1, "place"),
+        handmade.segment_table(robot, contact, contact, 1.5, [*feet, "LHand"], 1, "hold"))
+    stage1 = {**feet, "LHand": "obstacle_top"} if plan_the_hand else feet
+    contacts = pa.concat_tables([handmade.stage_contacts_table(robot, home, feet, stage=0),
+                                 handmade.stage_contacts_table(robot, home, stage1, {"LHand": point}, stage=1)])
+    return load_plan(*handmade.write_plan(folder, trajectory, contacts), robot.joint_names)
+
+
+def _validate_directly(plan):
+    from stages.validate import validate_plan
+
+    config = load_config(None, ())
+    return validate_plan(plan, config["validate"], config["model"], (0.8, 1.2, TABLE_HEIGHT))
+
+
+def test_hand_placed_on_the_table_top_passes(tmp_path, robot):
+    validation, log, series, _ = _validate_directly(_hand_on_table_plan(robot, tmp_path))
+    assert validation["verdict"] == "pass", validation["failed"]
+    stage0, stage1 = validation["stages"]
+    assert (stage0["time_s"], stage1["time_s"]) == (0.5, pytest.approx(6.25, abs=0.01))  # mid-holds
+    hand = next(c for c in stage1["contacts"] if c["link"] == "LHand")
+    assert hand["touching_surface"] == "obstacle_top"
+    assert 3.0 < hand["force_n"] < 30.0            # the forearm rests on the table with a few newtons
+    assert hand["distance_m"] < 0.015
+    assert stage1["unplanned"] == {}
+    # the feet carry the rest of COMAN's weight
+    feet = sum(c["force_n"] for c in stage1["contacts"] if c["link"] != "LHand")
+    assert feet + hand["force_n"] == pytest.approx(COMAN_WEIGHT_N, rel=0.03)
+    assert _value(validation, "no_fall_base_angle") < 5.0
+    assert series["stage"][0] == 0 and series["stage"][-1] == 1
+
+
+def test_hand_contact_removed_from_the_plan_is_an_unplanned_contact(tmp_path, robot):
+    """Negative control: the same motion, but stage C1's LHand contact left out of stage_contacts."""
+    validation, *_ = _validate_directly(_hand_on_table_plan(robot, tmp_path, plan_the_hand=False))
+    assert validation["failed"] == ["unplanned_contact"]
+    assert validation["criteria"]["unplanned_contact"]["detail"] == {"stage": 1, "shape": "LForearm"}
+    assert 5.0 < _value(validation, "unplanned_contact") < 30.0

@@ -97,3 +97,26 @@ def squat_table(robot, x: float = -0.3, duration_s: float = 4.0, knee_min: float
         tables.append(trajectory_table(robot, q, 0.0, ["LFoot", "RFoot"], rate_hz=rate_hz))
     table = pa.concat_tables(tables)
     return table.set_column(0, "time_s", pa.array(time_s))
+
+
+def segment_table(robot, q_from: np.ndarray, q_to: np.ndarray, duration_s: float, contacts: list[str],
+                  stage: int, phase: str, rate_hz: float = 100.0) -> pa.Table:
+    """A motion from q_from to q_to (joints and base interpolated linearly, smoothstep timing), time from 0;
+    the last sample is q_to. Concatenate segments with :func:`concat_segments`."""
+    n = max(int(round(duration_s * rate_hz)), 1)
+    s = np.arange(1, n + 1) / n
+    s = s * s * (3 - 2 * s)  # zero velocity at both ends
+    rows = [trajectory_table(robot, (1 - a) * q_from + a * q_to, 0.0, contacts, stage, rate_hz) for a in s]
+    table = pa.concat_tables(rows)
+    return table.set_column(0, "time_s", pa.array(np.arange(1, n + 1) / rate_hz)).set_column(
+        table.column_names.index("phase"), "phase", pa.array([phase] * n))
+
+
+def concat_segments(first: pa.Table, *segments: pa.Table) -> pa.Table:
+    """Chain a held posture and motion segments on one time axis (each segment's times follow the last)."""
+    tables, end = [first], float(first.column("time_s").to_numpy()[-1])
+    for segment in segments:
+        times = segment.column("time_s").to_numpy() + end
+        tables.append(segment.set_column(0, "time_s", pa.array(times)))
+        end = float(times[-1])
+    return pa.concat_tables(tables)
