@@ -45,8 +45,8 @@ contacts:
     RFoot:  {segment: RightFoot,     point: [-0.020, 0.000, -0.039], markers: [RHeel]}
     LHand:  {segment: LeftHand,      point: [0.000, 0.040, -0.006],  markers: [LHandBack]}    # palm
     RHand:  {segment: RightHand,     point: [0.000, -0.040, -0.006], markers: [RHandBack]}
-    LElbow: {segment: LeftForeArm,   point: [-0.016, 0.012, -0.012], markers: [LOlecranon]}   # forearm under the olecranon
-    RElbow: {segment: RightForeArm,  point: [-0.016, -0.012, -0.012], markers: [ROlecranon]}
+    LElbow: {segment: LeftForeArm,   point: [0.000, 0.015, -0.017],  markers: [LOlecranon]}   # underside of the forearm below the elbow
+    RElbow: {segment: RightForeArm,  point: [0.000, -0.015, -0.017], markers: [ROlecranon]}
     LKnee:  {segment: LeftLowerLeg,  point: [0.027, 0.000, -0.017],  markers: [LPatella]}     # front of the shin
     RKnee:  {segment: RightLowerLeg, point: [0.027, 0.000, -0.017],  markers: [RPatella]}
   max_marker_offset_m: 0.06 # marker-to-contact-point offsets up to this are taken from Xsens (m)

@@ -19,7 +19,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mcplan.errors import StageError
+from mcplan.errors import InputError, StageError
 from schemas.contacts import CONTACT_POINTS_SCHEMA, CONTACTS_SCHEMA, STAGES_SCHEMA
 from schemas.ingest import MARKERS, XSENS_SEGMENTS
 from stages.contacts.analysis import analyse
@@ -51,6 +51,19 @@ def _table(df: pd.DataFrame, schema: pa.Schema) -> pa.Table:
     return pa.Table.from_pandas(df[schema.names], schema=schema, preserve_index=False)
 
 
+def _skin_markers(ctx) -> dict | None:
+    """scene.yaml ``human.skin_markers`` (link -> marker name or list of names), checked."""
+    markers = ctx.scene["human"].get("skin_markers")
+    if markers is None:
+        return None
+    ok = isinstance(markers, dict) and all(
+        isinstance(v, str) or (isinstance(v, list) and all(isinstance(x, str) for x in v)) for v in markers.values())
+    if not ok:
+        raise InputError("'human.skin_markers' must map links to a marker name or a list of names",
+                         file=ctx.demo_dir / "scene.yaml")
+    return markers
+
+
 def run(ctx) -> dict:
     params = ctx.params
     human = ctx.scene["human"]
@@ -58,7 +71,7 @@ def run(ctx) -> dict:
     recordings = Recordings(_read_optional(ctx, XSENS_SEGMENTS), _read_optional(ctx, MARKERS))
     if recordings.segments is None and recordings.markers is None:
         raise StageError("ingest wrote neither xsens_segments.parquet nor markers.parquet", stage="contacts")
-    times, tracks = link_tracks(recordings, params, float(human["body_height"]))
+    times, tracks = link_tracks(recordings, params, float(human["body_height"]), _skin_markers(ctx))
     tags_path = ctx.raw("tags.csv")
     tags = read_tags(tags_path) if tags_path else []
     result = analyse(times, tracks, size, params, load_chain_table(), tags)

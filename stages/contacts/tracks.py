@@ -4,8 +4,8 @@ Two recordings can see a link, and neither sees the contact point itself:
 
 - Xsens: the segment a link belongs to (``link_points[link].segment``) and a
   point fixed in that segment's frame, given in units of body height
-  (``point``: sole under the heel, palm, forearm under the olecranon, front of
-  the shin below the patella).  Complete, but only as good as the body model
+  (``point``: sole under the heel, palm, underside of the forearm below the
+  elbow, front of the shin below the patella).  Complete, but only as good as the body model
   and the Xsens-to-obstacle alignment.
 - OptiTrack: skin markers (``link_points[link].markers``), accurate in the
   obstacle frame but 1–3 cm off the contact point.  When Xsens is present the
@@ -161,8 +161,13 @@ def reconcile(marker: np.ndarray | None, model: np.ndarray | None, rotation, par
     return points, source
 
 
-def link_tracks(rec: Recordings, params: dict, body_height: float) -> tuple[np.ndarray, dict[str, LinkTrack]]:
-    """The common time axis and every link's reconciled contact-point track."""
+def link_tracks(rec: Recordings, params: dict, body_height: float, skin_markers: dict | None = None
+                ) -> tuple[np.ndarray, dict[str, LinkTrack]]:
+    """The common time axis and every link's reconciled contact-point track.
+
+    ``skin_markers`` (scene.yaml ``human.skin_markers``: link -> marker name or
+    names) names the markers of this recording, in place of the configured ones.
+    """
     if rec.segments is not None and len(rec.segments):
         times = rec.segments["time_s"].to_numpy(dtype=float)
     elif rec.markers is not None and len(rec.markers):
@@ -174,7 +179,8 @@ def link_tracks(rec: Recordings, params: dict, body_height: float) -> tuple[np.n
     for link in LINKS:
         spec = link_spec(params, link)
         model, rotation = xsens_point(rec.segments, spec, body_height)
-        marker = marker_track(rec.markers, spec.get("markers"))
+        names = (skin_markers or {}).get(link, spec.get("markers"))
+        marker = marker_track(rec.markers, [names] if isinstance(names, str) else names)
         if marker is not None and rec.segments is not None and len(rec.segments):
             marker = resample(rec.markers["time_s"].to_numpy(dtype=float), marker, times,
                               params["max_resample_gap_s"])
