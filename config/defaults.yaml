@@ -25,8 +25,9 @@ ingest:
   refine_clock_offset: true        # refine the correlated clock offset jointly with the registration
   registration_dof: 4              # 4 = yaw + translation (both worlds gravity-aligned, Z-up), 6 = full rotation
   registration_samples: 400        # samples per body marker used by the registration fit (-)
-  registration_candidates: 3       # Xsens segments tried per body marker, best speed correlation first (-)
+  registration_rounds: 3           # rounds of (fit transform, re-pick each marker's Xsens segment by fit) (-)
   registration_loss_scale_m: 0.01  # m, scale of the robust (soft-L1) loss of the registration fit
+  good_registration_rms_m: 0.005   # m, a residual this small ends the search over clock-offset peaks
   max_registration_rms_m: 0.05     # m, a registration residual above this is an error (wrong markers or clock)
   mcap_marker_radius_m: 0.012      # m, radius of the marker spheres drawn in ingest.mcap
 

@@ -197,7 +197,7 @@ def _register(rec, take, optitrack, R0, t0, params, human):
         reg.correlation_offset_s, reg.correlation_peak = clock.offset_s, clock.peak_score
         if best is None or reg.rms_m < best.rms_m:
             best = reg
-        if reg.rms_m <= float(params["max_registration_rms_m"]):
+        if reg.rms_m <= float(params["good_registration_rms_m"]):
             break
     if best is None:
         raise StageError("no body marker overlaps the Xsens recording at any plausible clock offset", stage="ingest")

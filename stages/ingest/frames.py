@@ -381,15 +381,16 @@ def register_xsens(xsens_t, segment_xyz, segment_quat, marker_t, markers, clock:
 
     c = clock.offset_s
     R, t = R0, t0
-    candidates = {name: clock.marker_segments[name][: int(params["registration_candidates"])] for name in samples}
-    assign = {name: cands[0] for name, cands in candidates.items()}
+    # start from the best-correlating segment of each marker, then let the geometry decide: the marker
+    # rides rigidly on its segment, so the right segment is the one a fixed offset fits best
+    assign = {name: clock.marker_segments[name][0] for name in samples}
     offsets = {name: np.zeros(3) for name in samples}
-    for round_ in range(3):
+    for _ in range(int(params["registration_rounds"])):
         for _ in range(15):  # alternate: offsets given the transform, the transform given the offsets
             offsets = {name: offset_for(seg, c, R, t, *samples[name])[0] for name, seg in assign.items()}
             R, t = fit_transform(assign, offsets, c)
-        for name, cands in candidates.items():  # re-pick each marker's segment by fit
-            fits = {seg: offset_for(seg, c, R, t, *samples[name]) for seg in cands}
+        for name in samples:
+            fits = {seg: offset_for(seg, c, R, t, *samples[name]) for seg in tracks}
             assign[name] = min(fits, key=lambda s: fits[s][1])
             offsets[name] = fits[assign[name]][0]
 
@@ -420,7 +421,9 @@ def register_xsens(xsens_t, segment_xyz, segment_quat, marker_t, markers, clock:
 
     rot0 = [np.arctan2(R[1, 0], R[0, 0])] if dof == 4 else list(Rotation.from_matrix(R).as_rotvec())
     x0 = np.concatenate([[c] if refine_clock else [], rot0, t, np.concatenate([offsets[n] for n in names])])
-    fit = least_squares(residuals, x0, loss="soft_l1", f_scale=f_scale, x_scale="jac", max_nfev=200)
+    # lsmr, not the dense SVD: a tall SVD under a busy multithreaded BLAS can take half a second per step
+    fit = least_squares(residuals, x0, loss="soft_l1", f_scale=f_scale, x_scale="jac", max_nfev=200,
+                        tr_solver="lsmr")
     c, R, t, oo = unpack(fit.x)
     res = residuals(fit.x).reshape(-1, 3)
     per = {}
