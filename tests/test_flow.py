@@ -1,0 +1,54 @@
+"""The Prefect flow around the stages: one task per stage, content caching across runs.
+
+One Prefect test harness serves the whole session (it takes ~15 s to start);
+stage logic itself is tested without Prefect elsewhere.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mcplan.artifacts import read_manifest
+
+DEMO = Path(__file__).resolve().parents[1] / "data" / "raw" / "table_climb_small"
+pytestmark = pytest.mark.skipif(not (DEMO / "xsens.mvnx").is_file(), reason="sample demo not generated")
+
+
+@pytest.fixture(scope="session")
+def prefect_harness():
+    from flows.env import configure_prefect_env
+
+    configure_prefect_env(quiet=True)
+    from prefect.testing.utilities import prefect_test_harness
+
+    with prefect_test_harness(server_startup_timeout=120):
+        yield
+
+
+def test_flow_runs_each_stage_once_then_reuses_it(prefect_harness, tmp_path):
+    from flows.pipeline import demo_flow
+
+    stages = ["ingest", "contacts"]
+    first = demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=stages)
+    assert [(r["name"], r["status"]) for r in first] == [("ingest", "ran"), ("contacts", "ran")]
+    digests = {name: read_manifest(tmp_path / name)["outputs"] for name in stages}
+
+    second = demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=stages)
+    assert [r["status"] for r in second] == ["cached", "cached"]
+
+    # a contacts parameter re-runs contacts only; its artifacts are the same bytes when the result is the same
+    third = demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=stages,
+                      sets=["contacts.mcap_rate_hz=20"])
+    assert [r["status"] for r in third] == ["cached", "ran"]
+    assert read_manifest(tmp_path / "ingest")["outputs"] == digests["ingest"]
+    assert read_manifest(tmp_path / "contacts")["outputs"]["stages.parquet"] == digests["contacts"]["stages.parquet"]
+
+
+def test_flow_bad_override_fails_with_the_projects_error(prefect_harness, tmp_path):
+    from flows.pipeline import demo_flow
+    from mcplan.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown parameter"):
+        demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=["ingest"], sets=["ingest.nope=1"])
