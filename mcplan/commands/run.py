@@ -20,6 +20,13 @@ def run(args) -> int:
     for r in results:
         wall = "" if r["status"] == "cached" else f"{r['wall_s']:.2f}"
         print(f"{r['name']:<12} {r['status']:<7} {wall:>8}  {r['dir']}")
+    from pathlib import Path
+
+    from mcplan.report import write_report
+    from stages.runner import default_out_root
+
+    out_root = Path(args.out) if args.out else default_out_root(Path(args.demo_dir))
+    print(f"report: {write_report(out_root)}")
     verdict = next((r["summary"].get("verdict") for r in results if r["name"] == "validate"), None)
     if verdict:
         print(f"verdict: {verdict}")
