@@ -156,7 +156,10 @@ def test_hand_contact_never_made_fails_contact_fidelity(tmp_path, robot):
     assert hand["distance_m"] > 0.3              # the hand hangs at the side, 0.35 m from the table top
     assert validation["criteria"]["contact_fidelity_force"]["detail"] == {
         "stage": 0, "link": "LHand", "surface": "obstacle_top"}
-    assert outcome.manifest["summary"]["verdict"] == "fail"
+    summary = outcome.manifest["summary"]
+    assert summary["verdict"] == "fail"
+    assert summary["failed_values"]["contact_fidelity_force"] == {"value": 0.0, "comparison": ">=", "threshold": 1.0,
+                                                                  "unit": "N"}
 
 
 def test_contact_left_out_of_plan_is_unplanned(tmp_path, robot):

@@ -59,5 +59,8 @@ def run(ctx) -> dict:
     validation, log, series, scene = validate_plan(plan, ctx.params, model_params, obstacle_size)
     write_artifacts(ctx.out_dir, validation, log, series, scene, ctx.params, obstacle_size,
                     ctx.write_parquet, ctx.metadata())
+    criteria = validation["criteria"]
     return {"verdict": validation["verdict"], "failed": validation["failed"],
+            "failed_values": {name: {k: criteria[name][k] for k in ("value", "comparison", "threshold", "unit")}
+                              for name in validation["failed"]},
             "simulated_s": validation["duration_s"], "stages": len(validation["stages"])}
