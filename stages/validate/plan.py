@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mcplan.errors import InputError
@@ -72,9 +73,6 @@ class Plan:
         pos, quat = self.base_at(np.array([t]))
         return robot.q_from_joints(pos[0], quat[0], self.joints_at(np.array([t]))[0])
 
-    def stages(self) -> list[int]:
-        return sorted({c.stage for c in self.contacts} | set(int(s) for s in np.unique(self.stage)))
-
     def contacts_of(self, stage: int) -> list[PlannedContact]:
         return [c for c in self.contacts if c.stage == stage]
 
@@ -89,7 +87,7 @@ class Plan:
         return float(0.5 * (times[0] + times[-1]))
 
 
-def _read_table(path: Path, required) -> "pyarrow.Table":  # noqa: F821
+def _read_table(path: Path, required) -> pa.Table:
     try:
         table = pq.read_table(path)
     except (OSError, ValueError) as exc:
@@ -123,8 +121,9 @@ def read_trajectory(path: Path, joint_names: list[str]) -> dict:
     if (norms < 1e-6).any():
         raise InputError("base quaternion of zero length", file=path, frame=int(np.argmax(norms < 1e-6)))
     base[:, 3:] /= norms[:, None]
-    base[:, 3:] *= np.where(np.cumprod(np.r_[1.0, np.sign(np.sum(base[1:, 3:] * base[:-1, 3:], axis=1))]) < 0,
-                            -1.0, 1.0)[:, None]  # one hemisphere, so interpolation takes the short way
+    for row in range(1, len(base)):  # q and -q are one rotation: keep neighbours on one side for interpolation
+        if base[row, 3:] @ base[row - 1, 3:] < 0:
+            base[row, 3:] *= -1.0
     contact_sets = table.column("contacts").to_pylist()
     active = np.zeros((table.num_rows, len(LINKS)), dtype=bool)
     for row, links in enumerate(contact_sets):
