@@ -142,3 +142,52 @@ validate:
   tracking_error_mean_m: 0.03       # mean distance of the 8 contact frames from their planned positions (m)
   saturation_fraction_max: 0.05     # largest fraction of samples a joint's servo spends at its effort limit (-)
   saturation_ratio: 0.999           # a servo counts as saturated at |torque| >= this x effort limit (-)
+
+synth:                              # `mcplan synth`: the synthetic demonstration generator (not a stage)
+  duration_s: null                  # total length (s); null = the nominal phase lengths below (22.1 s)
+  phase_s:                          # nominal phase lengths (s), all scaled together by duration_s
+    lead_in: 1.5                    #   standing still before the first reach
+    reach: 2.0                      #   moving a hand or elbow onto the table
+    hold: 1.0                       #   staying still in a stage
+    shift: 1.0                      #   shifting the weight before releasing a foot
+    swing: 1.8                      #   foot off the floor until the knee lands on the table
+    tail: 2.0                       #   staying still at the end
+  rate_xsens_hz: 100.0              # MVNX frame rate (Hz)
+  rate_optitrack_hz: 120.0          # Motive export frame rate (Hz)
+  clock_offset_s: -0.8536           # OptiTrack start minus Xsens start (s); negative: OptiTrack started first
+  optitrack_tail_s: 0.6             # OptiTrack keeps recording this long after the Xsens recording ends (s)
+  motion_rate_hz: 100.0             # rate of the IK grid the true motion is interpolated from (Hz)
+  touchdown_speed_mps: 0.2          # normal speed of a link in the last approach_s before touchdown (m/s)
+  liftoff_speed_mps: 0.2            # normal speed of a released foot in its first approach_s (m/s)
+  approach_s: 0.3                   # length of the straight approach / lift-off along the normal (s)
+  path_clearance_m: 0.06            # a moving link's path passes this far above its landing height (m)
+  clearance_m: 0.03                 # contact points not in contact keep this far from every surface (m)
+  contact_tolerance_m: 0.002        # largest allowed IK error of a held contact (m)
+  posture_weight: 0.05              # IK weight of the posture prior per joint angle (1/rad^2, relative)
+  posture_stiff_factor: 10.0        # extra posture weight on clavicles, neck, elbow ab/adduction, wrist twist (-)
+  trajectory_posture_gain: 1.0      # posture weight multiplier between keyframes (-)
+  path_weight: 100.0                # IK weight of a moving link's path (1/m^2, relative)
+  keyframe_weights:                 # IK weights of the keyframe targets (relative)
+    pelvis: 1.0                     #   pelvis position (1/m^2)
+    pelvis_rotation: 0.1            #   pelvis tilt (1/rad^2)
+    chest_rotation: 0.2             #   T8 tilt (1/rad^2)
+    free_point: 1.0                 #   a link in the air (1/m^2)
+  keyframe_iterations: 200          # IK iterations for a keyframe posture
+  ik_iterations: 25                 # largest number of IK iterations per grid instant
+  ik_contact_weight: 1.0e+6         # IK weight of held contacts (1/m^2, relative): far above all else
+  ik_damping: 1.0e-4                # Tikhonov damping of the IK step (-)
+  ik_tolerance_m: 1.0e-4            # IK stops when contacts are this close (m) ...
+  ik_step_tolerance: 1.0e-3         # ... and the step is this small (norm of v, rad or m)
+  ik_max_step: 0.03                 # largest change of one coordinate per IK iteration (rad or m)
+  ik_max_task_step: 0.05            # largest contact correction per IK iteration (m)
+  ik_activation_m: 0.03             # collision spheres closer than this to a surface get a constraint (m)
+  marker_noise_mm: 1.0              # Gaussian noise of every OptiTrack coordinate, sigma (mm)
+  short_gaps: 12                    # number of short occlusion gaps on skin markers
+  short_gap_frames: [2, 20]         # length range of a short gap (OptiTrack frames)
+  long_gap_s: 0.6                   # one long gap on the left olecranon marker while it is on the table (s)
+  xsens_to_obstacle:                # nominal pose of the Xsens world in the obstacle frame (written to scene.yaml)
+    translation: [-0.9, 0.1, 0.0]   #   m
+    yaw_deg: 12.0                   #   deg
+  xsens_error_m: 0.03               # the true translation differs from the nominal by up to this, per axis (m)
+  xsens_error_deg: 1.5              # the true yaw differs from the nominal by up to this (deg)
+  robot_obstacle_height_m: 0.25     # COMAN's obstacle height written to scene.yaml (m)

@@ -1,0 +1,61 @@
+"""`mcplan synth`: write a synthetic climbing demonstration folder."""
+
+from __future__ import annotations
+
+import argparse
+
+from mcplan.config import load_config
+from mcplan.errors import ConfigError
+
+
+def _table(text: str):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected L,B,H in metres, got '{text}'") from None
+    if len(values) != 3 or min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"expected three positive numbers L,B,H, got '{text}'")
+    return values
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, help="demo folder to write (replaced if it exists)")
+    parser.add_argument("--seed", type=int, default=1, help="random seed (noise, gaps, transforms); default 1")
+    parser.add_argument("--body-height", type=float, default=1.75, help="demonstrator height, m (default 1.75)")
+    parser.add_argument("--table", type=_table, default=[0.8, 3.8, 0.65],
+                        help="table depth,width,height in m (default 0.8,3.8,0.65)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="total length, s (default: the nominal 22.1 s; phases scale with it)")
+    parser.add_argument("--rate-xsens", type=float, default=None, help="MVNX frame rate, Hz (default 100)")
+    parser.add_argument("--rate-optitrack", type=float, default=None, help="Motive frame rate, Hz (default 120)")
+    parser.add_argument("--clock-offset", type=float, default=None,
+                        help="OptiTrack start minus Xsens start, s (default from config)")
+    parser.add_argument("--config", default=None, help="config file overriding config/defaults.yaml")
+    parser.add_argument("--set", action="append", default=[], metavar="synth.KEY=VALUE",
+                        help="override one parameter")
+
+
+def params_from_args(args) -> dict:
+    params = dict(load_config(args.config, args.set)["synth"])
+    for key, value in (("duration_s", args.duration), ("rate_xsens_hz", args.rate_xsens),
+                       ("rate_optitrack_hz", args.rate_optitrack), ("clock_offset_s", args.clock_offset)):
+        if value is not None:
+            params[key] = value
+    if params["duration_s"] is not None and params["duration_s"] < 5.0:
+        raise ConfigError(f"--duration {params['duration_s']} s is too short for nine stages (at least 5 s)")
+    for key in ("rate_xsens_hz", "rate_optitrack_hz"):
+        if not 10.0 <= float(params[key]) <= 1000.0:
+            raise ConfigError(f"{key} = {params[key]} Hz is outside 10..1000 Hz")
+    if not 1.2 <= args.body_height <= 2.2:
+        raise ConfigError(f"--body-height {args.body_height} m is outside 1.2..2.2 m")
+    return params
+
+
+def run(args) -> int:
+    from mcplan.synth.generate import generate
+
+    params = params_from_args(args)
+    summary = generate(args.out, seed=args.seed, body_height=args.body_height, table=args.table, params=params)
+    print(f"wrote {args.out}: {summary['xsens_frames']} Xsens frames, {summary['optitrack_frames']} "
+          f"OptiTrack frames, {summary['duration_s']:.2f} s, {len(summary['stages'])} stages")
+    return 0
