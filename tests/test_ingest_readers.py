@@ -202,3 +202,32 @@ def test_motive_skipped_frame_numbers_keep_their_time(tmp_path):
     write_motive(path, marker_columns(["A"]), np.ones((3, 3)), frames=np.array([10, 11, 13]), rate=100.0)
     assert read_motive_csv(path).time_s.tolist() == pytest.approx([0.10, 0.11, 0.13])
 
+
+
+# -- `mcplan ingest` on the real files ----------------------------------------------------
+
+def test_cli_converts_each_real_file_on_its_own(tmp_path, capsys):
+    from mcplan.artifacts import parquet_metadata
+    from mcplan.cli import main
+    import pyarrow.parquet as pq
+    files = [_real(REAL_MVNX), _real(REAL_HMV), _real(REAL_EMPTY)]
+    assert main(["ingest", *map(str, files), "--out", str(tmp_path)]) == 0
+    assert len(capsys.readouterr().out.strip().splitlines()) == 3
+    segments = pq.read_table(tmp_path / REAL_MVNX.stem / "xsens_segments.parquet").to_pandas()
+    assert len(segments) == 112 and segments["time_s"].iloc[-1] == pytest.approx(111 / 60)
+    assert segments[["L5_x", "L5_y", "L5_z"]].iloc[0].tolist() == pytest.approx([-0.033633, -0.000382, 0.109272])
+    assert segments["contact_LeftFoot_Heel"].all()
+    joints = pq.read_table(tmp_path / REAL_MVNX.stem / "xsens_joints.parquet").to_pandas()
+    assert joints["jL5S1_z"].iloc[0] == pytest.approx(np.radians(16.309278))
+    markers = pq.read_table(tmp_path / REAL_HMV.stem / "markers.parquet").to_pandas()
+    # Motive's Y-up (x, y, z) becomes Z-up (x, -z, y)
+    assert markers[["Unlabeled:108_x", "Unlabeled:108_y", "Unlabeled:108_z"]].iloc[0].tolist() == pytest.approx(
+        [-0.724127, -2.824065, 0.716956])
+    assert not markers["Unlabeled:105_valid"].any() and markers["Unlabeled:105_x"].isna().all()
+    assert parquet_metadata(tmp_path / REAL_HMV.stem / "markers.parquet")["frame"] == "optitrack_zup_from_y"
+    bodies = pq.read_table(tmp_path / REAL_HMV.stem / "rigid_bodies.parquet").to_pandas()
+    # the body's identity orientation in Motive's world reads, in the Z-up frame, as the turn about x
+    q = bodies[["Rigid Body 1_qw", "Rigid Body 1_qx", "Rigid Body 1_qy", "Rigid Body 1_qz"]].iloc[0].to_numpy()
+    assert q == pytest.approx([np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0], abs=1e-4)
+    empty = pq.read_table(tmp_path / REAL_EMPTY.stem / "markers.parquet")
+    assert empty.num_rows == 1353 and empty.column_names == ["time_s", "optitrack_time_s", "frame"]

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import subprocess
+from pathlib import Path
+
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
 from mcplan.artifacts import parquet_metadata
 from mcplan.config import load_config
+from mcplan.errors import InputError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from stages.ingest import frames as F
 from stages.runner import run_stage
@@ -150,6 +154,38 @@ def test_optitrack_alone_stays_on_its_own_clock(tmp_path):
     assert pq.read_table(outcome.stage_dir / "xsens_segments.parquet").num_rows == 0
     corner = markers[["TableCorner_x", "TableCorner_y", "TableCorner_z"]].to_numpy()
     assert np.abs(np.nanmean(corner, axis=0) - [0.0, 1.9, 0.65]).max() < 0.001
+
+
+def test_without_body_markers_the_scene_pose_is_used_and_markers_keep_their_clock(tmp_path):
+    truth = write_demo(tmp_path / "demo", duration_s=2.0, body_markers=False)
+    outcome = run_stage("ingest", tmp_path / "demo", out_root=tmp_path / "out")
+    summary = outcome.manifest["summary"]
+    assert summary["xsens_to_obstacle"]["method"] == "scene.yaml" and summary["clock_offset_s"] is None
+    assert summary["markers_clock"] == "optitrack"
+    markers = _table(outcome, "markers.parquet")
+    assert np.allclose(markers["time_s"], truth.optitrack_time_s)
+    assert parquet_metadata(outcome.stage_dir / "markers.parquet")["clock"] == "optitrack"
+    assert parquet_metadata(outcome.stage_dir / "xsens_segments.parquet")["clock"] == "xsens"
+
+
+def test_mvnx_without_positions_cannot_be_placed(tmp_path):
+    write_demo(tmp_path / "demo", duration_s=1.0, with_optitrack=False, mvnx_streams=("orientation",))
+    with pytest.raises(InputError, match=r"xsens.mvnx: the MVNX file has no <position> stream"):
+        run_stage("ingest", tmp_path / "demo", out_root=tmp_path / "out")
+    assert not (tmp_path / "out" / "ingest").exists()
+
+
+def test_mcplan_stage_ingest_runs_through_the_runner(tmp_path):
+    write_demo(tmp_path / "demo", duration_s=3.0)
+    mcplan = Path(__file__).resolve().parents[1] / ".venv" / "bin" / "mcplan"
+    cmd = [str(mcplan), "stage", "ingest", str(tmp_path / "demo"), "--out", str(tmp_path / "out")]
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.startswith("ingest: done in") and '"clock_offset_s": 0.43' in first.stdout
+    assert sorted(p.name for p in (tmp_path / "out" / "ingest").iterdir()) == [
+        "ingest.mcap", "manifest.json", "markers.parquet", "xsens_joints.parquet", "xsens_segments.parquet"]
+    second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert second.returncode == 0 and second.stdout.startswith("ingest: up to date")
 
 
 # -- the pieces -------------------------------------------------------------------------

@@ -149,14 +149,15 @@ def marker_columns(names, kind="Marker"):
 
 
 def write_demo(folder: Path, *, seed=3, clock_offset_s=0.437, xsens_rate=100.0, optitrack_rate=120.0,
-               duration_s=8.0, noise_m=0.001, with_xsens=True, with_optitrack=True, scene_overrides=None) -> Truth:
+               duration_s=8.0, noise_m=0.001, with_xsens=True, with_optitrack=True, body_markers=True,
+               mvnx_streams=None) -> Truth:
     """A demo folder (xsens.mvnx, optitrack.csv, scene.yaml) with the truth returned."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     yaw_deg, translation = 13.1, np.array([-0.94, 0.125, 0.004])
     n_x = int(duration_s * xsens_rate)
     motion, R_x, t_x = write_mvnx(folder / "xsens.mvnx", n_frames=n_x, rate=xsens_rate, seed=seed,
-                                  yaw_deg=yaw_deg, translation=translation)
+                                  yaw_deg=yaw_deg, translation=translation, streams=mvnx_streams)
     if not with_xsens:
         (folder / "xsens.mvnx").unlink()
     rng = np.random.default_rng(seed + 100)
@@ -177,7 +178,7 @@ def write_demo(folder: Path, *, seed=3, clock_offset_s=0.437, xsens_rate=100.0, 
     # obstacle frame -> Motive Z-up world (some yaw and shift) -> Motive Y-up millimetres
     R_w = Rotation.from_euler("z", -31.0, degrees=True).as_matrix()
     t_w = np.array([1.2, -0.4, 0.0])
-    names = list(MARKER_SEGMENTS) + list(TABLE)
+    names = (list(MARKER_SEGMENTS) if body_markers else []) + list(TABLE)
     data = []
     for name in names:
         zup = (truth.markers_obstacle[name] - t_w) @ R_w  # so that p_obs = R_w @ zup + t_w
@@ -186,6 +187,8 @@ def write_demo(folder: Path, *, seed=3, clock_offset_s=0.437, xsens_rate=100.0, 
     data = np.concatenate(data, axis=1)
     gaps = {"LHand": [(50, 55), (300, 400)], "RElbow": [(120, 130)], "LFoot": [(0, 4)]}
     for name, runs in gaps.items():
+        if name not in names:
+            continue
         j = names.index(name)
         for a, b in runs:
             data[a:b, 3 * j:3 * j + 3] = np.nan
@@ -198,14 +201,5 @@ def write_demo(folder: Path, *, seed=3, clock_offset_s=0.437, xsens_rate=100.0, 
                        "optitrack": {"up_axis": "y"},
                        "xsens_to_obstacle": {"translation": [-0.9, 0.1, 0.0], "yaw_deg": 12.0}},
              "robot": {"obstacle": {"size": [0.8, 1.2, 0.25]}, "start_distance": 0.22}}
-    for dotted, value in (scene_overrides or {}).items():
-        node = scene
-        keys = dotted.split(".")
-        for key in keys[:-1]:
-            node = node[key]
-        if value is None:
-            node.pop(keys[-1])
-        else:
-            node[keys[-1]] = value
     (folder / "scene.yaml").write_text(yaml.safe_dump(scene, sort_keys=False))
     return truth

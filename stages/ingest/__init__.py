@@ -63,6 +63,8 @@ def run(ctx) -> dict:
     else:
         clock_offset, xsens_pose = None, None
 
+    # markers move to the Xsens clock only when the offset is known (both recordings, body markers)
+    marker_clock = "xsens" if clock_offset is not None else "optitrack"
     meta = {"frame": S.OBSTACLE_FRAME, "clock": "xsens" if rec is not None else "optitrack",
             "clock_offset_s": clock_offset, "xsens_to_obstacle": xsens_pose}
     seg_table = joint_table = None
@@ -83,11 +85,13 @@ def run(ctx) -> dict:
         time_s = take.time_s + (clock_offset or 0.0)
         marker_table, described, stats = markers_table(take, R_o, t_o, time_s, params)
         marker_names = [d["column"] for d in described]
-        ctx.write_parquet(marker_table, S.MARKERS, **meta, markers=described, obstacle_from_optitrack=obstacle_report,
-                          units_from=take.length_unit, max_gap_fill_s=params["max_gap_fill_s"])
+        marker_meta = {**meta, "clock": marker_clock}
+        ctx.write_parquet(marker_table, S.MARKERS, **marker_meta, markers=described,
+                          obstacle_from_optitrack=obstacle_report, units_from=take.length_unit,
+                          max_gap_fill_s=params["max_gap_fill_s"])
         bodies = rigid_bodies_table(take, R_o, t_o, time_s)
         if bodies is not None:
-            ctx.write_parquet(bodies, S.RIGID_BODIES, **meta, obstacle_from_optitrack=obstacle_report)
+            ctx.write_parquet(bodies, S.RIGID_BODIES, **marker_meta, obstacle_from_optitrack=obstacle_report)
         summary["optitrack"] = {"frames": take.n_frames, "frame_rate_hz": take.frame_rate,
                                 "length_unit": take.length_unit, "format_version": take.format_version,
                                 "markers": len(take.markers), "rigid_bodies": len(take.rigid_bodies),
@@ -103,6 +107,7 @@ def run(ctx) -> dict:
                markers=marker_table, marker_names=marker_names, obstacle_size=human["obstacle"]["size"],
                frame=S.OBSTACLE_FRAME, metadata={**meta, "stage": "ingest", "demo": ctx.demo}, params=params)
     summary["clock_offset_s"] = clock_offset
+    summary["markers_clock"] = marker_clock if take is not None else None
     summary["xsens_to_obstacle"] = xsens_pose
     return summary
 
