@@ -180,3 +180,12 @@ def test_backends_agree_on_coman(robot):
     np.testing.assert_allclose(results[0].margins_n, results[1].margins_n, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(results[0].com_margins_m, results[1].com_margins_m, rtol=1e-6, atol=1e-7)
     assert results[0].torque_ratio == pytest.approx(results[1].torque_ratio, rel=1e-5)
+
+
+def test_margin_without_com_blocks_is_unchanged():
+    """Skipping the CoM-shift LPs (for speed) leaves the disturbance margin and torque ratio as they were."""
+    model, q = point_mass(10.0, 0.5)
+    full = evaluator(model).evaluate(q, floor_square(0.1))
+    quick = evaluator(model, com_margin=False).evaluate(q, floor_square(0.1))
+    np.testing.assert_allclose(quick.margins_n, full.margins_n, rtol=1e-9)
+    assert np.isnan(quick.com_margin_m) and quick.torque_ratio == full.torque_ratio

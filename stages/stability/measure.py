@@ -48,7 +48,7 @@ import numpy as np
 import pinocchio as pin
 from scipy import sparse
 
-from stages.ik.kinematics import cross_rows
+from stages.ik.kinematics import Kinematics, cross_rows
 
 GRAVITY = 9.81
 
@@ -92,16 +92,13 @@ def rectangle_corners(length: float, width: float, centre=(0.0, 0.0)) -> list[np
     return [np.array([cx + sx * length / 2, cy + sy * width / 2, 0.0]) for sx in (1, -1) for sy in (1, -1)]
 
 
-def _tangents(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """An orthonormal tangent pair; for a vertical normal t1 = x, t2 = y (pyramid edges along the axes)."""
-    helper = np.array([0.0, 1.0, 0.0]) if abs(normal[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    t1 = _cross(helper, normal)
-    t1 /= np.sqrt(t1 @ t1)
-    return t1, _cross(normal, t1)
-
-
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _tangents(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal tangent pairs (n x 3 each); for a vertical normal t1 = x, t2 = y (pyramid edges
+    along the axes)."""
+    helper = np.where((np.abs(normals[:, 1]) < 0.9)[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
+    t1 = cross_rows(helper, normals)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, cross_rows(normals, t1)
 
 
 class StabilityEvaluator:
@@ -124,26 +121,27 @@ class StabilityEvaluator:
         limits = np.asarray(model.effortLimit if effort_limit is None else effort_limit, float)
         self.effort = limits[self.actuated_v] if len(limits) == model.nv else limits
         self.weight = pin.computeTotalMass(model) * GRAVITY
+        self.support_mask = Kinematics(model).support_mask
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         tol = float(params.get("solver_tolerance", 1e-8))
         settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
         self.settings = settings
         self.backend = params.get("backend", "daqp")
+        self.com_margin = bool(params.get("com_margin", True))  # False: skip the CoM blocks (daqp only)
         if self.backend not in ("daqp", "clarabel"):
             raise ValueError(f"unknown stability backend {self.backend!r} (daqp or clarabel)")
 
     # -- pieces of the LP --------------------------------------------------------------------
     def generators(self, contacts: list[ContactPoint]) -> np.ndarray:
         """3 x (n E): the pyramid edge vectors, contact by contact."""
+        normals = np.array([c.normal for c in contacts], float)
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        t1, t2 = _tangents(normals)
         angles = 2 * np.pi * np.arange(self.edges) / self.edges
-        columns = []
-        for contact in contacts:
-            n = np.asarray(contact.normal, float)
-            t1, t2 = _tangents(n)
-            for a in angles:
-                columns.append(n + self.friction * (np.cos(a) * t1 + np.sin(a) * t2))
-        return np.array(columns).T
+        tangential = (np.cos(angles)[None, :, None] * t1[:, None, :]
+                      + np.sin(angles)[None, :, None] * t2[:, None, :])          # n x E x 3
+        return (normals[:, None, :] + self.friction * tangential).reshape(-1, 3).T
 
     def evaluate(self, q: np.ndarray, contacts: list[ContactPoint]) -> StabilityResult:
         model, data = self.model, self.data
@@ -157,13 +155,12 @@ class StabilityEvaluator:
         points = np.repeat(np.array([c.position for c in contacts]), self.edges, axis=0)
         moments = cross_rows(points - com, gens.T).T               # 3 x m, about the CoM
         # torque map: tau = g_a - T lambda
-        T = np.zeros((len(self.actuated_v), m))
-        for i, contact in enumerate(contacts):
-            jac = pin.getJointJacobian(model, data, contact.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            offset = np.asarray(contact.position) - data.oMi[contact.joint_id].translation
-            point_jac = jac[:3] - _skew(offset) @ jac[3:]
-            block = slice(i * self.edges, (i + 1) * self.edges)
-            T[:, block] = point_jac[:, self.actuated_v].T @ gens[:, block]
+        # edge j of contact i acts on the generalised coordinates through g_ij . J_{p_i}
+        # = g . v0 + (p x g) . w  with (v0, w) from the world spatial Jacobian, masked to the body's chain
+        joints = np.repeat([c.joint_id for c in contacts], self.edges)
+        spatial = data.J
+        rows = (gens.T @ spatial[:3] + cross_rows(points, gens.T) @ spatial[3:]) * self.support_mask[joints]
+        T = rows[:, self.actuated_v].T
         solve = self._solve_daqp if self.backend == "daqp" else self._solve
         solution = solve(gens, moments, T, gravity[self.actuated_v])
         if solution is None:
@@ -265,15 +262,22 @@ class StabilityEvaluator:
         lower = np.concatenate([np.zeros(m), [-_BIG], rhs])
         sense = np.concatenate([np.zeros(width, np.int32), np.full(6, 5, np.int32)])
         columns = [(1 + k, np.concatenate([self.units[k], np.zeros(3)]), self.margin_cap) for k in range(N)]
-        columns += [(1 + N + k, np.concatenate([np.zeros(3), -W * self.shift_moments[k]]), self.com_cap)
-                    for k in range(N)]
+        if self.com_margin:
+            columns += [(1 + N + k, np.concatenate([np.zeros(3), -W * self.shift_moments[k]]), self.com_cap)
+                        for k in range(N)]
+        else:
+            x[width * np.arange(N + 1, 2 * N + 1) + m] = np.nan
+        previous = x[:width].copy()  # warm start: each block from the previous one's solution
         for block, column, cap in columns:
             balance[:, m] = column
             upper = np.concatenate([np.full(m, _BIG), [cap], rhs])
-            solution, _, flag, _ = daqp.solve(H, cost, balance, upper, lower, sense, eps_prox=1e-2)
+            solution, _, flag, _ = daqp.solve(H, cost, balance, upper, lower, sense, eps_prox=_PROX,
+                                              primal_start=previous)
+            if flag < 0:  # a warm start can mislead the active set: decide infeasibility from a cold start
+                solution, _, flag, _ = daqp.solve(H, cost, balance, upper, lower, sense, eps_prox=_PROX)
             if flag < 0:
                 return None
-            x[block * width:(block + 1) * width] = solution
+            x[block * width:(block + 1) * width] = previous = solution
         return x
 
     def _result(self, x, gens, T, gravity_a, n_contacts) -> StabilityResult:
@@ -287,7 +291,7 @@ class StabilityEvaluator:
         com_margins = x[width * np.arange(N + 1, 2 * N + 1) + m]
         within = ratio <= 1.0 + 1e-6
         return StabilityResult("stable" if within else "torque_limit", within,
-                               float(margins.min()), float(com_margins.min()), ratio,
+                               float(margins.min()), float(np.min(com_margins)), ratio,
                                margins, com_margins, forces, torques)
 
     def _no_equilibrium(self, n_contacts: int) -> StabilityResult:
@@ -298,6 +302,7 @@ class StabilityEvaluator:
 
 
 _BIG = 1e20  # DAQP's "no bound"
+_PROX = 1e-6  # DAQP's proximal weight for these LPs: fewest outer iterations, same optimum as Clarabel
 
 
 def _daqp_lp(cost, lower, upper, A_eq, b_eq, G=None, h=None):
@@ -309,7 +314,7 @@ def _daqp_lp(cost, lower, upper, A_eq, b_eq, G=None, h=None):
     sense = np.concatenate([np.zeros(n, np.int32), np.full(len(b_eq), 5, np.int32),
                             np.zeros(len(h) if G is not None and len(G) else 0, np.int32)])
     x, _, flag, _ = daqp.solve(np.zeros((n, n)), np.asarray(cost, float), np.ascontiguousarray(np.vstack(rows)),
-                               np.concatenate(up), np.concatenate(low), sense, eps_prox=1e-2)
+                               np.concatenate(up), np.concatenate(low), sense, eps_prox=_PROX)
     if flag < 0:
         return None
     return np.asarray(x)
