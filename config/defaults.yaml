@@ -115,57 +115,8 @@ postures:
     solver_tolerance: 1.0e-8       # Clarabel feasibility / gap tolerance (-)
     backend: daqp                  # LP solver: daqp (block by block, fast) or clarabel (one LP, reference)
     com_margin: true               # also compute the CoM margin (daqp: 8 more small LPs per evaluation)
-  # --- the postures stage itself (stages/postures): stage_* solve rules, placement_* contact placement ---
-  stage_max_iterations: 150        # IK iterations per stage solve at most (-)
-  stage_step_tolerance: 2.0e-4     # rad: a solve stops once the joint step |v dt| is below this and the contacts are reached
-  stage_approach_height_m: 0.06    # m, a new contact first goes to a point this far off its surface (along the normal)
-  stage_orientation_tolerance_rad: 0.01  # rad, a held sole may turn at most this
-  stage_clearance_slack_m: 0.001   # m, distances may fall this short of delta_s (and contacts sink this deeper) at convergence
-  placement_region_m: 0.05         # m, a contact target stays within this of its scaled reference
-  placement_edge_margin_m: 0.03    # m, ... and this far inside the edges of its face
-  placement_knee_edge_margin_m: 0.01  # m, a knee may land this close to an edge (shin over the near face)
-  placement_step_m: 0.02           # m, first step of the pattern search
-  placement_min_step_m: 0.005      # m, the search stops when its step falls below this
-  placement_rounds: 3              # rounds of the pattern search per stage (-)
-  placement_min_gain_n: 0.5        # N, a move is accepted only when it raises the stability margin by more than this
-  placement_max_iterations: 60     # IK iterations of one warm-started placement trial (-)
-  placement_foot_step_m: 0.02      # m, look-ahead: C0 feet move this much closer to the obstacle per retry
-  placement_foot_clearance_m: 0.03 # m, C0 toes stay at least this far in front of the near face
-  mcap_force_scale_m_per_n: 0.002  # m/N, length of a contact-force arrow in postures.mcap
 
-transitions:
-  # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---
-  hold_s: 1.0                      # s, every stage posture is held this long (validate judges the stage there)
-  clearance_m: 0.03                # m, the moving limb keeps this far from obstacle and floor during "move"
-  clearance_buffer_m: 0.01         # m, its dampers aim this much beyond clearance_m (discretisation headroom)
-  damper_buffer_m: 0.003           # m, self/obstacle dampers aim this much beyond their safety distance
-  lift_m: 0.05                     # m, a released link first rises this far along its surface normal
-  approach_m: 0.06                 # m, a new contact is approached along its surface normal from this far
-  over_edge_m: 0.08                # m, a link crossing onto the obstacle top passes this high above it
-  path_step_m: 0.01                # m, spacing of the IK tracking nodes along a moving link's path
-  com_step_m: 0.005                # m, spacing of the IK tracking nodes along the CoM path of a shift
-  posture_step_rad: 0.02           # rad, spacing of the tracking nodes towards a stage posture (settle)
-  node_iterations: 4               # IK iterations per tracking node (-)
-  final_iterations: 150            # IK iterations to converge at the end of a phase (-)
-  rotation_weight: 0.3             # weight of a moving link's orientation rows against its position rows (-)
-  posture_weight: 0.02             # weight of the posture task (lowest level) (-)
-  place_tolerance_m: 0.001         # m, a placed contact must end this close to its stage-posture position
-  # --- stability (stages/stability, the postures: stability section) ---
-  min_margin_n: 1.0                # N, the stability margin on the active supports must exceed this at every sample
-  shift_margin_n: 10.0             # N, margin the transition posture must have on Csup alone
-  shift_blends: [0.0, 0.25, 0.5, 0.75, 1.0]  # CoM targets tried for the shift: fractions from the goal posture's
-                                   # (then the start posture's) CoM towards the centre of the Csup contacts (-)
-  # --- checks of every output sample (stages/transitions/checks.py) ---
-  support_drift_m: 0.002           # m, largest displacement of a held support contact from where it was made
-  contact_penetration_m: 0.005     # m, deepest an active contact's touching shape may sink into its surface
-  # --- time parameterisation (stages/transitions/timing.py) ---
-  rate_hz: 100.0                   # Hz, sample rate of trajectory.parquet
-  joint_speed_cap_rps: 1.0         # rad/s, quasi-static cap on every joint speed
-  base_speed_cap_mps: 0.3          # m/s, cap on the floating base's linear speed (per axis)
-  base_rotation_cap_rps: 0.5       # rad/s, cap on the floating base's angular speed (per axis)
-  min_phase_s: 0.3                 # s, shortest phase (a phase with no motion is skipped)
-  # --- trajectory.mcap ---
-  mcap_rate_hz: 25.0               # Hz, frame rate of trajectory.mcap
+transitions: {}
 
 validate:
   # --- execution (stages/validate/simulate.py); servo gains and step are the model: section's ---
