@@ -17,9 +17,7 @@ import pyarrow.parquet as pq
 
 from schemas import BASE_COLUMNS
 from schemas.transitions import SURFACES
-
-SURFACE_NORMALS = {"floor": (0, 0, 1), "obstacle_top": (0, 0, 1), "obstacle_front": (-1, 0, 0),
-                   "obstacle_back": (1, 0, 0), "obstacle_left": (0, 1, 0), "obstacle_right": (0, -1, 0)}
+from stages.validate.criteria import SURFACE_NORMALS
 
 
 def trajectory_table(robot, q: np.ndarray, duration_s: float, contacts: list[str], stage: int = 0,
@@ -50,7 +48,7 @@ def stage_contacts_table(robot, q: np.ndarray, surfaces: dict[str, str], points:
         point = (points or {}).get(link)
         if point is None:
             point = robot.frame_position(data, robot.contact_links[link].frame)
-        normal = SURFACE_NORMALS[surface]
+        normal = SURFACE_NORMALS[SURFACES.index(surface)]
         rows.append({"stage": stage, "link": link, "surface": surface, "x": float(point[0]), "y": float(point[1]),
                      "z": float(point[2]), "nx": float(normal[0]), "ny": float(normal[1]), "nz": float(normal[2])})
     return pa.Table.from_pylist(rows, schema=pa.schema([("stage", pa.int32()), ("link", pa.string()),
