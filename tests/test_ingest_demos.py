@@ -70,7 +70,7 @@ def test_no_frame_dropped_and_times_on_the_xsens_clock(demo):
     assert len(m) == demo["truth"]["optitrack_frames"] == len(t)
     assert len(demo["segments"]) == demo["truth"]["xsens_frames"] == len(demo["true_segments"])
     assert np.abs(m["time_s"].to_numpy() - t["time_s"].to_numpy()).max() < 0.010
-    assert np.allclose(demo["segments"]["time_s"], demo["true_segments"]["time_s"], atol=1e-9)
+    assert np.allclose(demo["segments"]["time_s"], demo["true_segments"]["time_s"], rtol=0, atol=1e-6)
 
 
 def test_validity_matches_the_gaps_and_long_gaps_stay_missing(demo):
