@@ -1,0 +1,77 @@
+"""A whole COMAN posture through the IK core and the stability measure with the project's parameters:
+both soles held flat on the floor (level 1), both hands onto the top of a 0.25 m box (level 2), the
+home posture as hint (level 3), every self-collision pair and the obstacle dampers active."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mcplan.config import load_config
+from models import load_robot
+from stages.ik import (CollisionModel, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds, Kinematics,
+                       PointTask, PostureTask, box_obstacle, floor_obstacle, robot_shapes)
+from stages.stability import StabilityEvaluator, point_contacts_on_frame, rectangle_corners
+
+BOX = (0.8, 1.2, 0.25)
+HANDS = {"l_hand": np.array([0.05, 0.12, 0.25]), "r_hand": np.array([0.05, -0.12, 0.25])}
+
+
+@pytest.fixture(scope="module")
+def solved():
+    config = load_config()
+    params = config["postures"]
+    ik_p, col_p = params["ik"], params["collision"]
+    robot = load_robot()
+    model = robot.model
+    q0 = robot.home_q(x=-0.22)
+    kin = Kinematics(model).update(q0)
+    feet = [FrameTask(f, frame_id=robot.frame_id(f), target=kin.frame_pose(robot.frame_id(f)).copy(),
+                      gain=ik_p["task_gain"]) for f in ("l_sole", "r_sole")]
+    hands = [PointTask(f, frame_id=robot.frame_id(f), target=t, gain=ik_p["task_gain"]) for f, t in HANDS.items()]
+    posture = [PostureTask("posture", q_hint=q0, gain=ik_p["posture_gain"])]
+    collision = CollisionModel(robot_shapes(robot.shapes),
+                               [floor_obstacle("floor"), box_obstacle("box", BOX, (BOX[0] / 2, 0.0, BOX[2] / 2))],
+                               robot.self_collision_pairs)
+    damper = Damper(collision,
+                    DamperSettings(col_p["self_influence_distance"], col_p["self_safety_distance"], col_p["self_gain"]),
+                    DamperSettings(col_p["obstacle_influence_distance"], col_p["obstacle_safety_distance"],
+                                   col_p["obstacle_gain"]),
+                    contact_pairs=[("LFoot", "floor"), ("RFoot", "floor"), ("LForearm", "box"), ("RForearm", "box")],
+                    allowed_penetration=col_p["contact_penetration"], contact_gain=col_p["contact_gain"])
+    ik = HierarchicalIK(model, [feet, hands, posture], JointBounds(model, base_velocity_limit=ik_p["base_velocity_limit"]),
+                        damper, dt=ik_p["dt"], damping=ik_p["damping"], backend=ik_p["backend"])
+    result = ik.solve(q0, max_iterations=ik_p["max_iterations"], step_tolerance=ik_p["step_tolerance"])
+    return robot, params, config, result, damper
+
+
+def test_stance_reaches_its_contacts(solved):
+    robot, params, _, result, damper = solved
+    tol = params["tolerances"]
+    assert result.converged, result.status
+    assert result.task_errors["l_sole"] <= tol["support_m"] and result.task_errors["r_sole"] <= tol["support_m"]
+    assert result.task_errors["l_hand"] <= tol["new_contact_m"] and result.task_errors["r_hand"] <= tol["new_contact_m"]
+    assert result.limit_violation == 0.0
+    col = params["collision"]
+    assert result.min_self_distance >= col["self_safety_distance"] - 1e-3
+    assert result.min_obstacle_distance >= col["obstacle_safety_distance"] - 1e-3
+    groups = damper.groups(Kinematics(robot.model).update(result.q))
+    assert groups["contact"].minimum() >= -col["contact_penetration"] - 1e-4   # forearms touch, do not sink
+
+
+def test_stance_is_stable(solved):
+    robot, params, config, result, _ = solved
+    data = robot.forward(result.q)
+    contacts = []
+    for link, frame in (("LFoot", "l_sole"), ("RFoot", "r_sole")):
+        contacts += point_contacts_on_frame(robot.model, data, robot.frame_id(frame),
+                                            rectangle_corners(0.2, 0.1, centre=(0.03, 0.0)), (0, 0, 1), link)
+    hands = []
+    for link, frame in (("LHand", "l_hand"), ("RHand", "r_hand")):
+        hands += point_contacts_on_frame(robot.model, data, robot.frame_id(frame), [np.zeros(3)], (0, 0, 1), link)
+    evaluator = StabilityEvaluator(robot.model, params["stability"], config["model"]["friction"],
+                                   effort_limit=robot.model.effortLimit)
+    with_hands = evaluator.evaluate(result.q, contacts + hands)
+    assert with_hands.feasible and with_hands.margin_n > 5.0 and with_hands.torque_ratio < 1.0
+    feet_only = evaluator.evaluate(result.q, contacts)
+    assert with_hands.margin_n >= feet_only.margin_n - 1e-6
