@@ -89,7 +89,7 @@ def test_contact_points_near_the_true_ones(demo):
     assert (merged["surface"] == merged["surface_true"]).all()
     error = np.linalg.norm(merged[["x", "y", "z"]].to_numpy() - merged[["x_true", "y_true", "z_true"]].to_numpy(),
                            axis=1)
-    assert error.max() < 0.04, merged.assign(error=error)[["stage", "link", "error"]].sort_values("error").tail()
+    assert error.max() < 0.01, merged.assign(error=error)[["stage", "link", "error"]].sort_values("error").tail()
 
 
 def _linked_copy(folder: Path, dest: Path) -> Path:
