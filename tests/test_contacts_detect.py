@@ -6,7 +6,7 @@ import pytest
 from mcplan.config import load_config
 from schemas.contacts import SURFACES
 from stages.contacts.detect import (detect_link, drop_short_runs, hysteresis, moving_average, runs,
-                                    surface_distance)
+                                    settle_runs, surface_distance)
 
 PARAMS = load_config()["contacts"]
 BOX = (0.8, 3.8, 0.65)   # depth, width, height (m)
@@ -110,3 +110,14 @@ def test_link_that_never_comes_close_is_never_in_contact():
     t, points = hand_on_top(standoff=0.12, seed=2)
     result, offset = detect_link(t, points, BOX, PARAMS)
     assert offset == 0.0 and not result.in_contact.any()
+
+
+def test_contact_boundaries_move_to_where_the_point_rests():
+    t = np.arange(0, 2.0, 0.01)
+    gated = (t >= 0.50) & (t < 1.60)                 # what the distance gates saw
+    speed_ = np.where((t >= 0.58) & (t < 1.47), 0.01, 0.3)
+    speed_[100] = 0.3                                 # one noisy fast sample while resting does not split it
+    speed_[[52, 53]] = 0.01                           # a 20 ms dip while still arriving is no rest
+    out = settle_runs(t, gated, speed_, PARAMS)
+    on = t[out]
+    assert on[0] == pytest.approx(0.58) and on[-1] == pytest.approx(1.46)
