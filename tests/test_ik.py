@@ -352,3 +352,21 @@ def stance_levels(robot, kin, q_hint):
     hands = [PointTask("LHand", frame_id=robot.frame_id("l_hand"), target=np.array([0.05, 0.12, 0.25])),
              PointTask("RHand", frame_id=robot.frame_id("r_hand"), target=np.array([0.05, -0.12, 0.25]))]
     return [feet, hands, [PostureTask("posture", q_hint=q_hint, gain=0.1)]]
+
+
+@pytest.mark.parametrize("backend", ["daqp", "clarabel"])
+def test_levels_sharing_directions(robot, backend):
+    """The same hand task at levels 1 and 2 makes the equalities of level 3 linearly dependent; the
+    cascade still solves every level (no level reported failed) and keeps level 1 exact."""
+    model = robot.model
+    q = robot.home_q()
+    kin = Kinematics(model).update(q)
+    hand = robot.frame_id("l_hand")
+    reach = PointTask("reach", frame_id=hand, target=kin.frame_pose(hand).translation + [0.03, 0.0, 0.02], gain=1.0)
+    levels = [[reach], [reach, ComTask("com", target=kin.com() + [0.01, 0, 0], gain=1.0)],
+              [PostureTask("posture", q_hint=q, gain=1.0)]]
+    ik = HierarchicalIK(model, levels, wide_bounds(model), dt=1.0, backend=backend)
+    step = ik.step(q)
+    assert step.failed_level is None, step.status
+    A1, b1 = ik.level_rows(levels[0])
+    assert np.abs(A1 @ step.v - b1).max() < 1e-6

@@ -245,16 +245,19 @@ class CollisionModel:
         self.positions = joint_poses[:, :3, 3] + (joint_rot @ self._local_pos[:, :, None])[:, :, 0]
         self._fcl_placed = set()
 
+    def _placed_object(self, i: int) -> fcl.CollisionObject:
+        """Shape i's FCL object at its current world pose (moved at most once per `place`)."""
+        obj = self.shape_list[i].fcl_object
+        if i not in self._fcl_placed:
+            obj.setRotation(self.rotations[i])
+            obj.setTranslation(self.positions[i])
+            self._fcl_placed.add(i)
+        return obj
+
     def _fcl(self, name: str) -> fcl.CollisionObject:
         if name in self.obstacles:
             return self.obstacles[name].fcl_object
-        obj = self.shapes[name].fcl_object
-        if name not in self._fcl_placed:
-            i = self.index[name]
-            obj.setRotation(self.rotations[i])
-            obj.setTranslation(self.positions[i])
-            self._fcl_placed.add(name)
-        return obj
+        return self._placed_object(self.index[name])
 
     # -- distances ------------------------------------------------------------------------
     def plan(self, pairs) -> "PairPlan":
@@ -327,6 +330,9 @@ class PairPlan:
         self.other_k = np.array(others, int)
         self.other_a, self.other_b = shape_index[self.other_k], second_index[self.other_k]
         self.other_objects = [(a, b) for a, b in (self.names[k] for k in others)]
+        self.other_fixed = [model.obstacles[b].fcl_object if b in model.obstacles else None
+                            for _, b in self.other_objects]
+        self.other_a_list, self.other_b_list = self.other_a.tolist(), self.other_b.tolist()
         self.other_shape_rows = np.array([r for r, (_, b) in enumerate(self.other_objects) if b in model.shapes], int)
         self.other_obstacle_rows = [
             (model.obstacles[name], np.array([r for r, (_, b) in enumerate(self.other_objects) if b == name], int))
@@ -368,10 +374,13 @@ class PairPlan:
                 keep = np.flatnonzero(self._other_bounds() < limit)
             if len(keep):
                 d, p1, p2 = np.empty(len(keep)), np.empty((len(keep), 3)), np.empty((len(keep), 3))
+                placed = m._placed_object
                 for row, k in enumerate(keep):
-                    a, b = self.other_objects[k]
+                    second = self.other_b_list[k]
                     result = fcl.DistanceResult()
-                    d[row] = fcl.distance(m._fcl(a), m._fcl(b), _REQUEST, result)
+                    d[row] = fcl.distance(placed(self.other_a_list[k]),
+                                          placed(second) if second >= 0 else self.other_fixed[k],
+                                          _REQUEST, result)
                     p1[row], p2[row] = result.nearest_points
                 ks.append(self.other_k[keep]); ds.append(d); p1s.append(p1); p2s.append(p2)
                 ns.append(_normals(d, p1, p2))

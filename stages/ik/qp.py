@@ -36,25 +36,23 @@ class DaqpQP:
 
     def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None) -> QPResult:
         n = H.shape[0]
-        rows = [np.zeros((0, n))]
-        upper, lower, sense = [np.minimum(ub, INFINITY)], [np.maximum(lb, -INFINITY)], [np.zeros(n, np.int32)]
-        if G is not None and len(G):
-            rows.append(G)
-            upper.append(h)
-            lower.append(np.full(len(h), -INFINITY))
-            sense.append(np.zeros(len(h), np.int32))
-        if A is not None and len(A):
-            rows.append(A)
-            upper.append(b)
-            lower.append(b)
-            sense.append(np.full(len(b), 5, np.int32))  # 5: equality
-        x, _, exitflag, _ = daqp.solve(
-            np.ascontiguousarray(H, float), np.ascontiguousarray(f, float),
-            np.ascontiguousarray(np.vstack(rows), float),
-            np.ascontiguousarray(np.concatenate(upper), float),
-            np.ascontiguousarray(np.concatenate(lower), float),
-            np.ascontiguousarray(np.concatenate(sense), np.int32),
-            primal_tol=self.primal_tol, iter_limit=self.iter_limit)
+        has_g, has_a = G is not None and len(G) > 0, A is not None and len(A) > 0
+        m_g, m_a = (len(G) if has_g else 0), (len(A) if has_a else 0)
+        # the first n bounds are simple bounds on x; then G rows (upper only); then equalities
+        upper = np.empty(n + m_g + m_a)
+        lower = np.empty(n + m_g + m_a)
+        upper[:n], lower[:n] = np.minimum(ub, INFINITY), np.maximum(lb, -INFINITY)
+        sense = np.zeros(n + m_g + m_a, np.int32)
+        rows = np.empty((m_g + m_a, n))
+        if has_g:
+            rows[:m_g] = G
+            upper[n:n + m_g], lower[n:n + m_g] = h, -INFINITY
+        if has_a:
+            rows[m_g:] = A
+            upper[n + m_g:], lower[n + m_g:] = b, b
+            sense[n + m_g:] = 5  # equality
+        x, _, exitflag, _ = daqp.solve(np.ascontiguousarray(H, float), np.ascontiguousarray(f, float), rows,
+                                       upper, lower, sense, primal_tol=self.primal_tol, iter_limit=self.iter_limit)
         ok = exitflag in (1, 2)  # 1 optimal, 2 soft-optimal
         return QPResult(np.asarray(x) if ok else None, ok, f"daqp exitflag {exitflag}")
 

@@ -162,6 +162,7 @@ class PostureTask(Task):
 
     q_hint: np.ndarray | None = None
     _selection: np.ndarray | None = field(default=None, repr=False)
+    _jacobian: np.ndarray | None = field(default=None, repr=False)
 
     def selection(self, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
         if self._selection is None:
@@ -175,9 +176,10 @@ class PostureTask(Task):
 
     def error_and_jacobian(self, kin):
         q_idx, v_idx = self.selection(kin.model)
-        jac = np.zeros((len(v_idx), kin.model.nv))
-        jac[np.arange(len(v_idx)), v_idx] = 1.0
-        return kin.q[q_idx] - self.q_hint[q_idx], jac
+        if self._jacobian is None:
+            self._jacobian = np.zeros((len(v_idx), kin.model.nv))
+            self._jacobian[np.arange(len(v_idx)), v_idx] = 1.0
+        return kin.q[q_idx] - self.q_hint[q_idx], self._jacobian
 
 
 def frame_id(model: pin.Model, frame: str | int) -> int:
