@@ -1,0 +1,218 @@
+"""One contact stage as a stack of priority levels, solved by the hierarchical IK of stages/ik.
+
+For stage k with contact set Ck, support set Csup and reference link l in Csup
+(all from the contacts stage):
+
+- level 1: every support contact held where the stage before left it.  The
+  reference link l is held in the world (6D for a foot, a 3D point
+  otherwise); every other support is expressed relative to l (the contact
+  task Ct = Ck - l):  a foot relative to a foot reference as a 6D relative
+  pose, a point relative to a foot reference in the foot's frame, a point
+  relative to a point reference as a world-axes offset (a point contact
+  leaves the reference's orientation free, so its frame must not be used).
+- level 2: the new contacts of Ck (symmetric pairs together in the one
+  level), relative to l in the same way, each weighted by its soft weight of
+  the contacts stage's priority table (elbow 1.0, hand 0.1 on one chain).
+- level 3: the posture task towards stage k's retargeted hint, beside a weak
+  task keeping the CoM over the middle of the stage's contacts (horizontal
+  rows, weight `stage_com_weight`): the hint alone may lean away from the supports.
+
+Constraints at every level (stages.ik): joint limits as velocity bounds,
+velocity limits, self-collision dampers, obstacle/floor dampers for every
+shape except the touching shapes of Ck's links, which get the
+non-penetration row instead (they may sink at most `contact_penetration`).
+
+`solve_levels` iterates HierarchicalIK.step with this stage's own stopping
+rule: it stops as soon as every contact task is within a tenth of its
+tolerance and the joint step has fallen below `stage_step_tolerance`, so a
+slowly converging posture task does not spend the stage budget.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from stages.ik import (ComTask, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds, PointTask,
+                       PostureTask, RelativeFrameTask, RelativePointTask, Task)
+from stages.postures.geometry import FEET, Surface, contact_pairs
+
+
+@dataclass
+class Target:
+    """Where a contact link must be: its contact frame's origin (and, for a foot, its rotation)."""
+
+    link: str
+    surface: Surface
+    position: np.ndarray
+    rotation: np.ndarray | None = None   # 3 x 3, feet only
+
+    def pose(self) -> pin.SE3:
+        return pin.SE3(np.eye(3) if self.rotation is None else self.rotation, np.asarray(self.position, float))
+
+    @property
+    def is_foot(self) -> bool:
+        return self.link in FEET
+
+
+@dataclass
+class PointOffsetTask(Task):
+    """Point of a frame minus the origin of a reference frame, world axes: e = (p - o_ref) - d*."""
+
+    frame_id: int = 0
+    reference_id: int = 0
+    target: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def error_and_jacobian(self, kin):
+        model = kin.model
+        point = kin.frame_pose(self.frame_id).translation
+        origin = kin.frame_pose(self.reference_id).translation
+        jac = (kin.point_jacobian(model.frames[self.frame_id].parentJoint, point)
+               - kin.point_jacobian(model.frames[self.reference_id].parentJoint, origin))
+        return point - origin - self.target, jac
+
+
+def world_task(robot, target: Target, gain: float, weight: float = 1.0) -> Task:
+    frame = robot.contact_links[target.link].frame_id
+    if target.is_foot:
+        return FrameTask(target.link, gain, weight, frame_id=frame, target=target.pose())
+    return PointTask(target.link, gain, weight, frame_id=frame, target=np.asarray(target.position, float))
+
+
+def relative_task(robot, target: Target, reference: Target, gain: float, weight: float = 1.0) -> Task:
+    """The contact task of `target` relative to the reference link's (held) target."""
+    frame = robot.contact_links[target.link].frame_id
+    ref_frame = robot.contact_links[reference.link].frame_id
+    if reference.is_foot:
+        ref_pose = reference.pose()
+        if target.is_foot:
+            return RelativeFrameTask(target.link, gain, weight, frame_id=frame, reference_id=ref_frame,
+                                     target=ref_pose.actInv(target.pose()))
+        return RelativePointTask(target.link, gain, weight, frame_id=frame, reference_id=ref_frame,
+                                 target=ref_pose.actInv(np.asarray(target.position, float)))
+    if target.is_foot:  # a sole's orientation cannot be relative to a point contact: keep it in the world
+        return world_task(robot, target, gain, weight)
+    return PointOffsetTask(target.link, gain, weight, frame_id=frame, reference_id=ref_frame,
+                           target=np.asarray(target.position, float) - np.asarray(reference.position, float))
+
+
+def contact_error(robot, data, target: Target) -> float:
+    """Distance of the link's contact frame origin from its target (m), from forward kinematics."""
+    achieved = data.oMf[robot.contact_links[target.link].frame_id].translation
+    return float(np.linalg.norm(achieved - target.position))
+
+
+def orientation_error(robot, data, target: Target) -> float:
+    """Angle between a foot's sole frame and its target rotation (rad); 0 for point contacts."""
+    if target.rotation is None:
+        return 0.0
+    rotation = data.oMf[robot.contact_links[target.link].frame_id].rotation
+    return float(np.linalg.norm(pin.log3(target.rotation.T @ rotation)))
+
+
+@dataclass
+class StageProblem:
+    """Everything one stage solve needs besides its start configuration."""
+
+    stage: int
+    reference: str | None
+    supports: dict[str, Target]          # held at level 1
+    new: dict[str, Target]               # placed at level 2
+    weights: dict[str, float]            # soft weight of each new contact
+    q_hint: np.ndarray
+    extra_level2: list[Task] = field(default_factory=list)   # e.g. C0's pelvis placement
+
+    @property
+    def targets(self) -> dict[str, Target]:
+        return {**self.supports, **self.new}
+
+    def with_new(self, new: dict[str, Target]) -> "StageProblem":
+        return StageProblem(self.stage, self.reference, self.supports, new, self.weights, self.q_hint,
+                            self.extra_level2)
+
+
+def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Task]]:
+    gain = float(ik_params["task_gain"])
+    reference = problem.supports.get(problem.reference)
+    level1, level2 = [], list(problem.extra_level2)
+    if reference is None:  # no support: every contact in the world frame (only a degenerate first stage)
+        level1 = [world_task(robot, t, gain) for t in problem.supports.values()]
+        level2 += [world_task(robot, t, gain, problem.weights.get(l, 1.0)) for l, t in problem.new.items()]
+    else:
+        level1 = [world_task(robot, reference, gain)]
+        level1 += [relative_task(robot, t, reference, gain) for l, t in problem.supports.items()
+                   if l != problem.reference]
+        level2 += [relative_task(robot, t, reference, gain, problem.weights.get(l, 1.0))
+                   for l, t in problem.new.items()]
+    posture = PostureTask("posture", float(ik_params["posture_gain"]), 1.0, q_hint=problem.q_hint)
+    return [level1, level2, [posture, com_task(problem, ik_params)]]
+
+
+def com_task(problem: StageProblem, ik_params: dict) -> ComTask:
+    """Level 3 beside the posture: the CoM over the middle of the stage's contacts (horizontal rows only),
+    so that a stage whose hint leans away from its supports still finds a static equilibrium."""
+    points = np.array([t.position for t in problem.targets.values()])
+    target = np.array([*points[:, :2].mean(axis=0), 0.0])
+    weight = float(ik_params["stage_com_weight"]) * np.array([1.0, 1.0, 0.0])
+    return ComTask("com", float(ik_params["posture_gain"]), weight, target=target)
+
+
+def make_damper(robot, collision, problem: StageProblem, collision_params: dict) -> Damper:
+    links_on = {link: t.surface for link, t in problem.targets.items()}
+    self_settings = DamperSettings(float(collision_params["self_influence_distance"]),
+                                   float(collision_params["self_safety_distance"]),
+                                   float(collision_params["self_gain"]))
+    obstacle_settings = DamperSettings(float(collision_params["obstacle_influence_distance"]),
+                                       float(collision_params["obstacle_safety_distance"]),
+                                       float(collision_params["obstacle_gain"]))
+    extra = {"contact_gain": float(collision_params["contact_gain"])} if "contact_gain" in collision_params else {}
+    return Damper(collision, self_settings, obstacle_settings, contact_pairs=contact_pairs(robot, links_on),
+                  allowed_penetration=float(collision_params["contact_penetration"]), **extra)
+
+
+@dataclass
+class LevelSolution:
+    q: np.ndarray
+    iterations: int
+    converged: bool
+    status: str
+    level_residuals: list[float]
+    task_errors: dict[str, float]
+
+
+def solve_levels(robot, collision, problem: StageProblem, q_start: np.ndarray, params: dict,
+                 max_iterations: int | None = None, with_posture: bool = True) -> LevelSolution:
+    """Iterate the cascade from q_start until the contacts are reached and the step is small."""
+    ik_params = params["ik"]
+    model = robot.model
+    levels = build_levels(robot, problem, dict(ik_params, stage_com_weight=params["stage_com_weight"]))
+    if not with_posture:
+        levels[2] = []
+    bounds = JointBounds(model, base_velocity_limit=float(ik_params["base_velocity_limit"]))
+    damper = make_damper(robot, collision, problem, params["collision"])
+    dt = float(ik_params["dt"])
+    ik = HierarchicalIK(model, levels, bounds, damper=damper, dt=dt, damping=float(ik_params["damping"]),
+                        backend=str(ik_params["backend"]))
+    tolerances = params["tolerances"]
+    close_enough = 0.1 * min(float(tolerances["support_m"]), float(tolerances["new_contact_m"]))
+    step_tolerance = float(params["stage_step_tolerance"])
+    cap = int(max_iterations or params["stage_max_iterations"])
+    contact_tasks = levels[0] + levels[1][len(problem.extra_level2):]
+    q = np.array(q_start, float)
+    step, converged, iterations = None, False, 0
+    for iterations in range(1, cap + 1):
+        step = ik.step(q)
+        if step.failed_level == 0:
+            break
+        q = bounds.clip(pin.integrate(model, q, step.v * dt))
+        if np.max(np.abs(step.v)) * dt < step_tolerance:
+            ik.kin.update(q)
+            if all(np.linalg.norm(t.error(ik.kin)[:3]) < close_enough for t in contact_tasks):
+                converged = True
+                break
+    status = "converged" if converged else ("qp_failed" if step is not None and step.failed_level == 0
+                                            else "max_iterations")
+    result = ik.report(q, iterations, converged, status, step)
+    return LevelSolution(result.q, iterations, converged, status, result.level_residuals, result.task_errors)
