@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 
-from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transform, pose, stamp, vec3
+from mcplan.mcap_io import FoxgloveMcapWriter, color, pose, stamp, vec3
 from schemas import ingest as S
 from stages.ingest.frames import fill_gaps, rotate_quaternions, transform_points
 
@@ -86,13 +87,34 @@ def rigid_bodies_table(take, R, t, time_s) -> pa.Table | None:
     return pa.table(cols)
 
 
+class _BulkJsonWriter(FoxgloveMcapWriter):
+    """The project's MCAP writer plus messages handed over as ready JSON text.
+
+    The per-frame streams (thousands of frames of 23 transforms or a dozen
+    markers) are formatted from arrays with one string template per item,
+    several times faster than building and encoding a dict per message.
+    """
+
+    def write_json_text(self, topic: str, schema_name: str, t: float, text: str) -> None:
+        channel = self._channel(topic, schema_name)
+        ns = int(round(max(float(t), 0.0) * 1e9))
+        self._writer.add_message(channel_id=channel, log_time=ns, publish_time=ns, data=text.encode(),
+                                 sequence=self._sequence)
+        self._sequence += 1
+
+
+def _stamp_json(t: float) -> str:
+    ns = int(round(max(float(t), 0.0) * 1e9))
+    return f'{{"sec":{ns // 1_000_000_000},"nsec":{ns % 1_000_000_000}}}'
+
+
 def write_mcap(path: Path, *, segments: pa.Table | None, segment_names, markers: pa.Table | None,
                marker_names, obstacle_size, frame: str, metadata: dict, params: dict) -> float:
     """ingest.mcap: markers and obstacle as SceneUpdate, segments as FrameTransforms.  Returns the time origin."""
     times = [tab.column("time_s").to_numpy() for tab in (segments, markers) if tab is not None and tab.num_rows]
     origin = min([0.0] + [float(np.nanmin(t)) for t in times])
     radius = float(params["mcap_marker_radius_m"])
-    with FoxgloveMcapWriter(path, metadata={**metadata, "time_origin_s": origin}) as writer:
+    with _BulkJsonWriter(path, metadata={**metadata, "time_origin_s": origin}) as writer:
         if obstacle_size is not None:
             d, w, h = (float(v) for v in obstacle_size)
             cube = {"pose": pose((d / 2, 0.0, h / 2)), "size": vec3((d, w, h)), "color": color(0.6, 0.45, 0.3, 0.8)}
@@ -108,23 +130,36 @@ def write_mcap(path: Path, *, segments: pa.Table | None, segment_names, markers:
 
 def _write_segments(writer, table, names, frame, origin) -> None:
     time_s = table.column("time_s").to_numpy()
-    arrays = {seg: np.column_stack([table.column(c).to_numpy() for c in S.segment_columns(seg)]) for seg in names}
+    poses = np.stack([np.column_stack([table.column(c).to_numpy() for c in S.segment_columns(seg)])
+                      for seg in names], axis=1)                       # (n, segments, x y z qw qx qy qz)
+    finite = np.all(np.isfinite(poses), axis=2)
+    # Foxglove wants the rotation as x, y, z, w; positions to the micrometre
+    ordered = np.round(poses[:, :, [0, 1, 2, 4, 5, 6, 3]], 7).tolist()
+    heads = [f'"parent_frame_id":{json.dumps(frame)},"child_frame_id":{json.dumps(seg)}' for seg in names]
+    body = '"translation":{"x":%.6f,"y":%.6f,"z":%.6f},"rotation":{"x":%.7f,"y":%.7f,"z":%.7f,"w":%.7f}}'
     for i, t in enumerate(time_s):
-        transforms = [frame_transform(t - origin, frame, seg, a[i, :3], a[i, 3:])
-                      for seg, a in arrays.items() if np.all(np.isfinite(a[i]))]
-        writer.write(S.TOPIC_SEGMENTS, "foxglove.FrameTransforms", t - origin, {"transforms": transforms})
+        stamp_text = _stamp_json(t - origin)
+        items = [f'{{"timestamp":{stamp_text},{heads[k]},' + body % tuple(ordered[i][k])
+                 for k in range(len(names)) if finite[i, k]]
+        writer.write_json_text(S.TOPIC_SEGMENTS, "foxglove.FrameTransforms", t - origin,
+                               '{"transforms":[' + ",".join(items) + "]}")
 
 
 def _write_markers(writer, table, names, frame, origin, radius) -> None:
     time_s = table.column("time_s").to_numpy()
-    data = {m: (np.column_stack([table.column(f"{m}_{a}").to_numpy() for a in "xyz"]),
-                table.column(f"{m}_valid").to_numpy(zero_copy_only=False),
-                table.column(f"{m}_filled").to_numpy(zero_copy_only=False)) for m in names}
-    measured, filled_colour = color(0.1, 0.8, 0.2), color(1.0, 0.6, 0.0)
-    size = vec3((2 * radius, 2 * radius, 2 * radius))
+    xyz = np.stack([np.column_stack([table.column(f"{m}_{a}").to_numpy() for a in "xyz"]) for m in names], axis=1)
+    valid = np.column_stack([table.column(f"{m}_valid").to_numpy(zero_copy_only=False) for m in names])
+    filled = np.column_stack([table.column(f"{m}_filled").to_numpy(zero_copy_only=False) for m in names])
+    xyz = np.round(np.nan_to_num(xyz), 6).tolist()
+    size = json.dumps(vec3((2 * radius, 2 * radius, 2 * radius)), separators=(",", ":"))
+    colours = {True: json.dumps(color(0.1, 0.8, 0.2), separators=(",", ":")),        # measured
+               False: json.dumps(color(1.0, 0.6, 0.0), separators=(",", ":"))}       # filled
+    sphere = ('{"pose":{"position":{"x":%.6f,"y":%.6f,"z":%.6f},"orientation":{"x":0,"y":0,"z":0,"w":1}},'
+              '"size":' + size + ',"color":%s}')
+    entity_head = f'"frame_id":{json.dumps(frame)},"id":"markers","lifetime":{{"sec":0,"nsec":0}},"frame_locked":false'
     for i, t in enumerate(time_s):
-        spheres = [{"pose": pose(xyz[i]), "size": size, "color": measured if valid[i] else filled_colour}
-                   for m, (xyz, valid, filled) in data.items() if valid[i] or filled[i]]
-        writer.write(S.TOPIC_MARKERS, "foxglove.SceneUpdate", t - origin, {"deletions": [], "entities": [{
-            "timestamp": stamp(t - origin), "frame_id": frame, "id": "markers", "lifetime": {"sec": 0, "nsec": 0},
-            "frame_locked": False, "spheres": spheres}]})
+        spheres = [sphere % (*xyz[i][k], colours[bool(valid[i, k])])
+                   for k in range(len(names)) if valid[i, k] or filled[i, k]]
+        writer.write_json_text(S.TOPIC_MARKERS, "foxglove.SceneUpdate", t - origin,
+                               f'{{"deletions":[],"entities":[{{"timestamp":{_stamp_json(t - origin)},{entity_head},'
+                               f'"spheres":[{",".join(spheres)}]}}]}}')
