@@ -73,7 +73,7 @@ def fake_upstream(out_root):
          "support": ["LFoot", "RFoot"], "added": [], "removed": [], "reference_link": "RFoot",
          "high": ["LFoot", "RFoot"], "low": [], "dominant": ["LFoot", "RFoot"], "weights": [1.0, 1.0]},
         {"stage": 1, "t_start": 2.0, "t_end": DURATION, "contacts": ["LFoot", "RFoot", "LHand"],
-         "surfaces": ["floor", "floor", "top"], "support": ["LFoot", "RFoot"], "added": ["LHand"], "removed": [],
+         "surfaces": ["floor", "floor", "obstacle_top"], "support": ["LFoot", "RFoot"], "added": ["LHand"], "removed": [],
          "reference_link": "RFoot", "high": ["LFoot", "RFoot"], "low": ["LHand"],
          "dominant": ["LFoot", "RFoot", "LHand"], "weights": [1.0, 1.0, 1.0]},
     ], schema=STAGES_SCHEMA)
@@ -81,8 +81,8 @@ def fake_upstream(out_root):
     for stage in (0, 1):
         rows += [{"stage": stage, "link": "LFoot", "surface": "floor", "x": -0.55, "y": 0.40, "z": 0.0},
                  {"stage": stage, "link": "RFoot", "surface": "floor", "x": -0.55, "y": 0.20, "z": 0.0}]
-    rows.append({"stage": 1, "link": "LHand", "surface": "top", "x": 0.30, "y": 0.45, "z": 0.65})
-    rows.append({"stage": 1, "link": "RHand", "surface": "front", "x": 0.0, "y": 0.1, "z": 0.40})
+    rows.append({"stage": 1, "link": "LHand", "surface": "obstacle_top", "x": 0.30, "y": 0.45, "z": 0.65})
+    rows.append({"stage": 1, "link": "RHand", "surface": "obstacle_front", "x": 0.0, "y": 0.1, "z": 0.40})
     for r in rows:
         r.update({"nx": 0.0, "ny": 0.0, "nz": 1.0, "samples": 10, "spread_m": 0.001})
     points = pa.Table.from_pylist(rows, schema=CONTACT_POINTS_SCHEMA)

@@ -53,6 +53,11 @@ class Chain:
     def __post_init__(self):
         self.lower = np.array([j.lower for j in self.joints])
         self.upper = np.array([j.upper for j in self.joints])
+        if self.kind == "limb":
+            twist, hinge = self.joints[2].axis, self.joints[3].axis
+            if np.linalg.norm(np.cross(twist, BONE)) > 1e-6 or abs(hinge @ BONE) > 1e-6:
+                raise ConfigError(f"chain '{self.name}': a limb needs its twist axis along the bone (-z) "
+                                  "and its hinge axis across it", file=MAP_PATH)
 
     @property
     def segments(self) -> list[str]:
@@ -155,6 +160,7 @@ class XsensToComan:
         if missing:
             raise KeyError(f"Xsens segments missing: {missing}")
         n = len(next(iter(rotations.values())))
+        rotations = self._link_rotations(rotations)
         exact = np.zeros((n, len(self.joint_names)))
         fitted = np.zeros_like(exact)
         for chain in self.chains:
@@ -165,6 +171,13 @@ class XsensToComan:
             inside = np.clip(q, chain.lower, chain.upper)
             if chain.kind == "limb":
                 outside = np.flatnonzero(np.any(q != inside, axis=1))
+                if len(outside):
+                    # refit only where clamping each angle turns a segment further than the tolerance
+                    proximal, distal, _ = limb_directions(chain, (inside[outside] - offset) * sign)
+                    cos_tol = np.cos(np.radians(float(self.params["limb_fit_tolerance_deg"])))
+                    worst = np.minimum(np.einsum("ni,ni->n", proximal, targets[0][outside]),
+                                       np.einsum("ni,ni->n", distal, targets[1][outside]))
+                    outside = outside[worst < cos_tol]
                 if len(outside):
                     # fit in the decomposition's own angles, whose limits follow from sign and offset
                     raw_lo = np.minimum((chain.lower - offset) * sign, (chain.upper - offset) * sign)
@@ -177,11 +190,18 @@ class XsensToComan:
             fitted[:, columns] = inside
         return exact, fitted
 
-    def _relative(self, rotations, parent: str, child: str) -> np.ndarray:
-        """COMAN rotation of ``child``'s link in ``parent``'s link frame: A_p^T R_p^T R_c A_c."""
-        rp = rotations[parent] @ self.alignment[parent]
-        rc = rotations[child] @ self.alignment[child]
-        return rot.transpose(rp) @ rc
+    def _link_rotations(self, rotations) -> dict[str, np.ndarray]:
+        """COMAN link rotation in the world per Xsens segment: R_segment A[segment]."""
+        out = {}
+        for segment in self.segments:
+            align = self.alignment[segment]
+            out[segment] = rotations[segment] if np.allclose(align, np.eye(3)) else rotations[segment] @ align
+        return out
+
+    @staticmethod
+    def _relative(links, parent: str, child: str) -> np.ndarray:
+        """COMAN rotation of ``child``'s link in ``parent``'s link frame: (R_p A_p)^T R_c A_c."""
+        return rot.transpose(links[parent]) @ links[child]
 
     def _chain_angles(self, chain: Chain, rotations) -> np.ndarray:
         relative = self._relative(rotations, chain.parent, chain.child)
@@ -206,10 +226,8 @@ class XsensToComan:
         first, second = rot.decompose3(proximal_rot, n1, n2, n3)
         sag, lat, twist_rot = rot.pick_branch(first, second, lower[:3], upper[:3]).T
         # the distal segment's direction in the frame reached after sag and lat
-        distal_rot = self._relative(rotations, chain.parent, chain.distal)
-        distal_dir = distal_rot @ BONE
-        before_twist = rot.axis_angle(n1, sag) @ rot.axis_angle(n2, lat)
-        k = np.einsum("nji,nj->ni", before_twist, distal_dir)
+        distal_dir = self._relative(rotations, chain.parent, chain.distal) @ BONE
+        k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))   # (R1 R2)^T distal_dir
         along = k @ BONE
         perpendicular = k - along[:, None] * BONE
         bend = np.arctan2(np.linalg.norm(perpendicular, axis=1), along)   # 0 = straight
@@ -226,18 +244,26 @@ class XsensToComan:
         weight = np.clip((bend - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
         twist = twist_rot + weight * (np.mod(twist_dir - twist_rot + np.pi, rot.TWO_PI) - np.pi)
         # hinge angle in the plane the final twist defines (exact when weight = 1)
-        in_plane = np.einsum("nji,nj->ni", rot.axis_angle(n3, twist), k)
+        in_plane = rot.rotate(n3, -twist, k)
         hinge_angle = rot._signed_angle(hinge, np.broadcast_to(BONE, k.shape), in_plane)
         angles = np.stack([sag, lat, twist, hinge_angle], axis=1)
         return angles, (proximal_rot @ BONE, distal_dir)
 
 
-def limb_directions(chain: Chain, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """COMAN's proximal and distal bone directions (parent frame) for (N, 4) limb angles."""
+def limb_directions(chain: Chain, angles: np.ndarray):
+    """COMAN's proximal and distal bone directions (parent frame) for (N, 4) limb angles,
+    and the four joint axes in the parent frame (for the Jacobian)."""
     n1, n2, n3, hinge = (j.axis for j in chain.joints)
-    proximal = rot.axis_angle(n1, angles[:, 0]) @ rot.axis_angle(n2, angles[:, 1]) @ rot.axis_angle(n3, angles[:, 2])
-    distal = proximal @ rot.axis_angle(hinge, angles[:, 3])
-    return proximal @ BONE, distal @ BONE
+    s, l, t, e = angles.T
+
+    def to_parent(v):          # R1 R2 R3 v, innermost first
+        return rot.rotate(n1, s, rot.rotate(n2, l, rot.rotate(n3, t, v)))
+
+    proximal = rot.rotate(n1, s, rot.rotate_fixed(n2, l, BONE))   # the twist axis n3 runs along the bone
+    distal = to_parent(rot.rotate_fixed(hinge, e, BONE))
+    axes = (np.broadcast_to(n1, proximal.shape), rot.rotate_fixed(n1, s, n2),
+            rot.rotate(n1, s, rot.rotate_fixed(n2, l, n3)), to_parent(np.broadcast_to(hinge, proximal.shape)))
+    return proximal, distal, axes
 
 
 def fit_limb(chain: Chain, start: np.ndarray, proximal_dir: np.ndarray, distal_dir: np.ndarray,
@@ -245,30 +271,38 @@ def fit_limb(chain: Chain, start: np.ndarray, proximal_dir: np.ndarray, distal_d
     """Limb angles within [lower, upper] whose segment directions best match the human's.
 
     Minimises w_p |d_p(q) - h_p|^2 + w_d |d_d(q) - h_d|^2 by projected, damped
-    Gauss-Newton from ``start`` (vectorised over frames; finite-difference
-    Jacobian).  A variable on a bound that the step pushes outward is frozen.
+    Gauss-Newton from ``start``, vectorised over frames.  The Jacobian is
+    analytic: a joint turning about axis a (parent frame) moves a direction d
+    at a x d.  A variable on a bound that the step pushes outward is frozen.
     """
     w_prox, w_dist = (float(w) for w in params["limb_fit_weights"])
     q = np.clip(start, lower, upper)
-    eps, damping = 1e-6, 1e-4
-
-    def residual(angles):
-        p, d = limb_directions(chain, angles)
-        return np.concatenate([w_prox * (p - proximal_dir), w_dist * (d - distal_dir)], axis=1)
-
+    active = np.arange(len(q))                 # frames still moving
+    damping, converged = 1e-4, 1e-7
     for _ in range(int(params["limb_fit_iterations"])):
-        r = residual(q)
-        jac = np.stack([(residual(q + eps * np.eye(4)[k]) - r) / eps for k in range(4)], axis=2)
-        free = np.ones_like(q, dtype=bool)
+        if not len(active):
+            break
+        qa = q[active]
+        proximal, distal, axes = limb_directions(chain, qa)
+        r = np.concatenate([w_prox * (proximal - proximal_dir[active]), w_dist * (distal - distal_dir[active])],
+                           axis=1)[..., None]
+        columns = []
+        for k, axis in enumerate(axes):
+            moves_proximal = rot.cross(axis, proximal) if k < 3 else np.zeros_like(proximal)
+            columns.append(np.concatenate([w_prox * moves_proximal, w_dist * rot.cross(axis, distal)], axis=1))
+        jac = np.stack(columns, axis=2)                                   # (M, 6, 4)
+        free = np.ones_like(qa, dtype=bool)
         for _pass in range(2):
             jf = jac * free[:, None, :]
-            normal = np.einsum("nri,nrj->nij", jf, jf) + damping * np.eye(4)
-            step = -np.linalg.solve(normal, np.einsum("nri,nr->ni", jf, r)[..., None])[..., 0]
-            pushing_out = ((q <= lower + 1e-12) & (step < 0)) | ((q >= upper - 1e-12) & (step > 0))
+            jt = np.swapaxes(jf, 1, 2)
+            step = -np.linalg.solve(jt @ jf + damping * np.eye(4), jt @ r)[..., 0]
+            pushing_out = ((qa <= lower + 1e-12) & (step < 0)) | ((qa >= upper - 1e-12) & (step > 0))
             if not np.any(pushing_out & free):
                 break
             free &= ~pushing_out
-        q = np.clip(q + step * free, lower, upper)
+        moved = np.clip(qa + step * free, lower, upper)
+        q[active] = moved
+        active = active[np.abs(moved - qa).max(axis=1) > converged]
     return q
 
 

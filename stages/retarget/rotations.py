@@ -43,12 +43,51 @@ def matrix_to_quat(m: np.ndarray) -> np.ndarray:
 
 def axis_angle(axis, angle) -> np.ndarray:
     """Rotations about one fixed unit ``axis`` by N angles (Rodrigues) -> (N, 3, 3)."""
-    axis = np.asarray(axis, dtype=float)
-    axis = axis / np.linalg.norm(axis)
+    x, y, z = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
     angle = np.atleast_1d(np.asarray(angle, dtype=float))
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+    s, c = np.sin(angle), np.cos(angle)
+    t = 1.0 - c
+    m = np.empty(angle.shape + (3, 3))
+    m[..., 0, 0] = c + x * x * t
+    m[..., 0, 1] = x * y * t - z * s
+    m[..., 0, 2] = x * z * t + y * s
+    m[..., 1, 0] = x * y * t + z * s
+    m[..., 1, 1] = c + y * y * t
+    m[..., 1, 2] = y * z * t - x * s
+    m[..., 2, 0] = x * z * t - y * s
+    m[..., 2, 1] = y * z * t + x * s
+    m[..., 2, 2] = c + z * z * t
+    return m
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) (or broadcastable (3,)) arrays; faster than np.cross for small rows."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def rotate(axis, angle, v: np.ndarray) -> np.ndarray:
+    """Vectors v (N, 3) rotated about one fixed unit ``axis`` by N angles (Rodrigues, no matrices)."""
+    n = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    s, c = np.sin(angle)[:, None], np.cos(angle)[:, None]
+    return v * c + cross(n, v) * s + np.outer(v @ n, n) * (1.0 - c)
+
+
+def rotate_fixed(axis, angle, v) -> np.ndarray:
+    """One fixed vector v (3,) rotated about one fixed unit ``axis`` by N angles -> (N, 3)."""
+    n = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    v = np.asarray(v, dtype=float)
+    along = n * (n @ v)
+    return along + np.outer(np.cos(angle), v - along) + np.outer(np.sin(angle), np.cross(n, v))
+
+
+def rotate_about(axes: np.ndarray, angle, v: np.ndarray) -> np.ndarray:
+    """Vectors v (N, 3) rotated about per-frame unit axes (N, 3) by N angles."""
+    s, c = np.sin(angle)[:, None], np.cos(angle)[:, None]
+    along = np.einsum("ni,ni->n", axes, v)[:, None]
+    return v * c + cross(axes, v) * s + axes * along * (1.0 - c)
 
 
 def transpose(m: np.ndarray) -> np.ndarray:
@@ -57,9 +96,10 @@ def transpose(m: np.ndarray) -> np.ndarray:
 
 def _signed_angle(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle of the rotation about ``axis`` taking the part of a perpendicular to it onto that of b."""
-    cross = np.cross(a, b) @ axis
+    a, b = np.broadcast_arrays(a, b)
+    sine = cross(a, b) @ axis
     dot = np.einsum("ni,ni->n", a, b) - (a @ axis) * (b @ axis)
-    return np.arctan2(cross, dot)
+    return np.arctan2(sine, dot)
 
 
 def decompose3(rot: np.ndarray, n1, n2, n3, *, singular_tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -77,17 +117,16 @@ def decompose3(rot: np.ndarray, n1, n2, n3, *, singular_tol: float = 1e-6) -> tu
     if abs(np.sin(lam)) < 1e-9:
         raise ValueError("first and last axes are parallel: a proper Euler sequence is singular at zero")
     w = rot @ n3                                   # R n3 = R_n1(a) R_n2(b) n3
-    p = np.einsum("nji,j->ni", rot, n1)            # R^T n1
+    p = n1 @ rot                                   # R^T n1
     cos_blam = np.clip(w @ n1, -1.0, 1.0)          # n1 . R n3 = cos(b - lam)
     spread = np.arccos(cos_blam)
     first_sign = -np.sign(lam)                     # the branch with b = 0 at R = I
     solutions = []
     for sign in (first_sign, -first_sign):
         b = lam + sign * spread
-        rb = axis_angle(n2, b)
-        v = rb @ n3                                # R_n2(b) n3, rotated onto w by R_n1(a)
+        v = rotate_fixed(n2, b, n3)                # R_n2(b) n3, rotated onto w by R_n1(a)
         a = _signed_angle(n1, v, w)
-        u = np.einsum("nji,j->ni", rb, n1)         # R_n2(-b) n1 = R_n2(b)^T n1, reached from p by R_n3(c)
+        u = rotate_fixed(n2, -b, n1)               # R_n2(b)^T n1, reached from p by R_n3(c)
         c = _signed_angle(n3, p, u)
         singular = np.abs(np.sin(spread)) < singular_tol
         if np.any(singular):
@@ -95,7 +134,7 @@ def decompose3(rot: np.ndarray, n1, n2, n3, *, singular_tol: float = 1e-6) -> tu
             # from R_n1(a) = R R_n2(b)^T applied to a vector perpendicular to n1.
             c = np.where(singular, 0.0, c)
             m = _any_perpendicular(n1)
-            rotated = np.einsum("nij,nkj,k->ni", rot, rb, m)
+            rotated = np.einsum("nij,nj->ni", rot, rotate_fixed(n2, -b, m))
             a = np.where(singular, _signed_angle(n1, np.broadcast_to(m, rotated.shape), rotated), a)
         solutions.append(np.stack([a, b, c], axis=1))
     return solutions[0], solutions[1]
@@ -109,8 +148,8 @@ def _any_perpendicular(n: np.ndarray) -> np.ndarray:
 
 def wrap_into(angle: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """The representative angle + 2πk closest to the interval [lower, upper]."""
-    centre = 0.5 * (lower + upper)
-    return centre + np.mod(angle - centre + np.pi, TWO_PI) - np.pi
+    shifted = angle - 0.5 * (lower + upper) + np.pi       # in [0, 2π) when closest to the centre
+    return angle - TWO_PI * np.floor(shifted / TWO_PI)
 
 
 def violation(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

@@ -57,7 +57,11 @@ class SceneScaling:
         return np.stack([self.floor_x(p[:, 0]), self.side_y(p[:, 1]), self.scale * p[:, 2]], axis=1)
 
     def contact_point(self, surface: str, point) -> tuple[np.ndarray, np.ndarray]:
-        """One demonstrated contact point (human obstacle frame) -> (robot point, robot normal)."""
+        """One demonstrated contact point (human obstacle frame) -> (robot point, robot normal).
+
+        ``surface``: floor, or an obstacle face (top, front, back, left, right; the
+        contacts stage writes them as obstacle_top, ...)."""
+        surface = surface.removeprefix("obstacle_")
         if surface not in SURFACE_NORMALS:
             raise StageError(f"unknown contact surface '{surface}' (known: {', '.join(SURFACE_NORMALS)})",
                              stage="retarget")
