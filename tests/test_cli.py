@@ -73,3 +73,15 @@ def test_inspect_garbage_file_is_one_line_exit_2(tmp_path):
     result = mcplan("inspect", path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "broken.parquet" in result.stderr
+
+
+def test_inspect_raw_recordings():
+    from pathlib import Path
+
+    demo = Path(__file__).resolve().parents[1] / "data" / "raw" / "table_climb_small"
+    result = mcplan("inspect", demo / "optitrack.csv")
+    assert result.returncode == 0, result.stderr
+    assert "Motive CSV 1.23" in result.stdout and "100 Hz" in result.stdout and "LPatella" in result.stdout
+    result = mcplan("inspect", demo / "xsens.mvnx")
+    assert result.returncode == 0, result.stderr
+    assert "MVNX 4" in result.stdout and "60 Hz" in result.stdout and "segments (23)" in result.stdout

@@ -52,3 +52,21 @@ def test_flow_bad_override_fails_with_the_projects_error(prefect_harness, tmp_pa
 
     with pytest.raises(ConfigError, match="unknown parameter"):
         demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=["ingest"], sets=["ingest.nope=1"])
+
+
+def test_inspect_prints_the_priority_table_of_a_contacts_folder(prefect_harness, tmp_path):
+    from flows.pipeline import demo_flow
+    from mcplan.commands.inspect import inspect_path
+
+    demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=["ingest", "contacts"])
+    text = inspect_path(tmp_path / "contacts")
+    assert "status: ok" in text
+    # the last transition of the sample: +RKnee with the knee-and-elbow supports high, the right knee low
+    import re
+
+    last = [line for line in text.splitlines() if line.startswith("C8")][0]
+    fields = re.split(r"\s{2,}", last.strip())
+    assert fields[3] == "+RK"
+    assert fields[6:9] == ["LK", "LE RE LK", "RK"]  # reference link, high, low
+    overview = inspect_path(tmp_path)
+    assert overview.count("stage: ") == 2

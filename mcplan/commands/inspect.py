@@ -114,23 +114,39 @@ def describe_stage(folder: Path, brief: bool = False) -> str:
 
 
 def _stage_specific(stage: str | None, folder: Path) -> str | None:
-    """A stage may offer ``describe(folder) -> str`` for its own readable table (e.g. the contact stages)."""
-    if not stage:
-        return None
-    try:
-        module = importlib.import_module(f"stages.{stage}")
-    except ModuleNotFoundError:
-        return None
-    describe = getattr(module, "describe", None)
-    return describe(folder) if describe else None
+    """The stage's own readable table, where it offers one (the contact stages' priority table)."""
+    if stage == "contacts" and (folder / "stages.parquet").is_file():
+        import pandas as pd
+
+        from stages.contacts.report import format_stage_table
+
+        return format_stage_table(pd.read_parquet(folder / "stages.parquet"))
+    return None
 
 
 def describe_raw(path: Path) -> str:
-    try:
-        module = importlib.import_module("stages.ingest")
-    except ModuleNotFoundError:
-        raise InputError("raw-file inspection needs the ingest stage", file=path) from None
-    describe = getattr(module, "describe_raw", None)
-    if describe is None:
-        raise InputError("raw-file inspection is not available", file=path)
-    return describe(path)
+    """A raw recording as the ingest readers see it: rate, frames, what it holds."""
+    if path.suffix.lower() == ".mvnx":
+        from stages.ingest.mvnx import read_mvnx
+
+        rec = read_mvnx(path)
+        t = rec.time_s
+        return "\n".join([
+            f"{path}  (MVNX {rec.mvnx_version}, MVN {rec.mvn_version}, {rec.configuration})",
+            f"  frames: {rec.n_frames} normal at {rec.frame_rate:g} Hz, "
+            f"{(t[-1] - t[0]) if len(t) else 0:.3f} s; calibration frames: {', '.join(rec.calibration_frames) or '-'}",
+            f"  segments ({len(rec.segments)}): {' '.join(rec.segments)}",
+            f"  joints ({len(rec.joints)}): {' '.join(rec.joints)}",
+            f"  streams: {', '.join(f'{k} x{v.shape[1]}' for k, v in rec.streams.items())}",
+        ])
+    from stages.ingest.motive import read_motive_csv
+
+    take = read_motive_csv(path)
+    lines = [f"{path}  (Motive CSV {take.format_version}, {take.length_unit})",
+             f"  frames: {take.n_frames} at {take.frame_rate:g} Hz; metadata keys: {', '.join(take.metadata)}",
+             f"  rigid bodies ({len(take.rigid_bodies)}): {' '.join(b.key for b in take.rigid_bodies) or '-'}",
+             f"  markers ({len(take.markers)}):"]
+    for marker in take.markers:
+        valid = marker.valid.mean() * 100 if take.n_frames else 0.0
+        lines.append(f"    {marker.key:<32} {marker.type:<20} valid {valid:5.1f} %")
+    return "\n".join(lines)

@@ -21,8 +21,9 @@ def run(args) -> int:
     verb = "up to date" if outcome.status == "cached" else f"done in {outcome.manifest['timings']['wall_s']:.2f} s"
     print(f"{args.name}: {verb} -> {outcome.stage_dir}")
     summary = outcome.manifest.get("summary") or {}
-    if summary:
-        print(json.dumps(summary, indent=2, sort_keys=True, default=str))
+    for key, value in sorted(summary.items()):
+        text = json.dumps(value, sort_keys=True, default=str)
+        print(f"  {key}: {text if len(text) <= 110 else text[:107] + '...'}")
     if summary.get("verdict") == "fail":
         return 1
     return 0
