@@ -185,8 +185,7 @@ def _run_all(commands: dict, parallel: int = 4) -> dict:
     return results
 
 
-SUBPROCESS_CASES = ("mvnx_truncated", "mvnx_value_count", "csv_unknown_unit", "csv_binary", "demo_missing_scene",
-                    "demo_scene_missing_key")
+SUBPROCESS_CASES = ("mvnx_value_count", "csv_binary", "demo_missing_scene", "demo_scene_missing_key")
 
 
 def _main_in_process(argv: list[str]) -> tuple[int, str, str]:
@@ -201,7 +200,7 @@ def _demo_cases(base: Path) -> dict:
     """name -> demo folder, each broken in one way."""
     cases = {}
     template = base / "template"
-    write_demo(template, duration_s=4.0)
+    write_demo(template, duration_s=3.0)
 
     def copy(name):
         folder = base / name
