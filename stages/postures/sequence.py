@@ -268,8 +268,9 @@ def solve_sequence(scene: PostureScene, plans: list[StagePlan], place: bool = Tr
             attempts.append((advance, failure))
             if failure.stage == 0:
                 break
-    advance, failure = attempts[-1]
+    # report the attempt that got furthest (the first of those): its binding check is the informative one
+    advance, failure = max(attempts, key=lambda attempt: attempt[1].stage)
     tried = ", ".join(f"{a * 100:.0f} cm: C{f.stage} {f.report.binding}" for a, f in attempts)
     raise StageError(f"C{failure.stage} cannot be solved: {failure.report.binding} not met by "
-                     f"{failure.report.excess:.4g} {failure.report.detail} (C0 feet moved towards the "
-                     f"obstacle by {tried})", stage="postures")
+                     f"{failure.report.excess:.4g} {failure.report.detail} (tried with the C0 feet moved "
+                     f"towards the obstacle by {tried})", stage="postures")
