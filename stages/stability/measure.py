@@ -32,8 +32,11 @@ horizontal unit vectors at angles 2 pi k / N):
   horizontal contacts); the margin is min_k c_k.
 
 All three are decoupled blocks of one LP (minimise t - sum s_k / W - sum c_k,
-each block has its own forces), solved by Clarabel in one call.  If the LP is
-infeasible there is no equilibrium at all.  The disturbance and CoM margins
+each block has its own forces).  backend "clarabel" solves that LP in one
+Clarabel call (the reference); backend "daqp" (default, about ten times
+faster) solves the nominal block as a small LP and each margin block through
+its 7-variable dual, with DAQP.  Tests check that both agree.  If the
+nominal block is infeasible there is no equilibrium at all.  The disturbance and CoM margins
 are capped (`margin_cap_n`, `com_margin_cap_m`) so the LP stays bounded when a
 direction is unlimited (e.g. contacts on opposite walls).
 """
@@ -117,6 +120,13 @@ class StabilityEvaluator:
         self.units = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
         # moment of the weight about the CoM when the CoM shifts by c u_k:  -W (u_k x e_z) per unit c
         self.shift_moments = np.stack([np.sin(angles), -np.cos(angles), np.zeros_like(angles)], axis=1)
+        self.weight = pin.computeTotalMass(model) * GRAVITY
+        # the scalar's column in each margin block's balance rows, and its cap
+        zeros = np.zeros((self.directions, 3))
+        self.block_columns = np.vstack([np.hstack([self.units, zeros]),
+                                        np.hstack([zeros, -self.weight * self.shift_moments])])
+        self.block_caps = np.concatenate([np.full(self.directions, self.margin_cap),
+                                          np.full(self.directions, self.com_cap)])
         self.actuated_v = np.array([j.idx_v for j in model.joints[1:] if j.nv == 1 and j.nq == 1], int)
         limits = np.asarray(model.effortLimit if effort_limit is None else effort_limit, float)
         self.effort = limits[self.actuated_v] if len(limits) == model.nv else limits
@@ -233,7 +243,8 @@ class StabilityEvaluator:
         """The same LP block by block (the blocks share no variable), each a small DAQP solve.
 
         DAQP is an active-set QP solver; with a zero Hessian and proximal regularisation it solves
-        these LPs exactly (tests compare it with the single Clarabel LP).
+        these LPs exactly (tests compare it with the single Clarabel LP).  Only the margins of blocks
+        1..2N are returned (their forces are not needed).
         """
         m, N, W = gens.shape[1], self.directions, self.weight
         width = m + 1
@@ -254,30 +265,29 @@ class StabilityEvaluator:
         if nominal is None:
             return None
         x[:width] = nominal
-        # blocks 1..2N: max the scalar (s_k or c_k) below its cap; only the scalar's column changes
-        ez = np.array([0.0, 0.0, 1.0])
-        H = np.zeros((width, width))
-        cost = np.zeros(width)
-        cost[m] = -1.0
-        lower = np.concatenate([np.zeros(m), [-_BIG], rhs])
-        sense = np.concatenate([np.zeros(width, np.int32), np.full(6, 5, np.int32)])
-        columns = [(1 + k, np.concatenate([self.units[k], np.zeros(3)]), self.margin_cap) for k in range(N)]
-        if self.com_margin:
-            columns += [(1 + N + k, np.concatenate([np.zeros(3), -W * self.shift_moments[k]]), self.com_cap)
-                        for k in range(N)]
-        else:
+        # blocks 1..2N through their duals.  A block  max s  s.t.  B lambda + s col = r, lambda >= 0,
+        # s <= cap  has the dual  min r.y + cap w  s.t.  B^T y >= 0, col.y + w = 1, w >= 0:  7 variables
+        # instead of m + 1, and the same optimum (the nominal block being feasible, every block is
+        # feasible at s = 0 and bounded by its cap, so both optima exist and are equal).
+        B = balance[:, :m]
+        dual_rows = np.zeros((m + 1, 7))
+        dual_rows[:m, :6] = B.T
+        dual_rows[m, 6] = 1.0
+        H = np.zeros((7, 7))
+        upper = np.concatenate([np.full(7, _BIG), np.full(m, _BIG), [1.0]])
+        lower = np.concatenate([np.full(6, -_BIG), [0.0], np.zeros(m), [1.0]])
+        sense = np.concatenate([np.zeros(7 + m, np.int32), [5]]).astype(np.int32)
+        cost = np.concatenate([rhs, [0.0]])
+        blocks = 2 * N if self.com_margin else N
+        if not self.com_margin:
             x[width * np.arange(N + 1, 2 * N + 1) + m] = np.nan
-        previous = x[:width].copy()  # warm start: each block from the previous one's solution
-        for block, column, cap in columns:
-            balance[:, m] = column
-            upper = np.concatenate([np.full(m, _BIG), [cap], rhs])
-            solution, _, flag, _ = daqp.solve(H, cost, balance, upper, lower, sense, eps_prox=_PROX,
-                                              primal_start=previous)
-            if flag < 0:  # a warm start can mislead the active set: decide infeasibility from a cold start
-                solution, _, flag, _ = daqp.solve(H, cost, balance, upper, lower, sense, eps_prox=_PROX)
+        for block, column, cap in zip(range(1, blocks + 1), self.block_columns, self.block_caps):
+            dual_rows[m, :6] = column
+            cost[6] = cap
+            y, value, flag, _ = daqp.solve(H, cost, dual_rows, upper, lower, sense, eps_prox=_DUAL_PROX)
             if flag < 0:
                 return None
-            x[block * width:(block + 1) * width] = previous = solution
+            x[block * width + m] = float(cost @ y)
         return x
 
     def _result(self, x, gens, T, gravity_a, n_contacts) -> StabilityResult:
@@ -302,7 +312,8 @@ class StabilityEvaluator:
 
 
 _BIG = 1e20  # DAQP's "no bound"
-_PROX = 1e-6  # DAQP's proximal weight for these LPs: fewest outer iterations, same optimum as Clarabel
+_PROX = 1e-6  # DAQP's proximal weight for the nominal LP: fewest outer iterations, same optimum as Clarabel
+_DUAL_PROX = 1e-2  # ... for the 7-variable dual LPs: exact optima (1e-6 leaves errors of 1e-6 relative)
 
 
 def _daqp_lp(cost, lower, upper, A_eq, b_eq, G=None, h=None):
