@@ -5,7 +5,8 @@
 The MVNX is built by repeating the normal frames of the real export in
 ../shared/realdata (renumbered, frameRate set to --rate), or, with --synth,
 written by `mcplan synth`.  The Motive CSV has 16 markers at the same rate, in
-millimetres, with blank cells.  Each file is read once for the time (no memory
+millimetres, with blank cells.  Each file is read once for the time (wall and
+CPU: on a shared machine the CPU time is the steadier number; no memory
 tracing) and once under tracemalloc for the peak of Python allocations; the
 process's maximum RSS is printed too.  Prints a table.
 """
@@ -70,16 +71,17 @@ def motive_csv(path: Path, seconds: float, rate: float, markers: int = 16) -> Pa
 
 def measure(label: str, path: Path, reader) -> dict:
     size_mb = path.stat().st_size / 1e6
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = reader(path)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     tracemalloc.start()
     reader(path)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     frames = result.n_frames
-    return {"file": label, "size_mb": size_mb, "frames": frames, "seconds": wall, "mb_per_s": size_mb / wall,
-            "frames_per_s": frames / wall, "peak_mb": peak / 1e6}
+    return {"file": label, "size_mb": size_mb, "frames": frames, "seconds": wall, "cpu_s": cpu,
+            "mb_per_s": size_mb / wall, "mb_per_cpu_s": size_mb / cpu, "frames_per_s": frames / wall,
+            "peak_mb": peak / 1e6}
 
 
 def main() -> int:
@@ -102,12 +104,13 @@ def main() -> int:
                             lambda p: read_mvnx(p, streams=("orientation", "position", "jointAngle",
                                                             "centerOfMass", "footContacts"))))
         rows.append(measure(f"Motive CSV {args.seconds:g} s @ {args.rate:g} Hz, 16 markers", csv, read_motive_csv))
-    header = f"{'file':<44} {'MB':>7} {'frames':>7} {'s':>7} {'MB/s':>7} {'frames/s':>9} {'peak MB':>8}"
+    header = (f"{'file':<44} {'MB':>7} {'frames':>7} {'wall s':>7} {'cpu s':>7} {'MB/s':>7} {'MB/cpu-s':>9} "
+              f"{'frames/s':>9} {'peak MB':>8}")
     print(header)
     print("-" * len(header))
     for r in rows:
-        print(f"{r['file']:<44} {r['size_mb']:7.1f} {r['frames']:7d} {r['seconds']:7.2f} {r['mb_per_s']:7.1f} "
-              f"{r['frames_per_s']:9.0f} {r['peak_mb']:8.1f}")
+        print(f"{r['file']:<44} {r['size_mb']:7.1f} {r['frames']:7d} {r['seconds']:7.2f} {r['cpu_s']:7.2f} "
+              f"{r['mb_per_s']:7.1f} {r['mb_per_cpu_s']:9.1f} {r['frames_per_s']:9.0f} {r['peak_mb']:8.1f}")
     print(f"max RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     return 0
 
