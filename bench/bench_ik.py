@@ -78,12 +78,13 @@ def time_ik(ik, q0, max_iterations, step_tolerance, repeats):
             step = ik.step(q)
             q = ik.bounds.clip(pin.integrate(ik.model, q, step.v * ik.dt))
             step_times.append(time.perf_counter() - t)
-            rows.append(len(ik.damper.rows(ik.kin, ik.dt)[1]))
             if np.max(np.abs(step.v)) * ik.dt < step_tolerance:
                 break
         solve_times.append(time.perf_counter() - start)
+        rows.append(len(ik.damper.rows(ik.kin.update(q0), ik.dt)[1]))
+        rows.append(len(ik.damper.rows(ik.kin.update(q), ik.dt)[1]))
         result = ik.report(q, 0, True, "", step)
-    return np.array(step_times), np.array(solve_times), int(np.median(rows)), result
+    return np.array(step_times), np.array(solve_times), (min(rows), max(rows)), result
 
 
 def pink_problem(robot, q0, gain, posture_gain):
@@ -178,7 +179,7 @@ def main():
         ik, q0 = build_ik(robot, params, self_influence=influence)
         steps, solves, n_rows, result = time_ik(ik, q0, ik_p["max_iterations"], ik_p["step_tolerance"], args.repeats)
         results[label] = (steps, solves, result)
-        rows_out.append((f"IK iteration, {label} ({n_rows} damper rows)", steps))
+        rows_out.append((f"IK iteration, {label} ({n_rows[0]}-{n_rows[1]} damper rows)", steps))
         rows_out.append((f"IK solve, {label} ({len(steps) // args.repeats} iterations)", solves))
     ours_steps, ours_solves, ours_result = results["all pairs active"]
     iterations = len(ours_steps) // args.repeats

@@ -164,17 +164,15 @@ def _normals(distance: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray
 def _segment_closest(a0, a1, b0, b1):
     """Closest points of segment pairs (each N x 3), clamped parameters (Ericson, Real-Time Collision Detection 5.1.9)."""
     d1, d2, r = a1 - a0, b1 - b0, a0 - b0
-    a = np.einsum("ij,ij->i", d1, d1)
-    e = np.einsum("ij,ij->i", d2, d2)
-    f = np.einsum("ij,ij->i", d2, r)
-    c = np.einsum("ij,ij->i", d1, r)
-    b = np.einsum("ij,ij->i", d1, d2)
+    vectors = np.stack([d1, d2, r])                          # 3 x N x 3
+    gram = np.einsum("kni,lni->kln", vectors, vectors)       # every dot product in one call
+    a, b, c, e, f = gram[0, 0], gram[0, 1], gram[0, 2], gram[1, 1], gram[1, 2]
     denom = a * e - b * b
-    parallel = denom < 1e-12 * np.maximum(a * e, 1e-30)
-    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0.0, 1.0))
+    crossing = denom > 1e-12 * a * e                         # not parallel
+    s = np.minimum(np.maximum((b * f - c * e) / np.where(crossing, denom, 1.0), 0.0), 1.0) * crossing
     t = (b * s + f) / np.maximum(e, 1e-30)
-    t_clamped = np.clip(t, 0.0, 1.0)
-    s = np.where(t_clamped != t, np.clip((b * t_clamped - c) / np.maximum(a, 1e-30), 0.0, 1.0), s)
+    t_clamped = np.minimum(np.maximum(t, 0.0), 1.0)
+    s = np.where(t_clamped != t, np.minimum(np.maximum((b * t_clamped - c) / np.maximum(a, 1e-30), 0.0), 1.0), s)
     return a0 + d1 * s[:, None], b0 + d2 * t_clamped[:, None]
 
 
@@ -393,9 +391,12 @@ class PairPlan:
 
 
 def _capsule_pair_distances(m: CollisionModel, ia: np.ndarray, ib: np.ndarray):
-    axis = m.rotations[:, :, 2] * m._half_lengths[:, None]
-    ca, cb = _segment_closest(m.positions[ia] - axis[ia], m.positions[ia] + axis[ia],
-                              m.positions[ib] - axis[ib], m.positions[ib] + axis[ib])
+    both = np.concatenate([ia, ib])
+    centres = m.positions[both]
+    axis = m.rotations[both, :, 2] * m._half_lengths[both, None]
+    ends0, ends1 = centres - axis, centres + axis
+    n = len(ia)
+    ca, cb = _segment_closest(ends0[:n], ends1[:n], ends0[n:], ends1[n:])
     delta = ca - cb
     centre_distance = np.sqrt((delta * delta).sum(axis=1))
     direction = delta / np.maximum(centre_distance, 1e-12)[:, None]
