@@ -120,8 +120,6 @@ class Damper:
         self._influence = np.array([s.influence_distance for s in per_pair])
         self._safety = np.array([s.safety_distance for s in per_pair])
         self._gain = np.array([s.gain for s in per_pair])
-        self._by_name = {p: k for k, p in enumerate(self._plan.names)}
-        self.last = {"self": Distances.empty(), "obstacle": Distances.empty(), "contact": Distances.empty()}
 
     def measure(self, kin: Kinematics, cull: bool = True) -> Distances:
         """Distances of every pair; with `cull`, FCL pairs beyond their influence distance are skipped."""
@@ -135,6 +133,7 @@ class Damper:
         return {name: every.subset(labels == name) for name in ("self", "obstacle", "contact")}
 
     def rows(self, kin: Kinematics, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """G v <= h for the pairs inside their influence distance (and every touching pair)."""
         every = self.measure(kin)
         near = (every.distance < self._influence[every.index]) & every.normal.any(axis=1)
         if not near.any():
