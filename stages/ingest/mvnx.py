@@ -37,6 +37,7 @@ SEGMENT_STREAMS = {"orientation": 4, "position": 3, "velocity": 3, "acceleration
 SENSOR_STREAMS = {"sensorFreeAcceleration": 3, "sensorMagneticField": 3, "sensorOrientation": 4}
 JOINT_STREAMS = {"jointAngle": 3, "jointAngleXZY": 3}
 ERGO_STREAMS = {"jointAngleErgo": 3, "jointAngleErgoXZY": 3}
+KNOWN_STREAMS = {"centerOfMass", "footContacts", *SEGMENT_STREAMS, *SENSOR_STREAMS, *JOINT_STREAMS, *ERGO_STREAMS}
 NORMAL_FRAME_TYPE = "normal"
 
 _BLOCK_FRAMES = 1024  # frames per numeric block while reading (blocks are joined at the end)
@@ -191,9 +192,7 @@ class _Reader:
         if tag == "mvn" and parent == "mvnx":
             self.header["mvn_version"] = elem.get("version", "")
         elif tag == "point" and self.current_segment is not None:
-            pos = elem.find("{*}pos_b")
-            if pos is None:
-                pos = elem.find("pos_b")
+            pos = elem.find("{*}pos_b")  # any namespace, or none
             if pos is not None and elem.get("label"):
                 values = self._numbers(pos.text or "", "pos_b")
                 if values.size == 3:
@@ -220,24 +219,24 @@ class _Reader:
         n_segments = len(self.header["segments"])
         if n_segments == 0:
             self.fail("no <segment> definitions before the first <frame>")
+        counts = {"segmentCount": n_segments, "jointCount": len(self.header["joints"]),
+                  "sensorCount": len(self.header["sensors"])}
         for source, attrib in (("<subject>", self.subject_attrib), ("<frames>", self.frames_attrib)):
-            for key, have in (("segmentCount", n_segments), ("jointCount", len(self.header["joints"])),
-                              ("sensorCount", len(self.header["sensors"]))):
+            for key, have in counts.items():
                 declared = attrib.get(key)
-                if declared is None:
-                    continue
+                if declared is None or (have == 0 and key != "segmentCount"):
+                    continue  # joints and sensors may be declared without being listed
                 try:
                     declared_n = int(declared)
                 except ValueError:
                     self.fail(f"{source} {key}='{declared}' is not an integer")
-                if declared_n != have and not (key != "segmentCount" and have == 0):
-                    self.fail(f"segment count mismatch: {source} declares {key}={declared_n} "
-                              f"but the file defines {have}" if key == "segmentCount" else
-                              f"{source} declares {key}={declared_n} but the file defines {have}")
-        expected = {name: k * n_segments for name, k in SEGMENT_STREAMS.items()}
-        expected.update({name: k * len(self.header["sensors"]) for name, k in SENSOR_STREAMS.items()})
-        expected.update({name: k * len(self.header["joints"]) for name, k in JOINT_STREAMS.items()})
-        expected.update({name: k * len(self.header["ergo_joints"]) for name, k in ERGO_STREAMS.items()})
+                if declared_n != have:
+                    what = "segment count mismatch" if key == "segmentCount" else f"{key} mismatch"
+                    self.fail(f"{what}: {source} declares {key}={declared_n} but the file defines {have}")
+        # values per frame of the streams whose items the header lists; other streams need only be consistent
+        per_item = [(SEGMENT_STREAMS, n_segments), (SENSOR_STREAMS, len(self.header["sensors"])),
+                    (JOINT_STREAMS, len(self.header["joints"])), (ERGO_STREAMS, len(self.header["ergo_joints"]))]
+        expected = {name: k * n for streams, n in per_item if n for name, k in streams.items()}
         if self.header["foot_contacts"]:
             expected["footContacts"] = len(self.header["foot_contacts"])
         self.expected = expected
@@ -289,7 +288,7 @@ class _Reader:
         self.lines.append(self.frame_line_start)
 
     def _stream(self, name: str, text: str, frame_no, frame_type) -> np.ndarray | None:
-        known = name in self.expected or name in ("centerOfMass",)
+        known = name in self.expected or name in KNOWN_STREAMS
         where = "" if frame_no is not None else f" of the {frame_type} frame"  # a normal frame's number is in the message
         try:
             row = self._numbers(text, name)
