@@ -231,3 +231,7 @@ def test_cli_converts_each_real_file_on_its_own(tmp_path, capsys):
     assert q == pytest.approx([np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0], abs=1e-4)
     empty = pq.read_table(tmp_path / REAL_EMPTY.stem / "markers.parquet")
     assert empty.num_rows == 1353 and empty.column_names == ["time_s", "optitrack_time_s", "frame"]
+    # the same files give the same bytes
+    digests = {p.relative_to(tmp_path): p.read_bytes() for p in sorted(tmp_path.rglob("*.*"))}
+    assert main(["ingest", *map(str, files), "--out", str(tmp_path)]) == 0
+    assert {p.relative_to(tmp_path): p.read_bytes() for p in sorted(tmp_path.rglob("*.*"))} == digests

@@ -223,14 +223,29 @@ def test_y_up_becomes_z_up_right_handed():
     assert np.linalg.det(F.up_axis_rotation("x")) == pytest.approx(1.0)
 
 
-def test_clock_offset_sign_follows_design():
+@pytest.mark.parametrize("true_offset", [1.25, -3.2])
+def test_clock_offset_sign_follows_design(true_offset):
     """OptiTrack starting 1.25 s after Xsens gives +1.25 s: Xsens time t is OptiTrack time t - 1.25."""
     rng = np.random.default_rng(5)
     t_x = np.arange(0, 20, 0.01)
     bursts = np.cumsum(rng.normal(0, 1, (len(t_x), 3)), axis=0) * 0.01
     point = {"Seg": bursts}
     t_o = np.arange(0, 15, 1 / 120)
-    seen = np.column_stack([np.interp(t_o + 1.25, t_x, bursts[:, k]) for k in range(3)])
+    t_o = t_o[(t_o + true_offset > 0) & (t_o + true_offset < 20)]
+    seen = np.column_stack([np.interp(t_o + true_offset, t_x, bursts[:, k]) for k in range(3)])
     params = load_config()["ingest"]
     (best, *_) = F.estimate_clock_offset(t_x, point, t_o, {"M": (seen, np.ones(len(t_o), bool))}, params)
-    assert best.offset_s == pytest.approx(1.25, abs=0.005) and best.marker_segments["M"] == ["Seg"]
+    assert best.offset_s == pytest.approx(true_offset, abs=0.005) and best.marker_segments["M"] == ["Seg"]
+
+
+def test_full_rotation_registration_and_gap_length_are_parameters(tmp_path):
+    truth = write_demo(tmp_path / "demo", duration_s=4.0)
+    config = load_config(sets=["ingest.registration_dof=6", "ingest.max_gap_fill_s=0.05"])
+    outcome = run_stage("ingest", tmp_path / "demo", out_root=tmp_path / "out", config=config)
+    pose = outcome.manifest["summary"]["xsens_to_obstacle"]
+    R = np.array(pose["rotation"])
+    assert np.degrees(np.arccos(np.clip(R[2, 2], -1, 1))) < 0.2  # the fitted tilt stays near zero
+    assert pose["yaw_deg"] == pytest.approx(truth.xsens_yaw_deg, abs=0.1)
+    markers = _table(outcome, "markers.parquet")
+    # 0.05 s at 120 Hz is 6 frames: the 5-frame LHand gap is filled, the 10-frame RElbow gap is not
+    assert markers["LHand_filled"][50:55].all() and not markers["RElbow_filled"].any()
