@@ -158,13 +158,22 @@ def test_mvnx_reading_is_streamed_with_bounded_memory(tmp_path):
     path = tmp_path / "big.mvnx"
     write_mvnx(path, n_frames=1500, streams=("orientation", "position", "velocity", "jointAngle"))
     size = path.stat().st_size
-    tracemalloc.start()
-    rec = read_mvnx(path, streams=("position",))
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
+
+    def peak_of(streams):
+        tracemalloc.start()
+        rec = read_mvnx(path, streams=streams)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return rec, peak
+
+    # a DOM holds every frame's text (ElementTree.parse peaks at ~1.6x this file); the pull parser holds one frame
+    rec, peak = peak_of(())
     assert rec.n_frames == 1500 and size > 4e6
-    # a DOM would hold every frame's text (> file size); the stream holds ~one frame plus the arrays
-    assert peak < 0.5 * size, f"peak {peak / 1e6:.1f} MB for a {size / 1e6:.1f} MB file"
+    assert peak < 0.1 * size, f"working memory {peak / 1e6:.2f} MB for a {size / 1e6:.1f} MB file"
+    # what is kept costs its arrays (gathered in blocks, joined once at the end), not the XML
+    rec, peak = peak_of(("position",))
+    kept = rec.streams["position"].nbytes
+    assert peak < 0.5e6 + 3 * kept, f"peak {peak / 1e6:.2f} MB for {kept / 1e6:.2f} MB of positions"
 
 
 # -- Motive variants ---------------------------------------------------------------
