@@ -52,6 +52,18 @@ def smooth_rotations(segments, frames: int, rate: float, rng) -> dict:
     return out
 
 
+def demo_rotations(segments, frames: int):
+    """The committed synthetic demo's true segment orientations, repeated up to ``frames`` (None if absent)."""
+    path = Path(__file__).resolve().parents[1] / "data" / "raw" / "table_climb" / "truth" / "segments.parquet"
+    if not path.is_file():
+        return None
+    import pandas as pd
+    table = pd.read_parquet(path)
+    reps = -(-frames // len(table))
+    return {s: np.tile(rot.quat_to_matrix(table[[f"{s}_{c}" for c in ("qw", "qx", "qy", "qz")]].to_numpy()),
+                       (reps, 1, 1))[:frames] for s in segments}
+
+
 def timed(fn, repeat: int) -> tuple[float, object]:
     """Median CPU time of ``fn`` (process time: the machine is shared, wall time mostly measures the others)."""
     times, result = [], None
@@ -73,18 +85,24 @@ def main() -> None:
     joint_map = XsensToComan.from_robot(robot, params)
     rng = np.random.default_rng(0)
     rate = 100.0
-    rotations = smooth_rotations(joint_map.segments, args.frames, rate, rng)
     time_s = np.arange(args.frames) / rate
     speed = np.full(len(robot.joint_names), float(params["max_joint_speed_rps"]))
+    motions = {"random smooth motion": smooth_rotations(joint_map.segments, args.frames, rate, rng)}
+    demo = demo_rotations(joint_map.segments, args.frames)
+    if demo is not None:
+        motions["table_climb truth, repeated"] = demo
+    for label, rotations in motions.items():
+        bench_motion(label, joint_map, robot, rotations, time_s, speed, args.repeat)
 
-    t_within, (exact, within) = timed(lambda: joint_map.map_within_limits(rotations), args.repeat)
-    t_clamp, _ = timed(lambda: clamp_positions(exact, robot.lower, robot.upper), args.repeat)
-    t_rate, _ = timed(lambda: rate_limit(within, time_s, speed), args.repeat)
+
+def bench_motion(label, joint_map, robot, rotations, time_s, speed, repeat) -> None:
+    t_within, (exact, within) = timed(lambda: joint_map.map_within_limits(rotations), repeat)
+    t_clamp, _ = timed(lambda: clamp_positions(exact, robot.lower, robot.upper), repeat)
+    t_rate, _ = timed(lambda: rate_limit(within, time_s, speed), repeat)
     t_all, (joints, report) = timed(lambda: apply_limits(exact, time_s, robot.lower, robot.upper, speed,
-                                                         within=within), args.repeat)
-    refitted = float(report.position_clamped.any(axis=1).mean())
-
-    n = args.frames
+                                                         within=within), repeat)
+    hit = float(report.position_clamped.any(axis=1).mean())
+    n = len(time_s)
     rows = [
         ("map (decomposition + limb refit within limits)", t_within),
         ("position clamp", t_clamp),
@@ -92,11 +110,11 @@ def main() -> None:
         ("velocity limiter (time-symmetric)", t_rate),
         ("map + refit + clamp + velocity limit", t_within + t_all),
     ]
-    print(f"retarget bench: {n} frames at {rate:.0f} Hz, {len(robot.joint_names)} joints, "
-          f"{100 * refitted:.1f} % of frames with a limit hit, median CPU time of {args.repeat}")
-    print(f"{'step':44s} {'CPU ms':>9s} {'frames/s':>12s}")
+    print(f"\n{label}: {n} frames at 100 Hz, {len(robot.joint_names)} joints, "
+          f"{100 * hit:.1f} % of frames with a limit hit, median CPU time of {repeat}")
+    print(f"{'step':48s} {'CPU ms':>9s} {'frames/s':>12s}")
     for name, seconds in rows:
-        print(f"{name:44s} {1e3 * seconds:9.1f} {n / seconds:12,.0f}")
+        print(f"{name:48s} {1e3 * seconds:9.1f} {n / seconds:12,.0f}")
     target = n / (t_within + t_clamp)
     print(f"target >= 100,000 frames/s for mapping and clamping: {'met' if target >= 1e5 else 'NOT met'} "
           f"({target:,.0f})")

@@ -51,7 +51,8 @@ def test_branch_choice_prefers_the_solution_inside_the_limits():
     inside = np.array([[-2.5, 1.8, 0.4]])           # left arm raised high and out: lat beyond 90°
     axes = ([0, 1, 0], [1, 0, 0], [0, 0, 1])
     first, second = rot.decompose3(compose(axes, inside), *axes)
-    picked = rot.pick_branch(first, second, lower, upper)
+    assert rot.violation(first, lower, upper)[0] > 1.0          # the textbook branch is far outside
+    picked = rot.decompose_within(compose(axes, inside), axes, lower, upper)
     np.testing.assert_allclose(picked, inside, atol=1e-9)
 
 

@@ -207,12 +207,10 @@ class XsensToComan:
         relative = self._relative(rotations, chain.parent, chain.child)
         axes = [j.axis for j in chain.joints]
         if chain.kind == "rotation3":
-            first, second = rot.decompose3(relative, *axes)
-            return rot.pick_branch(first, second, chain.lower, chain.upper), None
+            return rot.decompose_within(relative, axes, chain.lower, chain.upper), None
         if chain.kind == "rotation2":
             third = np.cross(axes[0], axes[1])     # a virtual twist axis, dropped
-            first, second = rot.decompose3(relative, axes[0], axes[1], third)
-            return rot.pick_branch(first[:, :2], second[:, :2], chain.lower, chain.upper), None
+            return rot.decompose_within(relative, (axes[0], axes[1], third), chain.lower, chain.upper, keep=2), None
         return self._limb_angles(chain, relative, rotations)
 
     def _limb_angles(self, chain: Chain, proximal_rot: np.ndarray, rotations):
@@ -223,8 +221,7 @@ class XsensToComan:
         """
         n1, n2, n3, hinge = (j.axis for j in chain.joints)
         lower, upper = chain.lower, chain.upper
-        first, second = rot.decompose3(proximal_rot, n1, n2, n3)
-        sag, lat, twist_rot = rot.pick_branch(first, second, lower[:3], upper[:3]).T
+        sag, lat, twist_rot = rot.decompose_within(proximal_rot, (n1, n2, n3), lower[:3], upper[:3]).T
         # the distal segment's direction in the frame reached after sag and lat
         distal_dir = self._relative(rotations, chain.parent, chain.distal) @ BONE
         k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))   # (R1 R2)^T distal_dir

@@ -109,6 +109,11 @@ def decompose3(rot: np.ndarray, n1, n2, n3, *, singular_tol: float = 1e-6) -> tu
     for R = I.  Where the decomposition is singular (n1 parallel to R n3)
     c is set to 0 and a takes the whole rotation about n1.
     """
+    return decompose3_branch(rot, n1, n2, n3, 0, singular_tol), decompose3_branch(rot, n1, n2, n3, 1, singular_tol)
+
+
+def decompose3_branch(rot: np.ndarray, n1, n2, n3, branch: int, singular_tol: float = 1e-6) -> np.ndarray:
+    """One solution (N, 3) of R = R_n1(a) R_n2(b) R_n3(c): branch 0 gives (0, 0, 0) at R = I, branch 1 the other."""
     n1, n2, n3 = (np.asarray(n, dtype=float) / np.linalg.norm(n) for n in (n1, n2, n3))
     if abs(n1 @ n2) > 1e-9 or abs(n2 @ n3) > 1e-9:
         raise ValueError("the middle axis must be perpendicular to the other two")
@@ -118,26 +123,34 @@ def decompose3(rot: np.ndarray, n1, n2, n3, *, singular_tol: float = 1e-6) -> tu
         raise ValueError("first and last axes are parallel: a proper Euler sequence is singular at zero")
     w = rot @ n3                                   # R n3 = R_n1(a) R_n2(b) n3
     p = n1 @ rot                                   # R^T n1
-    cos_blam = np.clip(w @ n1, -1.0, 1.0)          # n1 . R n3 = cos(b - lam)
-    spread = np.arccos(cos_blam)
-    first_sign = -np.sign(lam)                     # the branch with b = 0 at R = I
-    solutions = []
-    for sign in (first_sign, -first_sign):
-        b = lam + sign * spread
-        v = rotate_fixed(n2, b, n3)                # R_n2(b) n3, rotated onto w by R_n1(a)
-        a = _signed_angle(n1, v, w)
-        u = rotate_fixed(n2, -b, n1)               # R_n2(b)^T n1, reached from p by R_n3(c)
-        c = _signed_angle(n3, p, u)
-        singular = np.abs(np.sin(spread)) < singular_tol
-        if np.any(singular):
-            # Gimbal lock (R n3 = ±n1): only a ± c is defined; give it all to a,
-            # from R_n1(a) = R R_n2(b)^T applied to a vector perpendicular to n1.
-            c = np.where(singular, 0.0, c)
-            m = _any_perpendicular(n1)
-            rotated = np.einsum("nij,nj->ni", rot, rotate_fixed(n2, -b, m))
-            a = np.where(singular, _signed_angle(n1, np.broadcast_to(m, rotated.shape), rotated), a)
-        solutions.append(np.stack([a, b, c], axis=1))
-    return solutions[0], solutions[1]
+    spread = np.arccos(np.clip(w @ n1, -1.0, 1.0))  # n1 . R n3 = cos(b - lam)
+    sign = -np.sign(lam) if branch == 0 else np.sign(lam)
+    b = lam + sign * spread
+    v = rotate_fixed(n2, b, n3)                    # R_n2(b) n3, rotated onto w by R_n1(a)
+    a = _signed_angle(n1, v, w)
+    u = rotate_fixed(n2, -b, n1)                   # R_n2(b)^T n1, reached from p by R_n3(c)
+    c = _signed_angle(n3, p, u)
+    singular = np.abs(np.sin(spread)) < singular_tol
+    if np.any(singular):
+        # Gimbal lock (R n3 = ±n1): only a ± c is defined; give it all to a,
+        # from R_n1(a) = R R_n2(b)^T applied to a vector perpendicular to n1.
+        c = np.where(singular, 0.0, c)
+        m = _any_perpendicular(n1)
+        rotated = np.einsum("nij,nj->ni", rot, rotate_fixed(n2, -b, m))
+        a = np.where(singular, _signed_angle(n1, np.broadcast_to(m, rotated.shape), rotated), a)
+    return np.stack([a, b, c], axis=1)
+
+
+def decompose_within(rot: np.ndarray, axes, lower: np.ndarray, upper: np.ndarray, keep: int = 3) -> np.ndarray:
+    """The first ``keep`` angles of the decomposition onto ``axes``, per frame the branch that
+    violates [lower, upper] least (the second branch is computed only where the first violates)."""
+    first = wrap_into(decompose3_branch(rot, *axes, 0)[:, :keep], lower, upper)
+    bad = np.flatnonzero(violation(first, lower, upper) > 0.0)
+    if len(bad):
+        second = wrap_into(decompose3_branch(rot[bad], *axes, 1)[:, :keep], lower, upper)
+        better = violation(second, lower, upper) < violation(first[bad], lower, upper) - 1e-9
+        first[bad[better]] = second[better]
+    return first
 
 
 def _any_perpendicular(n: np.ndarray) -> np.ndarray:
@@ -155,11 +168,3 @@ def wrap_into(angle: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.nda
 def violation(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """Sum over joints of how far (rad) each angle lies outside its limits."""
     return (np.maximum(lower - angles, 0.0) + np.maximum(angles - upper, 0.0)).sum(axis=-1)
-
-
-def pick_branch(first: np.ndarray, second: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Per frame the solution (wrapped towards the limits) that violates them least; ties keep ``first``."""
-    first = wrap_into(first, lower, upper)
-    second = wrap_into(second, lower, upper)
-    take_second = violation(second, lower, upper) < violation(first, lower, upper) - 1e-9
-    return np.where(take_second[:, None], second, first)
