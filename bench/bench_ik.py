@@ -22,6 +22,7 @@ The machine is shared; the minimum is printed too.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -190,6 +191,7 @@ def main():
     rows_out.append((f"stability evaluation, daqp ({n_contacts} contact points)", stability["daqp"][0]))
     rows_out.append((f"stability evaluation, clarabel one LP ({n_contacts} points)", stability["clarabel"][0]))
 
+    print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(f"{'':62s} {'median ms':>9s} {'p95 ms':>8s} {'min ms':>8s}")
     for label, values in rows_out:
         print(f"{label:62s} {ms(values)} {ms(values, 95)} {ms(values, 0)}")
