@@ -22,10 +22,15 @@ ingest:
   max_clock_offset_s: 10.0         # s, largest |OptiTrack start - Xsens start| searched
   clock_min_overlap: 0.5           # fraction of a marker's recording that must overlap Xsens at a tried offset (-)
   clock_candidates: 3              # correlation peaks tried in turn when the registration rejects the best one (-)
+  clock_peak_separation_s: 0.2     # s, correlation peaks closer than this count as one
+  min_marker_samples: 10           # valid samples a body marker needs to take part in clock and registration (-)
   refine_clock_offset: true        # refine the correlated clock offset jointly with the registration
   registration_dof: 4              # 4 = yaw + translation (both worlds gravity-aligned, Z-up), 6 = full rotation
   registration_samples: 400        # samples per body marker used by the registration fit (-)
   registration_rounds: 3           # rounds of (fit transform, re-pick each marker's Xsens segment by fit) (-)
+  registration_alternations: 15    # per round, alternations of (marker offsets, transform) fits (-)
+  registration_max_evaluations: 200  # residual evaluations of the final joint least-squares fit (-)
+  registration_edge_margin_s: 0.06 # s, marker samples this close to the Xsens recording's ends are left out
   registration_loss_scale_m: 0.01  # m, scale of the robust (soft-L1) loss of the registration fit
   good_registration_rms_m: 0.005   # m, a residual this small ends the search over clock-offset peaks
   max_registration_rms_m: 0.05     # m, a registration residual above this is an error (wrong markers or clock)

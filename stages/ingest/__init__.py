@@ -183,7 +183,7 @@ def _register(rec, take, optitrack, R0, t0, params, human):
     for marker in take.markers:
         if marker.name in table or marker.name.startswith("Unlabeled") or marker.type != "Marker":
             continue
-        if marker.valid.sum() >= 10:
+        if marker.valid.sum() >= int(params["min_marker_samples"]):
             body[marker.key] = (F.transform_points(R_o, t_o, marker.xyz), marker.valid)
     if len(body) < 2:
         return None

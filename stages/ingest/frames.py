@@ -187,7 +187,7 @@ def speed_on_grid(times, xyz, valid, grid_s: float, smooth_s: float):
         pos = np.column_stack([np.convolve(np.pad(pos[:, k], (window // 2, window - 1 - window // 2), mode="edge"),
                                            kernel, mode="valid") for k in range(3)])
     speed = np.linalg.norm(np.gradient(pos, grid_s, axis=0), axis=1)
-    ok = np.interp(grid, times, valid.astype(float)) > 0.999
+    ok = np.interp(grid, times, valid.astype(float)) > 0.999  # grid points between two valid samples
     return t0, speed, ok
 
 
@@ -235,7 +235,7 @@ def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t,
         seg_sig[name] = (_standardise(speed, ok), ok.astype(float))
     mk_sig = {}
     for name, (xyz, valid) in markers.items():
-        if valid.sum() < 10:
+        if valid.sum() < int(params["min_marker_samples"]):
             continue
         t0o, speed, ok = speed_on_grid(marker_t, xyz, valid, grid, smooth)
         mk_sig[name] = (t0o, _standardise(speed, ok), ok.astype(float))
@@ -245,12 +245,12 @@ def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t,
     n_fft = 1 << int(np.ceil(np.log2(n_x + max(len(s[1]) for s in mk_sig.values()) + 1)))
     lags = np.arange(n_fft)
     lags[lags > n_fft // 2] -= n_fft
+    lag_axis = np.arange(-max_lag, max_lag + grid / 2, grid)
     total = None
     per_marker = {}
     for name, (t0o, sig, ok) in mk_sig.items():
         # lag L pairs Xsens grid sample k + L with marker sample k: offset = t0x - t0o + L * grid
         offsets = t0x - t0o + lags * grid
-        keep = np.abs(offsets) <= max_lag
         best = None
         scores = {}
         for seg, (ssig, sok) in seg_sig.items():
@@ -259,14 +259,14 @@ def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t,
             corr[overlap < min_overlap * ok.sum()] = 0.0   # too little overlap to mean anything
             scores[seg] = corr
             best = corr if best is None else np.maximum(best, corr)
-        per_marker[name] = (offsets, keep, scores)
-        aligned = np.interp(np.arange(-max_lag, max_lag + grid / 2, grid), offsets[np.argsort(offsets)],
-                            best[np.argsort(offsets)])
+        per_marker[name] = (offsets, scores)
+        order = np.argsort(offsets)
+        aligned = np.interp(lag_axis, offsets[order], best[order])
         total = aligned if total is None else total + aligned
-    lag_axis = np.arange(-max_lag, max_lag + grid / 2, grid)
     total /= len(mk_sig)
     estimates = []
-    for k in _peaks(total, int(params["clock_candidates"]), max(1, int(round(0.2 / grid)))):
+    separation = max(1, int(round(float(params["clock_peak_separation_s"]) / grid)))
+    for k in _peaks(total, int(params["clock_candidates"]), separation):
         offset = lag_axis[k]
         if 0 < k < len(total) - 1:  # parabolic refinement of the peak
             y0, y1, y2 = total[k - 1], total[k], total[k + 1]
@@ -274,7 +274,7 @@ def estimate_clock_offset(xsens_t, segment_xyz: dict[str, np.ndarray], marker_t,
             if denom < 0:
                 offset += 0.5 * (y0 - y2) / denom * grid
         candidates = {}
-        for name, (offsets, keep, scores) in per_marker.items():
+        for name, (offsets, scores) in per_marker.items():
             order = np.argsort(offsets)
             at = {seg: float(np.interp(offset, offsets[order], corr[order])) for seg, corr in scores.items()}
             candidates[name] = sorted(at, key=at.get, reverse=True)
@@ -348,13 +348,14 @@ def register_xsens(xsens_t, segment_xyz, segment_quat, marker_t, markers, clock:
     tracks = {seg: _Track(xsens_t, segment_xyz[seg],
                           Rotation.from_quat(segment_quat[seg][:, [1, 2, 3, 0]]).as_matrix())
               for seg in segment_xyz}
-    margin = 2 * float(params["clock_grid_s"]) + 0.05
+    # samples this close to either end of the Xsens recording may leave it while the clock offset is refined
+    margin = float(params["registration_edge_margin_s"])
     samples = {}
     for name, (xyz, valid) in markers.items():
         tx = marker_t + clock.offset_s
         ok = valid & (tx > xsens_t[0] + margin) & (tx < xsens_t[-1] - margin)
         idx = np.flatnonzero(ok)
-        if len(idx) < 10:
+        if len(idx) < int(params["min_marker_samples"]):
             continue
         if len(idx) > max_samples:
             idx = np.sort(rng.choice(idx, max_samples, replace=False))
@@ -386,7 +387,7 @@ def register_xsens(xsens_t, segment_xyz, segment_quat, marker_t, markers, clock:
     assign = {name: clock.marker_segments[name][0] for name in samples}
     offsets = {name: np.zeros(3) for name in samples}
     for _ in range(int(params["registration_rounds"])):
-        for _ in range(15):  # alternate: offsets given the transform, the transform given the offsets
+        for _ in range(int(params["registration_alternations"])):  # offsets given the transform, and back
             offsets = {name: offset_for(seg, c, R, t, *samples[name])[0] for name, seg in assign.items()}
             R, t = fit_transform(assign, offsets, c)
         for name in samples:
@@ -422,7 +423,8 @@ def register_xsens(xsens_t, segment_xyz, segment_quat, marker_t, markers, clock:
     rot0 = [np.arctan2(R[1, 0], R[0, 0])] if dof == 4 else list(Rotation.from_matrix(R).as_rotvec())
     x0 = np.concatenate([[c] if refine_clock else [], rot0, t, np.concatenate([offsets[n] for n in names])])
     # lsmr, not the dense SVD: a tall SVD under a busy multithreaded BLAS can take half a second per step
-    fit = least_squares(residuals, x0, loss="soft_l1", f_scale=f_scale, x_scale="jac", max_nfev=200,
+    fit = least_squares(residuals, x0, loss="soft_l1", f_scale=f_scale, x_scale="jac",
+                        max_nfev=int(params["registration_max_evaluations"]),
                         tr_solver="lsmr")
     c, R, t, oo = unpack(fit.x)
     res = residuals(fit.x).reshape(-1, 3)
