@@ -15,6 +15,7 @@ import pinocchio as pin
 import pytest
 
 import schemas.retarget as S
+from mcplan.artifacts import parquet_metadata
 from schemas import BASE_COLUMNS
 from stages.retarget.rotations import quat_to_matrix
 from stages.runner import run_stage
@@ -92,8 +93,10 @@ def test_no_sample_outside_limits_and_velocity_respected(demo):
     speed = np.abs(np.diff(q, axis=0)) / np.diff(joints["time_s"].to_numpy())[:, None]
     assert speed.max() <= 4.0 + 1e-9
     # kneeling on the table bends the knees past COMAN's 110°: reported, not hidden
-    summary = demo["outcome"].manifest["summary"]
-    assert summary["most_clamped_joint"].endswith("KneeSag") and summary["most_clamped_fraction"] > 0.1
+    report = parquet_metadata(demo["outcome"].stage_dir / S.COMAN_JOINTS)["clamp_report"]
+    for knee in ("LKneeSag", "RKneeSag"):
+        assert report[knee]["fraction_position"] > 0.1 and report[knee]["max_violation_rad"] > 0.05
+        assert joints[knee].max() == pytest.approx(robot.upper[robot.joint_names.index(knee)])
 
 
 def test_hints_and_contact_refs_cover_every_stage(demo):
