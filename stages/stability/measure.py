@@ -130,8 +130,8 @@ class StabilityEvaluator:
         self.actuated_v = np.array([j.idx_v for j in model.joints[1:] if j.nv == 1 and j.nq == 1], int)
         limits = np.asarray(model.effortLimit if effort_limit is None else effort_limit, float)
         self.effort = limits[self.actuated_v] if len(limits) == model.nv else limits
-        self.weight = pin.computeTotalMass(model) * GRAVITY
         self.support_mask = Kinematics(model).support_mask
+        self._generator_cache: dict[bytes, np.ndarray] = {}
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         tol = float(params.get("solver_tolerance", 1e-8))
@@ -144,9 +144,17 @@ class StabilityEvaluator:
 
     # -- pieces of the LP --------------------------------------------------------------------
     def generators(self, contacts: list[ContactPoint]) -> np.ndarray:
-        """3 x (n E): the pyramid edge vectors, contact by contact."""
+        """3 x (n E): the pyramid edge vectors, contact by contact (cached by the set of normals)."""
         normals = np.array([c.normal for c in contacts], float)
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        key = normals.tobytes()
+        if key not in self._generator_cache:
+            if len(self._generator_cache) > 64:
+                self._generator_cache.clear()
+            self._generator_cache[key] = self._edge_vectors(normals)
+        return self._generator_cache[key]
+
+    def _edge_vectors(self, normals: np.ndarray) -> np.ndarray:
+        normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
         t1, t2 = _tangents(normals)
         angles = 2 * np.pi * np.arange(self.edges) / self.edges
         tangential = (np.cos(angles)[None, :, None] * t1[:, None, :]
