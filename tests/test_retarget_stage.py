@@ -209,3 +209,37 @@ def test_second_run_is_a_cache_hit(stage_run):
     again = run_stage("retarget", demo, out_root=out)
     assert again.status == "cached"
     assert again.manifest["outputs"] == first.manifest["outputs"]
+
+
+def test_missing_segment_columns_and_missing_frames(tmp_path):
+    from mcplan.errors import StageError
+    from stages.retarget import fill_missing, read_segments
+    t, rotations = motion()
+    columns = {"time_s": t}
+    for s in ("Pelvis", "T8"):
+        for name, values in zip(segment_columns(s), np.hstack([np.zeros((len(t), 3)),
+                                                              rot.matrix_to_quat(rotations[s])]).T):
+            columns[name] = values
+    path = tmp_path / "xsens_segments.parquet"
+    pq.write_table(pa.Table.from_pydict(columns), path)
+    with pytest.raises(StageError, match="RightUpperArm_qw"):
+        read_segments(path, ["Pelvis", "T8", "RightUpperArm"])
+    # frames without an orientation take the angle interpolated from their neighbours
+    q = np.array([[0.0, 1.0], [np.nan, np.nan], [0.2, 3.0]])
+    np.testing.assert_allclose(fill_missing(q, path), [[0.0, 1.0], [0.1, 2.0], [0.2, 3.0]])
+    with pytest.raises(StageError):
+        fill_missing(np.full((3, 1), np.nan), path)
+
+
+def test_a_demo_without_xsens_fails_clearly(tmp_path):
+    from mcplan.errors import StageError
+    demo = tmp_path / "markers_only"
+    demo.mkdir()
+    (demo / "scene.yaml").write_text(SCENE)
+    out = tmp_path / "out"
+    fake_upstream(out)
+    (out / "ingest" / "xsens_segments.parquet").unlink()
+    (out / "ingest" / "manifest.json").write_text(json.dumps({"status": "ok", "outputs": {}}))
+    with pytest.raises(StageError, match="no xsens.mvnx"):
+        run_stage("retarget", demo, out_root=out)
+    assert not (out / "robot_h0.250" / "retarget").exists()

@@ -35,7 +35,10 @@ def run(ctx) -> dict:
     robot = load_robot(ctx.section("model"))
     joint_map = XsensToComan.from_robot(robot, params)
 
-    segments_path = ctx.upstream_file("ingest", XSENS_SEGMENTS)
+    segments_path = ctx.upstream["ingest"] / XSENS_SEGMENTS
+    if not segments_path.is_file():
+        raise StageError("retargeting needs the Xsens segment orientations, and ingest wrote none "
+                         "(the demo folder has no xsens.mvnx)", stage="retarget", file=segments_path)
     time_s, rotations, pelvis_pos, pelvis_quat = read_segments(segments_path, joint_map.segments)
     exact, within = joint_map.map_within_limits(rotations)
     mapped, within = fill_missing(exact, segments_path), fill_missing(within, segments_path)
