@@ -63,6 +63,7 @@ def atomic_directory(final: Path):
     final.parent.mkdir(parents=True, exist_ok=True)
     _clean_leftovers(final)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
+    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private; a stage folder is an ordinary folder
     try:
         yield tmp
         _fsync_tree(tmp)
@@ -77,6 +78,12 @@ def atomic_directory(final: Path):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _clean_leftovers(final: Path) -> None:

@@ -144,3 +144,14 @@ def test_missing_required_raw_file_is_named(setup):
     with pytest.raises(InputError, match="xsens.mvnx"):
         runner.run_stage("ingest", demo, out_root=out, config=config())
     assert not (out / "ingest").exists()
+
+
+def test_stage_folder_has_ordinary_permissions(setup):
+    import os
+    import stat
+
+    demo, out, calls, config = setup
+    outcome = runner.run_stage("ingest", demo, out_root=out, config=config())
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(outcome.stage_dir.stat().st_mode) == 0o777 & ~mask
