@@ -73,10 +73,14 @@ class FoxgloveMcapWriter:
         return self._channels[topic]
 
     def write(self, topic: str, schema_name: str, t: float, message: dict) -> None:
+        self.write_json_text(topic, schema_name, t, json.dumps(message, separators=(",", ":"),
+                                                               default=_json_default))
+
+    def write_json_text(self, topic: str, schema_name: str, t: float, text: str) -> None:
+        """A message already formatted as JSON text (fast path for long per-frame streams)."""
         channel = self._channel(topic, schema_name)
         ns = int(round(max(float(t), 0.0) * 1e9))
-        data = json.dumps(message, separators=(",", ":"), default=_json_default).encode()
-        self._writer.add_message(channel_id=channel, log_time=ns, publish_time=ns, data=data,
+        self._writer.add_message(channel_id=channel, log_time=ns, publish_time=ns, data=text.encode(),
                                  sequence=self._sequence)
         self._sequence += 1
 

@@ -87,22 +87,6 @@ def rigid_bodies_table(take, R, t, time_s) -> pa.Table | None:
     return pa.table(cols)
 
 
-class _BulkJsonWriter(FoxgloveMcapWriter):
-    """The project's MCAP writer plus messages handed over as ready JSON text.
-
-    The per-frame streams (thousands of frames of 23 transforms or a dozen
-    markers) are formatted from arrays with one string template per item,
-    several times faster than building and encoding a dict per message.
-    """
-
-    def write_json_text(self, topic: str, schema_name: str, t: float, text: str) -> None:
-        channel = self._channel(topic, schema_name)
-        ns = int(round(max(float(t), 0.0) * 1e9))
-        self._writer.add_message(channel_id=channel, log_time=ns, publish_time=ns, data=text.encode(),
-                                 sequence=self._sequence)
-        self._sequence += 1
-
-
 def _stamp_json(t: float) -> str:
     ns = int(round(max(float(t), 0.0) * 1e9))
     return f'{{"sec":{ns // 1_000_000_000},"nsec":{ns % 1_000_000_000}}}'
@@ -114,7 +98,7 @@ def write_mcap(path: Path, *, segments: pa.Table | None, segment_names, markers:
     times = [tab.column("time_s").to_numpy() for tab in (segments, markers) if tab is not None and tab.num_rows]
     origin = min([0.0] + [float(np.nanmin(t)) for t in times])
     radius = float(params["mcap_marker_radius_m"])
-    with _BulkJsonWriter(path, metadata={**metadata, "time_origin_s": origin}) as writer:
+    with FoxgloveMcapWriter(path, metadata={**metadata, "time_origin_s": origin}) as writer:
         if obstacle_size is not None:
             d, w, h = (float(v) for v in obstacle_size)
             cube = {"pose": pose((d / 2, 0.0, h / 2)), "size": vec3((d, w, h)), "color": color(0.6, 0.45, 0.3, 0.8)}
