@@ -370,3 +370,19 @@ def test_levels_sharing_directions(robot, backend):
     assert step.failed_level is None, step.status
     A1, b1 = ik.level_rows(levels[0])
     assert np.abs(A1 @ step.v - b1).max() < 1e-6
+
+
+def test_exact_first_level_shortcut_gives_the_cascade_solution(robot, collision):
+    """After a step that met level 1 exactly, the next step holds it as an equality inside level 2's QP:
+    the velocity is the strict cascade's (same configuration, dampers active)."""
+    model = robot.model
+    q0 = robot.home_q(x=-0.22)
+    levels = stance_levels(robot, Kinematics(model).update(q0), q0)
+    settings = DamperSettings(0.2, 0.01, 0.5)
+    damper = Damper(collision, settings, settings, contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
+    ik = HierarchicalIK(model, levels, JointBounds(model), damper=damper)
+    strict = ik.step(q0)
+    assert ik._first_level_exact                       # the soles were held exactly
+    shortcut = ik.step(q0)
+    assert np.abs(shortcut.v - strict.v).max() < 1e-6 * max(1.0, np.abs(strict.v).max())
+    assert shortcut.level_residuals[0] < 1e-6

@@ -18,7 +18,10 @@ One iteration at configuration q:
    not constrain every direction; it slows convergence near singularities but
    does not move the fixed point (v = 0 at zero error).
    If a level's QP fails (numerically infeasible), the optimum of the level
-   above is kept and the step reports it.
+   above is kept and the step reports it.  When the first level was met
+   exactly at the previous step, it is held as an equality inside the second
+   level's QP (one QP fewer; the same solution up to the damping) and solved
+   on its own again as soon as that QP fails.
 3. q <- pin.integrate(model, q, v dt)   (position-limit overshoot of the QP
    tolerance is clipped).
 
@@ -84,6 +87,7 @@ class HierarchicalIK:
         self.damping = damping
         self.backend = make_backend(backend) if isinstance(backend, str) else backend
         self.kin = Kinematics(model, data)
+        self._first_level_exact = False  # see `step`
 
     # -- one iteration -------------------------------------------------------------
     def level_rows(self, level: list[Task]) -> tuple[np.ndarray, np.ndarray]:
@@ -102,30 +106,48 @@ class HierarchicalIK:
         G, h = self.damper.rows(self.kin, self.dt)
         return lb, ub, G, h
 
+    def _solve_level(self, A, b, lb, ub, G, h, eq_A, eq_b):
+        H, f = A.T @ A + self.damping * np.eye(self.model.nv), -A.T @ b
+        result = self.backend.solve(H, f, lb, ub, G, h, eq_A, eq_b)
+        if not result.ok and eq_A is not None and len(eq_A):  # retry with an independent set of equalities
+            result = self.backend.solve(H, f, lb, ub, G, h, *_independent_rows(eq_A, eq_b))
+        return result
+
     def step(self, q: np.ndarray) -> StepResult:
         self.kin.update(q)
         lb, ub, G, h = self.constraints(q)
         nv = self.model.nv
+        rows = [self.level_rows(level) if level else None for level in self.levels]
+        order = [k for k, r in enumerate(rows) if r is not None]
         v = np.zeros(nv)
         eq_A, eq_b = np.zeros((0, nv)), np.zeros(0)
-        residuals, failed, status = [], None, "ok"
-        regulariser = self.damping * np.eye(nv)
-        for k, level in enumerate(self.levels):
-            if not level:
-                residuals.append(0.0)
-                continue
-            A, b = self.level_rows(level)
-            if failed is None:
-                H, f = A.T @ A + regulariser, -A.T @ b
-                result = self.backend.solve(H, f, lb, ub, G, h, eq_A, eq_b)
-                if not result.ok and len(eq_A):  # retry with an independent set of equalities
-                    result = self.backend.solve(H, f, lb, ub, G, h, *_independent_rows(eq_A, eq_b))
-                if result.ok:
-                    v = result.x
-                else:
-                    failed, status = k, f"level {k + 1}: {result.status}; kept level {k}"
-            residuals.append(float(np.linalg.norm(A @ v - b)))
+        failed, status = None, "ok"
+        i = 0
+        if len(order) > 1 and self._first_level_exact:
+            # Shortcut: when the first level was met exactly at the last step (supports usually are),
+            # hold it as A_1 v = b_1 inside level 2's QP instead of solving it first; its optimum is then
+            # A_1 v = b_1 (up to the damping), so the cascade is the same with one QP fewer.
+            (A1, b1), (A2, b2) = rows[order[0]], rows[order[1]]
+            result = self._solve_level(A2, b2, lb, ub, G, h, A1, b1)
+            if result.ok:
+                v = result.x
+                eq_A, eq_b = np.vstack([A1, A2]), np.concatenate([b1, A2 @ v])
+                i = 2
+            else:
+                self._first_level_exact = False
+        while i < len(order) and failed is None:
+            k = order[i]
+            A, b = rows[k]
+            result = self._solve_level(A, b, lb, ub, G, h, eq_A, eq_b)
+            if not result.ok:
+                failed, status = k, f"level {k + 1}: {result.status}; kept level {k}"
+                break
+            v = result.x
+            if i == 0:
+                self._first_level_exact = bool(np.linalg.norm(A @ v - b) <= 1e-6 * (1.0 + np.linalg.norm(b)))
             eq_A, eq_b = np.vstack([eq_A, A]), np.concatenate([eq_b, A @ v])
+            i += 1
+        residuals = [0.0 if r is None else float(np.linalg.norm(r[0] @ v - r[1])) for r in rows]
         return StepResult(v, residuals, failed, status)
 
     # -- iterate -----------------------------------------------------------------------
