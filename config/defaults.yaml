@@ -191,6 +191,7 @@ synth:                              # `mcplan synth`: the synthetic demonstratio
   posture_weight: 0.05              # IK weight of the posture prior per joint angle (1/rad^2, relative)
   posture_stiff_factor: 10.0        # extra posture weight on clavicles, neck, elbow ab/adduction, wrist twist (-)
   trajectory_posture_gain: 1.0      # posture weight multiplier between keyframes (-)
+  trajectory_pelvis_weight: 1.0     # IK weight of the blended keyframe pelvis pose between keyframes (1/m^2, 1/rad^2)
   path_weight: 100.0                # IK weight of a moving link's path (1/m^2, relative)
   keyframe_weights:                 # IK weights of the keyframe targets (relative)
     pelvis: 1.0                     #   pelvis position (1/m^2)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from mcplan.config import load_config
-from mcplan.errors import ConfigError
+from mcplan.errors import ConfigError, InputError
 
 
 def _table(text: str):
@@ -55,7 +55,11 @@ def run(args) -> int:
     from mcplan.synth.generate import generate
 
     params = params_from_args(args)
-    summary = generate(args.out, seed=args.seed, body_height=args.body_height, table=args.table, params=params)
+    try:
+        summary = generate(args.out, seed=args.seed, body_height=args.body_height, table=args.table,
+                           params=params)
+    except OSError as exc:
+        raise InputError(f"cannot write the demo folder: {exc.strerror or exc}", file=args.out) from None
     print(f"wrote {args.out}: {summary['xsens_frames']} Xsens frames, {summary['optitrack_frames']} "
           f"OptiTrack frames, {summary['duration_s']:.2f} s, {len(summary['stages'])} stages")
     return 0

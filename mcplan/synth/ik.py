@@ -36,6 +36,13 @@ class RotationTask:
     free_axis: np.ndarray | None = None   # world axis about which rotation is left free
 
 
+def _cross(a, b):
+    """Row-wise cross product of (N,3) arrays (np.cross is slow for small arrays)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
 def _skew(v):
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
@@ -50,6 +57,9 @@ class BodyIK:
         self.sphere_seg = [sp.segment for sp in sk.spheres]
         self.sphere_local = np.array([sp.center for sp in sk.spheres])
         self.sphere_radius = np.array([sp.radius for sp in sk.spheres])
+        self.segment_order = list(sk.frame_id)
+        seg_index = {s: i for i, s in enumerate(self.segment_order)}
+        self.sphere_seg_index = np.array([seg_index[s] for s in self.sphere_seg])
         self._jac = {}
 
     # -- kinematics helpers -------------------------------------------------
@@ -79,11 +89,10 @@ class BodyIK:
         return J[:3] - _skew(r) @ J[3:]
 
     def sphere_centers(self):
-        out = np.empty_like(self.sphere_local)
-        for i, (seg, loc) in enumerate(zip(self.sphere_seg, self.sphere_local)):
-            M = self.placement(seg)
-            out[i] = M.rotation @ loc + M.translation
-        return out
+        R = np.array([self.placement(s).rotation for s in self.segment_order])
+        T = np.array([self.placement(s).translation for s in self.segment_order])
+        idx = self.sphere_seg_index
+        return np.einsum("nij,nj->ni", R[idx], self.sphere_local) + T[idx]
 
     # -- the solver ---------------------------------------------------------
     def solve(self, q, points=(), rotations=(), q_ref=None, posture_weights=None,
@@ -93,6 +102,7 @@ class BodyIK:
         iterations = iterations or p["ik_iterations"]
         nv = self.model.nv
         err = np.inf
+        trust, v_prev = 1.0, None
         for _ in range(iterations):
             self._update(q)
             H = np.eye(nv) * p["ik_damping"]
@@ -126,6 +136,13 @@ class BodyIK:
                 f -= posture_weights * e
             A_in, lo_in = self._inequalities(q, clear)
             v = self._qp(q, H, f, A_in, lo_in)
+            # a step that undoes the last one means the linearisation is too coarse: shrink
+            if v_prev is not None and v @ v_prev < -0.5 * np.linalg.norm(v) * np.linalg.norm(v_prev):
+                trust *= 0.5
+            else:
+                trust = min(1.0, trust * 1.5)
+            v_prev = v
+            v = trust * v
             q = pin.integrate(self.model, q, v)
             if err < p["ik_tolerance_m"] and np.linalg.norm(v) < p["ik_step_tolerance"]:
                 break
@@ -145,10 +162,16 @@ class BodyIK:
         centers = self.sphere_centers()
         dist, normal = self.scene.distance(centers)
         dist = dist - self.sphere_radius
-        for i in np.flatnonzero(dist < p["ik_activation_m"]):
-            J = self.point_jacobian(self.sphere_seg[i], self.sphere_local[i])
-            rows.append(normal[i] @ J)
-            lows.append(-dist[i])
+        active = np.flatnonzero(dist < p["ik_activation_m"])
+        for seg_i in np.unique(self.sphere_seg_index[active]):
+            mine = active[self.sphere_seg_index[active] == seg_i]
+            segment = self.segment_order[seg_i]
+            J = self._frame_jacobian(segment)
+            r = centers[mine] - self.placement(segment).translation
+            n = normal[mine]
+            # n . (v_origin + w x r) = n . v_origin + (r x n) . w
+            rows.extend(n @ J[:3] + _cross(r, n) @ J[3:])
+            lows.extend(-dist[mine])
         for segment, local in clear:
             x = self.point_world(segment, local)
             d, n = self.scene.distance(x[None])

@@ -41,10 +41,10 @@ def relaxed_posture(sk: Skeleton) -> np.ndarray:
 STIFF_JOINTS = ("jRightT4Shoulder", "jLeftT4Shoulder", "jT1C7", "jC1Head")
 
 
-def posture_weights(sk: Skeleton, weight: float, stiff_factor: float) -> np.ndarray:
-    """Posture-task weight per velocity coordinate (none on the floating base)."""
+def posture_weights(sk: Skeleton, weight: float, stiff_factor: float, base_weight: float = 0.0) -> np.ndarray:
+    """Posture-task weight per velocity coordinate; ``base_weight`` on the pelvis pose."""
     w = np.full(sk.model.nv, weight)
-    w[:6] = 0.0
+    w[:6] = base_weight
     for joint in STIFF_JOINTS:
         i = sk.v_index(joint)
         w[i:i + 3] *= stiff_factor
@@ -64,6 +64,9 @@ class MotionBuilder:
         self.p = params
         self.ik = BodyIK(sk, scene, params)
         self.w_post = posture_weights(sk, params["posture_weight"], params["posture_stiff_factor"])
+        # between keyframes the pelvis also follows the blended keyframe pelvis (no hip hiking)
+        self.w_traj = posture_weights(sk, params["posture_weight"], params["posture_stiff_factor"],
+                                      params["trajectory_pelvis_weight"]) * params["trajectory_posture_gain"]
 
     # -- keyframes ----------------------------------------------------------
     def contact_tasks(self, contacts: dict, weight=0.0) -> tuple[list, list]:
@@ -166,7 +169,7 @@ class MotionBuilder:
             if w * blend > 0:   # (a zero weight would make it a hard task)
                 rotations.append(RotationTask(seg, R, w * blend, free_axis=np.array([0.0, 0.0, 1.0])))
         exempt = set(moving) | ({ph.added} if ph.added else set())
-        q, err = self.ik.solve(q, points, rotations, q_ref, self.w_post * self.p["trajectory_posture_gain"],
+        q, err = self.ik.solve(q, points, rotations, q_ref, self.w_traj,
                                self.clear_points(contacts, exempt), iterations=self.p["ik_iterations"])
         if err > self.p["contact_tolerance_m"]:
             raise StageError(f"t = {t:.2f} s: contacts drift by {err * 1000:.1f} mm", stage="synth")
