@@ -293,9 +293,18 @@ class StabilityEvaluator:
             dual_rows[m, :6] = column
             cost[6] = cap
             y, value, flag, _ = daqp.solve(H, cost, dual_rows, upper, lower, sense, eps_prox=_DUAL_PROX)
-            if flag < 0:
+            if flag >= 0:
+                x[block * width + m] = float(cost @ y)
+                continue
+            # numerical trouble in the dual: the primal block itself (max s, s <= cap)
+            balance[:, m] = column
+            primal_cost = np.zeros(width)
+            primal_cost[m] = -1.0
+            primal = _daqp_lp(primal_cost, np.concatenate([np.zeros(m), [-_BIG]]),
+                              np.concatenate([np.full(m, _BIG), [cap]]), balance, rhs)
+            if primal is None:
                 return None
-            x[block * width + m] = float(cost @ y)
+            x[block * width + m] = primal[m]
         return x
 
     def _result(self, x, gens, T, gravity_a, n_contacts) -> StabilityResult:
@@ -337,7 +346,3 @@ def _daqp_lp(cost, lower, upper, A_eq, b_eq, G=None, h=None):
     if flag < 0:
         return None
     return np.asarray(x)
-
-
-def _skew(p):
-    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
