@@ -96,6 +96,8 @@ def main() -> None:
 
 
 def bench_motion(label, joint_map, robot, rotations, time_s, speed, repeat) -> None:
+    no_refit = XsensToComan.from_robot(robot, {**joint_map.params, "limb_fit_iterations": 0})
+    t_plain, _ = timed(lambda: no_refit.map_within_limits(rotations), repeat)
     t_within, (exact, within) = timed(lambda: joint_map.map_within_limits(rotations), repeat)
     t_clamp, _ = timed(lambda: clamp_positions(exact, robot.lower, robot.upper), repeat)
     t_rate, _ = timed(lambda: rate_limit(within, time_s, speed), repeat)
@@ -104,6 +106,7 @@ def bench_motion(label, joint_map, robot, rotations, time_s, speed, repeat) -> N
     hit = float(report.position_clamped.any(axis=1).mean())
     n = len(time_s)
     rows = [
+        ("map without the limb refit (plain clamp only)", t_plain),
         ("map (decomposition + limb refit within limits)", t_within),
         ("position clamp", t_clamp),
         ("map + refit + clamp", t_within + t_clamp),

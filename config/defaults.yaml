@@ -83,7 +83,7 @@ retarget:
                                   # elbow/knee bend (deg), from the forearm/shin plane above the second, blended between
   limb_fit_weights: [1.0, 1.0]    # where a limb's exact angles leave COMAN's limits: weights of the proximal and
                                   # distal segment direction errors in the refit within limits (-)
-  limb_fit_iterations: 6          # Gauss-Newton iterations of that refit (converged by then on the real MVNX) (-)
+  limb_fit_iterations: 4          # Gauss-Newton iterations of that refit (converged by then on the real MVNX) (-)
   limb_fit_tolerance_deg: 2.0     # ... done only where clamping each angle turns a segment further than this (deg)
   hint_window_fraction: 0.3       # posture hint = mean posture over this middle fraction of each stage (-)
   human_hip_height_ratio: 0.52    # the demonstrator's hip-joint height / body height, for the body-size ratio (-)

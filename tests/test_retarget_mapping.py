@@ -206,3 +206,34 @@ def test_the_project_model_has_these_axes_and_limits():
     for name, (axis, lower, upper) in COMAN.items():
         np.testing.assert_allclose(axes[name].axis, axis / np.linalg.norm(axis), atol=1e-9, err_msg=name)
         assert (axes[name].lower, axes[name].upper) == pytest.approx((lower, upper), abs=1e-6), name
+
+
+def test_a_limb_beyond_its_limits_is_refitted_closer_than_a_clamp(joint_map):
+    # left hand on the chest: elbow bent 100°, humerus twisted 130° inwards (COMAN's ShYaw stops at 90°)
+    upper = Rz(-130) @ Rx(-90)
+    forearm = upper @ Rz(-100)
+    pose = {s: np.eye(3)[None] for s in joint_map.segments}
+    pose.update(ARMS_DOWN)
+    pose.update(LeftUpperArm=upper, LeftForeArm=forearm)
+    exact, within = joint_map.map_within_limits(pose)
+    names = ["LShSag", "LShLat", "LShYaw", "LElbj"]
+    cols = [joint_map.joint_names.index(n) for n in names]
+    assert np.degrees(exact[0, cols[2]]) == pytest.approx(-130.0)
+    lower, upper_lim = joint_map.lower[cols], joint_map.upper[cols]
+    assert np.all(within[0, cols] >= lower) and np.all(within[0, cols] <= upper_lim)
+
+    def bone_errors(q):
+        """Angles (deg) between COMAN's and the human's upper arm and forearm."""
+        r = rot.axis_angle(Y, [q[0]])[0] @ rot.axis_angle(X, [q[1]])[0] @ rot.axis_angle(Z, [q[2]])[0]
+        coman = (r @ [0.0, 0.0, -1.0], r @ rot.axis_angle(Y, [q[3]])[0] @ [0.0, 0.0, -1.0])
+        human = (upper[0] @ [0.0, 1.0, 0.0], forearm[0] @ [0.0, 1.0, 0.0])    # left arm bones = +y
+        return np.array([np.degrees(np.arccos(np.clip(c @ h, -1, 1))) for c, h in zip(coman, human)])
+
+    def chord_cost(errors_deg):   # the refit's objective with unit weights: sum of |d_coman - d_human|^2
+        return float(np.sum((2 * np.sin(np.radians(errors_deg) / 2)) ** 2))
+
+    clamped = bone_errors(np.clip(exact[0, cols], lower, upper_lim))
+    refitted = bone_errors(within[0, cols])
+    assert clamped[0] == pytest.approx(0.0, abs=1e-6) and clamped[1] > 35.0   # clamping keeps the arm, loses the hand
+    assert refitted[1] < clamped[1] - 3.0                                      # the refit trades some arm for hand
+    assert chord_cost(refitted) < chord_cost(clamped) - 0.02

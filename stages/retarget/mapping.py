@@ -270,7 +270,7 @@ def fit_limb(chain: Chain, start: np.ndarray, proximal_dir: np.ndarray, distal_d
     Minimises w_p |d_p(q) - h_p|^2 + w_d |d_d(q) - h_d|^2 by projected, damped
     Gauss-Newton from ``start``, vectorised over frames.  The Jacobian is
     analytic: a joint turning about axis a (parent frame) moves a direction d
-    at a x d.  A variable on a bound that the step pushes outward is frozen.
+    at a x d.  A variable on a bound that descent pushes outward is frozen.
     """
     w_prox, w_dist = (float(w) for w in params["limb_fit_weights"])
     q = np.clip(start, lower, upper)
@@ -288,15 +288,12 @@ def fit_limb(chain: Chain, start: np.ndarray, proximal_dir: np.ndarray, distal_d
             moves_proximal = rot.cross(axis, proximal) if k < 3 else np.zeros_like(proximal)
             columns.append(np.concatenate([w_prox * moves_proximal, w_dist * rot.cross(axis, distal)], axis=1))
         jac = np.stack(columns, axis=2)                                   # (M, 6, 4)
-        free = np.ones_like(qa, dtype=bool)
-        for _pass in range(2):
-            jf = jac * free[:, None, :]
-            jt = np.swapaxes(jf, 1, 2)
-            step = -np.linalg.solve(jt @ jf + damping * np.eye(4), jt @ r)[..., 0]
-            pushing_out = ((qa <= lower + 1e-12) & (step < 0)) | ((qa >= upper - 1e-12) & (step > 0))
-            if not np.any(pushing_out & free):
-                break
-            free &= ~pushing_out
+        # a variable on a bound stays there when the descent direction -J^T r points outward
+        descent = -(np.swapaxes(jac, 1, 2) @ r)[..., 0]
+        free = ~(((qa <= lower + 1e-12) & (descent < 0)) | ((qa >= upper - 1e-12) & (descent > 0)))
+        jf = jac * free[:, None, :]
+        jt = np.swapaxes(jf, 1, 2)
+        step = -np.linalg.solve(jt @ jf + damping * np.eye(4), jt @ r)[..., 0]
         moved = np.clip(qa + step * free, lower, upper)
         q[active] = moved
         active = active[np.abs(moved - qa).max(axis=1) > converged]
