@@ -30,6 +30,10 @@
 #              straight and, when it is bent, as the twist that puts the distal
 #              segment into COMAN's hinge plane (the human elbow has two degrees
 #              of freedom where COMAN has one; this keeps both segment directions).
+#              Where these angles leave COMAN's limits (a knee bent past 110°, a
+#              hand on the chest needing more than 90° of ShYaw), the four angles
+#              are refitted inside the limits to the two segment directions
+#              (weighted least squares) instead of clamping each angle alone.
 #
 # Per joint: q = sign * angle + offset, angle from the decomposition about
 # COMAN's own axis.  Because the decomposition uses COMAN's axes and the zero

@@ -26,7 +26,8 @@ contact_refs.parquet — one row per stage and contact link:
   Metadata: scaling {scale, anchor_xy, start_distance, human_size, robot_size, ...}.
 
 retarget.mcap — Foxglove JSON:
-    /retarget/links      foxglove.FrameTransforms: every COMAN link in frame "obstacle"
+    /retarget/links      foxglove.FrameTransforms: every COMAN link relative to its URDF parent link,
+                         the root (Waist) relative to "obstacle" (the robot obstacle frame)
     /retarget/joints     foxglove.JointStates: the 23 joints
     /retarget/scene      foxglove.SceneUpdate: the robot obstacle and the contact references
 """

@@ -198,8 +198,12 @@ def test_mcap_plays_coman_through_the_demonstration(stage_run, robot):
     assert topics[S.TOPIC_LINKS]["messages"] == pytest.approx(DURATION * 30, abs=2)
     assert summary["end_s"] == pytest.approx(t[-1] - t[0], abs=1e-6)
     _, _, first = next(read_messages(outcome.stage_dir / S.MCAP, S.TOPIC_LINKS))
-    children = {tf["child_frame_id"] for tf in first["transforms"]}
-    assert {"Waist", "DWYTorso", "LElb", "RLowLeg", "l_sole"} <= children
+    parents = {tf["child_frame_id"]: tf["parent_frame_id"] for tf in first["transforms"]}
+    assert {"Waist", "DWYTorso", "LElb", "RLowLeg", "l_sole"} <= set(parents)
+    assert parents["Waist"] == S.WORLD_FRAME and parents["LElb"] == "LShy" and parents["l_sole"] == "LFoot"
+    # chaining the tree from the obstacle frame puts the Waist at the scaled pelvis of the first frame
+    waist = next(tf for tf in first["transforms"] if tf["child_frame_id"] == "Waist")
+    assert waist["translation"]["z"] == pytest.approx(0.93 * 0.5168 / (0.52 * 1.75), abs=1e-3)
     _, _, joints = next(read_messages(outcome.stage_dir / S.MCAP, S.TOPIC_JOINTS))
     assert [j["name"] for j in joints["joints"]] == list(robot.joint_names)
 

@@ -231,7 +231,7 @@ class XsensToComan:
         swing = np.cross(hinge, BONE)               # where a positive hinge angle moves the bone
         candidates = []
         for side in (1.0, -1.0):
-            twist = rot._signed_angle(n3, np.broadcast_to(side * swing, k.shape), perpendicular)
+            twist = rot.signed_angle(n3, np.broadcast_to(side * swing, k.shape), perpendicular)
             guess = np.stack([twist, side * bend], axis=1)
             candidates.append(rot.wrap_into(guess, lower[2:], upper[2:]))
         take_second = (rot.violation(candidates[1], lower[2:], upper[2:])
@@ -242,7 +242,7 @@ class XsensToComan:
         twist = twist_rot + weight * (np.mod(twist_dir - twist_rot + np.pi, rot.TWO_PI) - np.pi)
         # hinge angle in the plane the final twist defines (exact when weight = 1)
         in_plane = rot.rotate(n3, -twist, k)
-        hinge_angle = rot._signed_angle(hinge, np.broadcast_to(BONE, k.shape), in_plane)
+        hinge_angle = rot.signed_angle(hinge, np.broadcast_to(BONE, k.shape), in_plane)
         angles = np.stack([sag, lat, twist, hinge_angle], axis=1)
         return angles, (proximal_rot @ BONE, distal_dir)
 

@@ -1,8 +1,8 @@
 """retarget.mcap: COMAN playing the demonstration, for Foxglove.
 
 Every link's pose (Pinocchio forward kinematics of the retargeted joints on
-the scaled pelvis trajectory) as foxglove.FrameTransforms in the robot
-obstacle frame, the joints as foxglove.JointStates, and the robot obstacle
+the scaled pelvis trajectory) as foxglove.FrameTransforms, each relative to
+its URDF parent link and the root (Waist) in the robot obstacle frame, the joints as foxglove.JointStates, and the robot obstacle
 with the contact references as one foxglove.SceneUpdate.  Frames are
 decimated to ``rate_hz``; log times are the recording's own time axis.
 """
@@ -28,7 +28,7 @@ def decimated_frames(time_s: np.ndarray, rate_hz: float) -> np.ndarray:
 def write_mcap(path, robot, time_s, joints, base_pos, base_quat, refs, obstacle_size, rate_hz, metadata=None):
     model = robot.model
     data = model.createData()
-    bodies = [f for f in range(model.nframes) if model.frames[f].type == pin.FrameType.BODY]
+    tree = link_tree(model)
     t0 = float(time_s[0])
     with FoxgloveMcapWriter(path, metadata=metadata) as writer:
         writer.write(S.TOPIC_SCENE, "foxglove.SceneUpdate", 0.0, _scene(refs, obstacle_size))
@@ -36,12 +36,30 @@ def write_mcap(path, robot, time_s, joints, base_pos, base_quat, refs, obstacle_
             t = float(time_s[i]) - t0
             q = robot.q_from_joints(base_pos[i], base_quat[i], joints[i])
             pin.framesForwardKinematics(model, data, q)
-            transforms = [frame_transform(t, S.WORLD_FRAME, model.frames[f].name, data.oMf[f].translation,
-                                          _wxyz(data.oMf[f].rotation)) for f in bodies]
+            transforms = []
+            for f, parent in tree:
+                placement = data.oMf[f] if parent is None else data.oMf[parent].actInv(data.oMf[f])
+                transforms.append(frame_transform(t, S.WORLD_FRAME if parent is None else model.frames[parent].name,
+                                                  model.frames[f].name, placement.translation,
+                                                  _wxyz(placement.rotation)))
             writer.write(S.TOPIC_LINKS, "foxglove.FrameTransforms", t, {"transforms": transforms})
             writer.write(S.TOPIC_JOINTS, "foxglove.JointStates", t, {
                 "timestamp": stamp(t),
                 "joints": [{"name": n, "position": float(joints[i, k])} for k, n in enumerate(robot.joint_names)]})
+
+
+def link_tree(model) -> list[tuple[int, int | None]]:
+    """(link frame, parent link frame) for every URDF link, the root's parent None (the world):
+    the transforms then form the URDF's own tree, so a viewer can attach the robot's geometry."""
+    pairs = []
+    for f in range(model.nframes):
+        frame = model.frames[f]
+        if frame.type != pin.FrameType.BODY:
+            continue
+        joint_frame = model.frames[frame.parentFrame]            # the URDF joint leading to this link
+        parent = joint_frame.parentFrame
+        pairs.append((f, parent if model.frames[parent].type == pin.FrameType.BODY else None))
+    return pairs
 
 
 def _wxyz(rotation: np.ndarray) -> np.ndarray:

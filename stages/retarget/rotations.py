@@ -83,18 +83,11 @@ def rotate_fixed(axis, angle, v) -> np.ndarray:
     return along + np.outer(np.cos(angle), v - along) + np.outer(np.sin(angle), np.cross(n, v))
 
 
-def rotate_about(axes: np.ndarray, angle, v: np.ndarray) -> np.ndarray:
-    """Vectors v (N, 3) rotated about per-frame unit axes (N, 3) by N angles."""
-    s, c = np.sin(angle)[:, None], np.cos(angle)[:, None]
-    along = np.einsum("ni,ni->n", axes, v)[:, None]
-    return v * c + cross(axes, v) * s + axes * along * (1.0 - c)
-
-
 def transpose(m: np.ndarray) -> np.ndarray:
     return np.swapaxes(m, -1, -2)
 
 
-def _signed_angle(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def signed_angle(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle of the rotation about ``axis`` taking the part of a perpendicular to it onto that of b."""
     a, b = np.broadcast_arrays(a, b)
     sine = cross(a, b) @ axis
@@ -127,9 +120,9 @@ def decompose3_branch(rot: np.ndarray, n1, n2, n3, branch: int, singular_tol: fl
     sign = -np.sign(lam) if branch == 0 else np.sign(lam)
     b = lam + sign * spread
     v = rotate_fixed(n2, b, n3)                    # R_n2(b) n3, rotated onto w by R_n1(a)
-    a = _signed_angle(n1, v, w)
+    a = signed_angle(n1, v, w)
     u = rotate_fixed(n2, -b, n1)                   # R_n2(b)^T n1, reached from p by R_n3(c)
-    c = _signed_angle(n3, p, u)
+    c = signed_angle(n3, p, u)
     singular = np.abs(np.sin(spread)) < singular_tol
     if np.any(singular):
         # Gimbal lock (R n3 = ±n1): only a ± c is defined; give it all to a,
@@ -137,7 +130,7 @@ def decompose3_branch(rot: np.ndarray, n1, n2, n3, branch: int, singular_tol: fl
         c = np.where(singular, 0.0, c)
         m = _any_perpendicular(n1)
         rotated = np.einsum("nij,nj->ni", rot, rotate_fixed(n2, -b, m))
-        a = np.where(singular, _signed_angle(n1, np.broadcast_to(m, rotated.shape), rotated), a)
+        a = np.where(singular, signed_angle(n1, np.broadcast_to(m, rotated.shape), rotated), a)
     return np.stack([a, b, c], axis=1)
 
 
