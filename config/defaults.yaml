@@ -140,7 +140,45 @@ postures:
   placement_foot_clearance_m: 0.03 # m, C0 toes stay at least this far in front of the near face
   mcap_force_scale_m_per_n: 0.002  # m/N, length of a contact-force arrow in postures.mcap
 
-transitions: {}
+transitions:
+  # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---
+  hold_s: 1.0                      # s, every stage posture is held this long (validate judges the stage there)
+  clearance_m: 0.03                # m, the moving limb keeps this far from obstacle and floor during "move"
+  clearance_buffer_m: 0.01         # m, its dampers aim this much beyond clearance_m (discretisation headroom)
+  damper_buffer_m: 0.0             # m, self/obstacle dampers aim this much beyond their safety distance (stage
+                                   # postures may sit exactly at it: a buffer there would push the supports)
+  lift_m: 0.05                     # m, a released link first rises this far along its surface normal
+  approach_m: 0.06                 # m, a new contact is approached along its surface normal from this far
+  over_edge_m: 0.08                # m, a link crossing onto the obstacle top passes this high above it
+  path_step_m: 0.01                # m, spacing of the IK tracking nodes along a moving link's path
+  com_step_m: 0.005                # m, spacing of the IK tracking nodes along the CoM path of a shift
+  posture_step_rad: 0.02           # rad, spacing of the tracking nodes towards a stage posture (settle)
+  node_iterations: 4               # IK iterations per tracking node (-)
+  final_iterations: 150            # IK iterations to converge at the end of a phase (-)
+  ik_joint_speed_rps: 1.0          # rad/s, joint velocity bound of the tracking IK (small steps keep supports exact)
+  ik_base_speed: 0.5               # m/s and rad/s, free-flyer velocity bound of the tracking IK
+  limit_margin_rad: 0.01           # rad, the tracking IK keeps joints this far inside their limits
+  rotation_weight: 0.3             # weight of a moving link's orientation (frame z axis; a sole's rotation rows) (-)
+  posture_weight: 0.02             # weight of the posture task (lowest level) (-)
+  place_tolerance_m: 0.002         # m, a placed contact must end this close to its stage-posture position (the
+                                   # postures stage holds supports within 1 mm of their targets: 2 mm between stages)
+  # --- stability (stages/stability, the postures: stability section) ---
+  min_margin_n: 1.0                # N, the stability margin on the active supports must exceed this at every sample
+  shift_margin_n: 3.0              # N, margin the transition posture must have on Csup alone
+  shift_blends: [0.0, 0.25, 0.5, 0.75, 1.0]  # CoM targets tried for the shift: fractions from the goal posture's
+                                   # (then the start posture's) CoM towards the centre of the Csup contacts (-)
+  # --- checks of every output sample (stages/transitions/checks.py) ---
+  support_drift_m: 0.002           # m, largest displacement of a held support contact from where it was made
+  contact_penetration_m: 0.005     # m, deepest an active contact's touching shape may sink into its surface
+  # --- time parameterisation (stages/transitions/timing.py) ---
+  rate_hz: 100.0                   # Hz, sample rate of trajectory.parquet
+  joint_speed_cap_rps: 1.0         # rad/s, quasi-static cap on every joint speed
+  joint_acceleration_cap_rps2: 5.0 # rad/s^2, cap on every joint acceleration (a bound: phases bend smoothly)
+  base_speed_cap_mps: 0.3          # m/s, cap on the floating base's linear speed (per axis)
+  base_rotation_cap_rps: 0.5       # rad/s, cap on the floating base's angular speed (per axis)
+  min_phase_s: 0.3                 # s, shortest phase (a phase with no motion is skipped)
+  # --- trajectory.mcap ---
+  mcap_rate_hz: 25.0               # Hz, frame rate of trajectory.mcap
 
 validate:
   # --- execution (stages/validate/simulate.py); servo gains and step are the model: section's ---

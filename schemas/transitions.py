@@ -11,9 +11,25 @@ trajectory.parquet — one row per sample (100 Hz), time on the plan's own axis 
     clearance_m       float64   minimum distance of non-contact shapes to the obstacle/floor
     stability_margin_n float64  stability margin on the active support set, N
     torque_ratio      float64   largest static |tau| / effort limit
+    transition        string    "C<i>-><i+1>" of the transition the sample belongs to, "" for the first hold
+    limb_clearance_m  float64   during "move": the moving limb's distance to obstacle/floor (NaN otherwise)
+    self_distance_m   float64   smallest distance of the checked self-collision pairs
+    support_drift_m   float64   largest displacement of an active contact frame from where it was made
 
 stage_contacts.parquet — the planned contacts of every stage (what validate checks during each hold):
     stage, link, surface, x, y, z, nx, ny, nz   (robot obstacle frame, m; unit outward surface normal)
+
+transitions.parquet — one row per transition Ci -> Ci+1 (the summary):
+    transition string, stage int32 (the stage entered), added, removed list<string>,
+    <phase>_s float64 (duration of each phase of PHASES, 0 when absent), duration_s float64,
+    min_clearance_m, min_limb_clearance_m, min_self_distance_m, min_margin_n, max_torque_ratio,
+    max_support_drift_m, max_joint_speed_rps  float64
+
+trajectory.mcap — Foxglove JSON, log times on the plan's time axis:
+    TOPIC_SCENE       foxglove.SceneUpdate at t = 0: floor, obstacle and COMAN's shapes (frame-locked on link frames)
+    TOPIC_LINKS       foxglove.FrameTransforms: WORLD_FRAME -> every COMAN link frame
+    TOPIC_CONTACTS    foxglove.SceneUpdate: active contacts (red spheres), the moving link (blue), stage/phase text
+    TOPIC_JOINTS      foxglove.JointStates: the 23 joint angles
 """
 
 PHASES = ("shift", "lift", "move", "place", "settle", "hold")
@@ -24,3 +40,17 @@ STAGE_CONTACT_COLUMNS = ("stage", "link", "surface", "x", "y", "z", "nx", "ny", 
 
 # Surface names shared by the contact stages (robot and human obstacle frames alike).
 SURFACES = ("floor", "obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left", "obstacle_right")
+
+TRAJECTORY_EXTRA = ("transition", "limb_clearance_m", "self_distance_m", "support_drift_m")
+SUMMARY_METRICS = ("min_clearance_m", "min_limb_clearance_m", "min_self_distance_m", "min_margin_n",
+                   "max_torque_ratio", "max_support_drift_m", "max_joint_speed_rps")
+
+TRAJECTORY = "trajectory.parquet"
+STAGE_CONTACTS = "stage_contacts.parquet"
+SUMMARY = "transitions.parquet"
+MCAP = "trajectory.mcap"
+WORLD_FRAME = "obstacle"
+TOPIC_SCENE = "/transitions/scene"
+TOPIC_LINKS = "/transitions/links"
+TOPIC_CONTACTS = "/transitions/contacts"
+TOPIC_JOINTS = "/transitions/joints"

@@ -1,0 +1,59 @@
+"""Stage transitions: collision-free, quasi-static motions between the stage postures, as one trajectory.
+
+For every transition Ci -> Ci+1 (contacts stage's stages.parquet, postures
+stage's q*), a sequence of IK-tracked phases with the supports held by the
+hard priority level — shift, lift, move, place, settle — and a hold of each
+stage posture (phases.py), time-parameterised with minimum-jerk scaling under
+a joint speed cap at rate_hz (timing.py), then every sample checked with FCL
+and the stability measure (checks.py).  A transition that cannot be made
+collision-free or stable raises a StageError naming the transition and phase.
+
+    inputs.py    stages.parquet + postures.parquet -> StageSpec per stage
+    geometry.py  obstacles, surfaces, limbs, contact points
+    tracking.py  the IK of one phase (levels, dampers) and its node-by-node tracking
+    phases.py    the phases of one transition
+    timing.py    spline + minimum-jerk time scaling
+    checks.py    per-sample metrics and the checks
+    plan.py      the whole motion
+    artifacts.py trajectory.parquet, stage_contacts.parquet, transitions.parquet, trajectory.mcap
+
+Artifacts: schemas/transitions.py.
+"""
+
+from __future__ import annotations
+
+from models import load_robot
+from schemas.transitions import MCAP, STAGE_CONTACTS, SUMMARY, TRAJECTORY
+from stages.transitions.artifacts import stage_contacts_table, summary_table, trajectory_table, write_mcap
+from stages.transitions.inputs import StageSpec, read_stage_specs
+from stages.transitions.plan import Motion, plan_motion
+
+UPSTREAM = ("contacts", "postures")
+RAW_INPUTS = ("scene.yaml",)
+PARAM_SECTIONS = ("transitions", "postures", "model")
+CODE_DEPS = ("stages/ik", "stages/stability")
+
+__all__ = ["UPSTREAM", "RAW_INPUTS", "PARAM_SECTIONS", "CODE_DEPS", "run", "plan_motion", "read_stage_specs",
+           "StageSpec", "Motion"]
+
+
+def run(ctx) -> dict:
+    model_params = ctx.section("model")
+    robot = load_robot(model_params)
+    specs = read_stage_specs(ctx.upstream_file("contacts", "stages.parquet"),
+                             ctx.upstream_file("postures", "postures.parquet"), robot)
+    obstacle_size = [float(v) for v in ctx.scene["robot"]["obstacle"]["size"]]
+    motion = plan_motion(robot, specs, obstacle_size, ctx.params, ctx.section("postures"), model_params)
+    rate = float(ctx.params["rate_hz"])
+    ctx.write_parquet(trajectory_table(robot, motion), TRAJECTORY)
+    ctx.write_parquet(stage_contacts_table(robot, specs), STAGE_CONTACTS)
+    summary = summary_table(robot, motion, specs, rate)
+    ctx.write_parquet(summary, SUMMARY)
+    write_mcap(ctx.out_dir / MCAP, robot, motion, obstacle_size, float(ctx.params["mcap_rate_hz"]), ctx.metadata())
+    m = motion.metrics
+    return {"stages": len(specs), "samples": int(len(motion.time_s)),
+            "duration_s": round(float(motion.time_s[-1]), 3),
+            "min_clearance_m": round(float(m.clearance_m.min()), 5),
+            "min_margin_n": round(float(m.stability_margin_n.min()), 3),
+            "max_torque_ratio": round(float(m.torque_ratio.max()), 4),
+            "max_support_drift_m": round(float(m.drift_m.max()), 6)}

@@ -1,0 +1,92 @@
+"""The stage's inputs: the contact stages (contacts stage) and the optimised stage postures (postures stage).
+
+Each stage becomes a `StageSpec`: its contact set with the surface each link
+touches, the transition into it (support Csup = Ci-1 ∩ Ci, added, removed,
+recomputed from the contact sets so that they are consistent), and its
+optimised posture q* as a Pinocchio configuration.  Contact positions are not
+read from the postures table: the planner places every new contact where the
+stage posture q* puts its contact frame (forward kinematics), so that the
+motion and the held posture agree exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from mcplan.errors import StageError
+from schemas import BASE_COLUMNS, LINKS
+
+STAGE = "transitions"
+
+
+@dataclass
+class StageSpec:
+    stage: int
+    contacts: list[str]            # Ci, in schemas.LINKS order
+    surfaces: dict[str, str]       # link -> the surface it touches
+    support: list[str]             # Csup = Ci-1 ∩ Ci (stage 0: Ci)
+    added: list[str]
+    removed: list[str]
+    q: np.ndarray                  # the optimised stage posture (Pinocchio q, nq)
+
+
+def _read(path: Path, required) -> list[dict]:
+    try:
+        table = pq.read_table(path)
+    except (OSError, ValueError) as exc:
+        raise StageError(f"cannot read {Path(path).name}: {exc}", stage=STAGE, file=path) from None
+    missing = [c for c in required if c not in table.column_names]
+    if missing:
+        raise StageError(f"missing columns {missing}", stage=STAGE, file=path)
+    return table.to_pylist()
+
+
+def _ordered(links) -> list[str]:
+    return [link for link in LINKS if link in set(links)]
+
+
+def read_postures(path: Path, robot) -> dict[int, np.ndarray]:
+    """stage -> q* from postures.parquet (base pose columns and the 23 joint columns)."""
+    rows = _read(path, ("stage", *BASE_COLUMNS, *robot.joint_names))
+    postures = {}
+    for row in rows:
+        status = str(row.get("status", "ok") or "ok")
+        if status.startswith("fail"):
+            raise StageError(f"stage {row['stage']} has no posture (status {status!r})", stage=STAGE, file=path)
+        values = np.array([row[c] for c in (*BASE_COLUMNS, *robot.joint_names)], dtype=float)
+        if not np.isfinite(values).all():
+            raise StageError(f"stage {row['stage']}: posture is not finite", stage=STAGE, file=path)
+        postures[int(row["stage"])] = robot.q_from_joints(values[:3], values[3:7], values[7:])
+    return postures
+
+
+def read_stage_specs(stages_path: Path, postures_path: Path, robot) -> list[StageSpec]:
+    rows = sorted(_read(stages_path, ("stage", "contacts", "surfaces")), key=lambda r: r["stage"])
+    postures = read_postures(postures_path, robot)
+    specs, previous = [], None
+    for row in rows:
+        stage = int(row["stage"])
+        contacts = list(row["contacts"] or [])
+        surfaces = list(row["surfaces"] or [])
+        if len(surfaces) != len(contacts):
+            raise StageError(f"stage {stage}: {len(contacts)} contacts but {len(surfaces)} surfaces",
+                             stage=STAGE, file=stages_path)
+        unknown = sorted(set(contacts) - set(LINKS))
+        if unknown:
+            raise StageError(f"stage {stage}: unknown contact links {unknown}", stage=STAGE, file=stages_path)
+        if stage not in postures:
+            raise StageError(f"stage {stage} has no optimised posture", stage=STAGE, file=postures_path)
+        ordered = _ordered(contacts)
+        before = previous.contacts if previous else ordered
+        specs.append(StageSpec(stage=stage, contacts=ordered, surfaces=dict(zip(contacts, surfaces)),
+                               support=_ordered(set(before) & set(ordered)),
+                               added=_ordered(set(ordered) - set(before)),
+                               removed=_ordered(set(before) - set(ordered)), q=postures[stage]))
+        previous = specs[-1]
+    if not specs:
+        raise StageError("no contact stages", stage=STAGE, file=stages_path)
+    return specs

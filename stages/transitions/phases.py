@@ -1,0 +1,270 @@
+"""The phases of one contact transition Ci -> Ci+1, each an IK-tracked motion.
+
+    shift   all of Ci held; the horizontal CoM moves to a transition CoM at which the
+            posture is statically stable on Csup alone (margin >= shift_margin_n).  Tried
+            targets, first acceptable wins: the goal posture's CoM and blends from it
+            towards the centre of the Csup contact points, then the same from the current
+            CoM (the CoM then stays there until the new contacts are made, so the goal's
+            CoM, when stable on Csup, leaves the moving link the most reach).  A transition
+            that only releases contacts takes the target of largest margin instead.
+    lift    Csup held, CoM held; a released link rises lift_m along its surface normal
+            (and a new link whose limb starts closer than clearance_m to the scene
+            first rises straight up).
+    move    the new link's contact frame follows a polyline: up to a safe height
+            (over_edge_m above the obstacle top when it crosses onto it), across to
+            above its target, down to approach_m along the target's normal; the
+            limb keeps clearance_m from obstacle and floor.
+    place   along the normal onto the target (the position q* gives it); its
+            touching shape may now touch the surface.
+    settle  all of Ci+1 held; the posture task moves the body to q*_{i+1}
+            (a transition that only releases contacts: from the lifted posture).
+    hold    q*_{i+1} kept for hold_s.
+
+A phase that would not move (e.g. no shift needed) is left out.  Failures are
+StageErrors naming the transition and the phase.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from types import SimpleNamespace
+
+from mcplan.errors import StageError
+from stages.ik import CollisionModel
+from stages.transitions.geometry import surface_normal
+from stages.transitions.tracking import PhaseSpec, Tracker
+
+
+@dataclass
+class Segment:
+    """One phase's geometric path: configurations from its start to its end."""
+
+    phase: str
+    stage: int
+    contacts: dict[str, str]   # active contact link -> its surface
+    moving_link: str
+    nodes: list[np.ndarray]
+    transition: str = ""
+    moving_surface: str = ""       # the surface the moving link is placed on ("" when none)
+
+
+def set_moving(tasks: dict, link: str, pose: pin.SE3) -> None:
+    """Move the target of a moving link (a sole's frame task or a point contact's tasks)."""
+    task = tasks["moving"][link]
+    if hasattr(task, "set_target"):
+        task.set_target(pose)
+    else:
+        task.target = pose.copy()
+
+
+def polyline(points: list[np.ndarray], step: float) -> list[np.ndarray]:
+    """Points along a polyline every ``step`` metres (ends included, the first point left out)."""
+    out = []
+    for a, b in zip(points[:-1], points[1:]):
+        n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        out.extend(a + (b - a) * k / n for k in range(1, n + 1))
+    return out
+
+
+class TransitionPlanner:
+    def __init__(self, world, tracker: Tracker, evaluator, params: dict):
+        self.world = world
+        self.robot = world.robot
+        self.model = world.robot.model
+        self.data = self.model.createData()
+        self.tracker = tracker
+        self.evaluator = evaluator
+        self.params = params
+
+    # -- kinematic helpers --------------------------------------------------------------------
+    def forward(self, q):
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data
+
+    def frame_pose(self, q, link) -> pin.SE3:
+        return self.forward(q).oMf[self.robot.contact_links[link].frame_id].copy()
+
+    def com(self, q) -> np.ndarray:
+        return pin.centerOfMass(self.model, self.data, q, False).copy()
+
+    def stability(self, q, surfaces: dict[str, str]):
+        data = self.forward(q)
+        return self.evaluator.evaluate(q, self.world.stability_contacts(data, surfaces))
+
+    def limb_clearance(self, q, links, exclude: set[str]) -> float:
+        """Smallest distance of the limbs' shapes (without ``exclude``) to obstacle and floor."""
+        shapes = [s for link in links for s in self.world.limb_shapes(link) if s not in exclude]
+        if not shapes:
+            return np.inf
+        collision = CollisionModel(self.world.shapes, self.world.obstacles, [],
+                                   [(s, o.name) for s in shapes for o in self.world.obstacles])
+        self.forward(q)
+        collision.place(SimpleNamespace(data=self.data))
+        return collision.obstacle_distances().minimum()
+
+    # -- the transition -------------------------------------------------------------------------
+    def plan(self, before, after, q: np.ndarray, anchors: dict[str, pin.SE3]):
+        """Segments of the transition into ``after``, ending at after.q; returns (segments, anchors)."""
+        name = f"C{before.stage}->C{after.stage}"
+        support = {l: before.surfaces[l] for l in after.support}
+        segments = []
+        q, com_target, segment = self.shift(name, before, after, q, anchors, support)
+        if segment:
+            segments.append(segment)
+        supports = {l: anchors[l] for l in after.support}
+        parked = {}
+        if after.removed:
+            lifted = {l: before.surfaces[l] for l in after.removed}
+            segment = self.lift(name, after, q, supports, support, lifted, com_target)
+            segments.append(segment)
+            q = segment.nodes[-1]
+            parked = {l: self.frame_pose(q, l) for l in after.removed}
+        for link in after.added:
+            for segment in self.reach(name, after, q, supports, support, parked, link, com_target):
+                segments.append(segment)
+                q = segment.nodes[-1]
+            anchors[link] = self.frame_pose(q, link)
+            supports[link] = anchors[link]
+            support[link] = after.surfaces[link]
+        segments.append(self.settle(name, after, q, supports))
+        for link in after.removed:
+            anchors.pop(link, None)
+        return segments, anchors
+
+    # -- shift ---------------------------------------------------------------------------------
+    def shift_targets(self, q, goal_q, support: dict[str, str]) -> list[np.ndarray]:
+        data = self.forward(q)
+        points = np.array([c.position for c in self.world.stability_contacts(data, support)])
+        centre = points[:, :2].mean(axis=0)
+        start, goal = self.com(q)[:2], self.com(goal_q)[:2]
+        targets = []
+        for base in (goal, start):
+            targets += [base + a * (centre - base) for a in self.params["shift_blends"]]
+        unique = []
+        for t in targets:
+            if not any(np.linalg.norm(t - u) < 1e-4 for u in unique):
+                unique.append(t)
+        return unique
+
+    def shift(self, name, before, after, q, anchors, support):
+        required = float(self.params["shift_margin_n"])
+        best = (-np.inf, None, None)
+        for target in self.shift_targets(q, after.q, support):
+            start = self.com(q)[:2]
+            distance = float(np.linalg.norm(target - start))
+            if distance < 1e-4:
+                nodes = [q.copy()]
+            else:
+                spec = PhaseSpec("shift", name, supports={l: anchors[l] for l in before.contacts},
+                                 touching=dict(before.surfaces), com_target=start, posture=q.copy())
+                n = max(int(np.ceil(distance / float(self.params["com_step_m"]))), 1)
+
+                def update(tasks, s, start=start, target=target):
+                    tasks["com"].target[:2] = start + s * (target - start)
+                nodes, _ = self.tracker.track(spec, q, n, update)
+            result = self.stability(nodes[-1], support)
+            margin = result.margin_n if result.feasible else -np.inf
+            if margin > best[0]:
+                best = (margin, result.status, nodes)
+            if margin >= required and after.added:  # the first acceptable: closest to the goal's CoM
+                break
+        if best[0] >= required:
+            nodes = best[2]
+            segment = None if len(nodes) < 2 else Segment("shift", after.stage, dict(before.surfaces), "", nodes, name)
+            return nodes[-1], self.com(nodes[-1])[:2], segment
+        raise StageError(f"transition {name}, phase shift: no transition posture is statically stable on "
+                         f"Csup {sorted(support)} with a margin of {required:g} N (best "
+                         f"{best[0]:.1f} N, {best[1]})", stage="transitions")
+
+    # -- lift ----------------------------------------------------------------------------------
+    def lift(self, name, after, q, supports, support, lifted, com_target) -> Segment:
+        starts = {l: self.frame_pose(q, l) for l in lifted}
+        rise = float(self.params["lift_m"])
+        spec = PhaseSpec("lift", name, supports=supports, touching={**support, **lifted},
+                         moving=starts, com_target=com_target, posture=q.copy())
+
+        def update(tasks, s):
+            for link, pose in starts.items():
+                set_moving(tasks, link, pin.SE3(pose.rotation,
+                                                pose.translation + s * rise * surface_normal(lifted[link])))
+        n = max(int(np.ceil(rise / float(self.params["path_step_m"]))), 1)
+        nodes, _ = self.tracker.track(spec, q, n, update)
+        return Segment("lift", after.stage, dict(support), ",".join(lifted), nodes, name)
+
+    # -- move and place --------------------------------------------------------------------------
+    def waypoints(self, start: np.ndarray, target: np.ndarray, surface: str) -> tuple[list, np.ndarray]:
+        """(rise, across) polyline corners from the start to the approach point, and the approach point."""
+        normal = surface_normal(surface)
+        approach = target + float(self.params["approach_m"]) * normal
+        safe = max(start[2], approach[2])
+        if surface == "obstacle_top" and start[0] < 0.0:  # crossing the near edge onto the top
+            safe = max(safe, self.world.height + float(self.params["over_edge_m"]))
+        up = np.array([start[0], start[1], safe])
+        over = np.array([approach[0], approach[1], safe])
+        return [start, up], [up, over, approach], approach
+
+    def reach(self, name, after, q, supports, support, parked, link, com_target) -> list[Segment]:
+        goal = self.frame_pose(after.q, link)
+        surface = after.surfaces[link]
+        start = self.frame_pose(q, link).translation
+        rise, across, approach = self.waypoints(start, goal.translation, surface)
+        step = float(self.params["path_step_m"])
+        margin = float(self.params["clearance_m"])
+        exclude = {self.world.touching_shape(l) for l in support}
+        segments = []
+        if self.limb_clearance(q, [link], exclude) < margin + 0.5 * float(self.params["clearance_buffer_m"]):
+            if np.linalg.norm(rise[1] - rise[0]) < 1e-6:
+                rise = [start, start + np.array([0.0, 0.0, float(self.params["lift_m"])])]
+                across[0] = rise[1]
+            segments.append(self.follow("lift", name, after, q, supports, support, parked, link, goal, rise,
+                                        com_target, touching_link=False, margin=False))
+            q = segments[-1].nodes[-1]
+        else:
+            across = [start] + across[1:] if np.linalg.norm(rise[1] - rise[0]) < 1e-6 else rise[:1] + across
+        segments.append(self.follow("move", name, after, q, supports, support, parked, link, goal, across,
+                                    com_target, touching_link=False, margin=True))
+        q = segments[-1].nodes[-1]
+        segments.append(self.follow("place", name, after, q, supports, support, parked, link, goal,
+                                    [approach, goal.translation], com_target, touching_link=True, margin=False))
+        reached = self.frame_pose(segments[-1].nodes[-1], link).translation
+        error = float(np.linalg.norm(reached - goal.translation))
+        if error > float(self.params["place_tolerance_m"]):
+            raise StageError(f"transition {name}, phase place: {link} ends {1000 * error:.1f} mm from its "
+                             f"target on {surface} (tolerance {1000 * float(self.params['place_tolerance_m']):g} mm)",
+                             stage="transitions")
+        return segments
+
+    def follow(self, phase, name, after, q, supports, support, parked, link, goal, corners, com_target,
+               touching_link: bool, margin: bool) -> Segment:
+        points = polyline([np.asarray(c, float) for c in corners], float(self.params["path_step_m"]))
+        touching = dict(support)
+        if touching_link:
+            touching[link] = after.surfaces[link]
+        start = self.frame_pose(q, link)
+        turn = pin.log3(start.rotation.T @ goal.rotation)  # the orientation follows the path evenly
+        moving = {link: start.copy(), **parked}
+        spec = PhaseSpec(phase, name, supports=supports, touching=touching, moving=moving,
+                         margin_links=(link,) if margin else (), com_target=com_target, posture=after.q)
+
+        def update(tasks, s):
+            index = min(int(round(s * len(points))) - 1, len(points) - 1)
+            set_moving(tasks, link, pin.SE3(start.rotation @ pin.exp3(s * turn), points[max(index, 0)]))
+        nodes, _ = self.tracker.track(spec, q, len(points), update)
+        return Segment(phase, after.stage, dict(support), link, nodes, name, after.surfaces[link])
+
+    # -- settle ----------------------------------------------------------------------------------
+    def settle(self, name, after, q, supports) -> Segment:
+        spec = PhaseSpec("settle", name, supports=supports, touching=dict(after.surfaces), posture=q.copy())
+        start = q.copy()
+        largest = float(np.max(np.abs(pin.difference(self.model, start, after.q))))
+        n = max(int(np.ceil(largest / float(self.params["posture_step_rad"]))), 1)
+
+        def update(tasks, s):
+            tasks["posture"].q_hint = pin.interpolate(self.model, start, after.q, s)
+        nodes, _ = self.tracker.track(spec, q, n, update)
+        nodes.append(after.q.copy())
+        return Segment("settle", after.stage, dict(after.surfaces), "", nodes, name)

@@ -1,0 +1,95 @@
+"""Time parameterisation: a phase's configuration path, played with a quintic (minimum-jerk) time scaling.
+
+The nodes of a phase are joined by a C2 cubic spline in a vector form of the
+configuration, x = (base position, base rotation vector relative to the
+phase's first orientation, 23 joints), parameterised by chord length u in
+[0, 1].  The phase is played as u = s(t / T) with the minimum-jerk profile
+s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, whose speed and acceleration vanish
+at both ends, so phases join with continuous velocity and acceleration.
+Since max ds/dtau = 15/8, choosing
+
+    T = 15/8 * max_j max_u |dx_j/du| / cap_j
+
+keeps every coordinate within its speed cap (joints: joint_speed_cap_rps,
+base: base_speed_cap_mps and base_rotation_cap_rps); T is lengthened where the
+path bends so that joint accelerations stay below joint_acceleration_cap_rps2
+(bound below).  T is rounded up to whole samples and to at least min_phase_s:
+durations follow from the path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline
+
+PEAK_SPEED = 15.0 / 8.0              # max ds/dtau of the minimum-jerk profile
+PEAK_ACCELERATION = 10.0 / np.sqrt(3.0)  # max |d2s/dtau2|
+
+
+def min_jerk(tau: np.ndarray) -> np.ndarray:
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau ** 2)
+
+
+def to_vector(q_list: list[np.ndarray], reference_rotation: np.ndarray) -> np.ndarray:
+    """(n, 29): base position, rotation vector of R_ref^T R, joints."""
+    out = np.empty((len(q_list), 29))
+    for k, q in enumerate(q_list):
+        rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        out[k, :3] = q[:3]
+        out[k, 3:6] = pin.log3(reference_rotation.T @ rotation)
+        out[k, 6:] = q[7:]
+    return out
+
+
+def to_configurations(x: np.ndarray, reference_rotation: np.ndarray) -> np.ndarray:
+    out = np.empty((len(x), 30))
+    for k, row in enumerate(x):
+        quat = pin.Quaternion(reference_rotation @ pin.exp3(row[3:6]))
+        quat.normalize()
+        out[k, :3] = row[:3]
+        out[k, 3:7] = quat.coeffs()  # x, y, z, w as Pinocchio stores them
+        out[k, 7:] = row[6:]
+    return out
+
+
+def caps(params: dict) -> np.ndarray:
+    return np.concatenate([np.full(3, float(params["base_speed_cap_mps"])),
+                           np.full(3, float(params["base_rotation_cap_rps"])),
+                           np.full(23, float(params["joint_speed_cap_rps"]))])
+
+
+def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None) -> np.ndarray | None:
+    """Samples (n, nq) of one phase at the stage's rate, without its first instant (the previous sample).
+
+    None when the phase does not move.
+    """
+    reference = pin.Quaternion(nodes[0][6], nodes[0][3], nodes[0][4], nodes[0][5]).toRotationMatrix()
+    x = to_vector(nodes, reference)
+    cap = caps(params)
+    chord = np.r_[0.0, np.cumsum(np.max(np.abs(np.diff(x, axis=0)) / cap, axis=1))]
+    keep = np.r_[True, np.diff(chord) > 1e-12]
+    x, chord = x[keep], chord[keep]
+    if len(x) < 2 or chord[-1] < 1e-9:
+        return None
+    u = chord / chord[-1]
+    spline = CubicSpline(u, x, bc_type="natural") if len(x) > 2 else None
+    fine = np.linspace(0.0, 1.0, 2001)
+    if spline is None:
+        slope, bend = np.abs(x[1] - x[0]), np.zeros(x.shape[1])
+    else:
+        slope, bend = np.abs(spline(fine, 1)).max(axis=0), np.abs(spline(fine, 2)).max(axis=0)
+    rate = float(params["rate_hz"])
+    # |d2x/dt2| <= |x''| (s')^2 + |x'| |s''| <= (|x''| PEAK_SPEED^2 + |x'| PEAK_ACCELERATION) / T^2
+    acceleration_cap = float(params["joint_acceleration_cap_rps2"])
+    by_acceleration = np.sqrt(np.max((bend[6:] * PEAK_SPEED ** 2 + slope[6:] * PEAK_ACCELERATION) / acceleration_cap))
+    duration = max(PEAK_SPEED * float(np.max(slope / cap)), float(by_acceleration), float(params["min_phase_s"]))
+    n = int(np.ceil(duration * rate - 1e-9))
+    s = min_jerk(np.arange(1, n + 1) / n)
+    values = spline(s) if spline is not None else x[0] + np.outer(s, x[1] - x[0])
+    values[-1] = x[-1]
+    q = to_configurations(values, reference)
+    if lower is not None:
+        q[:, 7:] = np.clip(q[:, 7:], lower[7:], upper[7:])
+    return q

@@ -1,0 +1,225 @@
+"""IK tracking of one phase: supports held by the hard level, dampers active, targets moved node by node.
+
+Priority levels of every phase (the IK library's cascade of QPs):
+
+    1. the support contacts, held where they are (feet 6D, other links 3D)
+    2. the horizontal centre of mass (shift: moved to the transition CoM; lift,
+       move, place: held there, so the posture stays statically stable on Csup)
+    3. the moving link's contact point along its path (a moving sole: its whole pose,
+       orientation rows weighted by rotation_weight), and any lifted link kept where it was lifted
+    4. the moving point contact's frame z axis turning towards its stage-posture direction
+       (rotation_weight), and the posture task towards the phase's reference posture
+
+Constraints at every level: joint position and velocity limits, self-collision
+dampers, obstacle dampers for every shape, the non-penetration rows of the
+touching shapes of active contacts, and in the "move" phase a second obstacle
+damper that keeps the moving limb `clearance_m` (+ buffer) clear.  The IK
+library's Damper takes one setting per pair group; `CompositeDamper` stacks
+two of them, which is what the limb margin needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from mcplan.errors import StageError
+from stages.ik import (CollisionModel, ComTask, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds,
+                       NormalAlignmentTask, PointTask, PostureTask, make_backend)
+
+
+class CompositeDamper:
+    """Several Dampers (each with its own pair settings) as one constraint block G v <= h."""
+
+    def __init__(self, dampers: list[Damper]):
+        self.dampers = dampers
+
+    def rows(self, kin, dt):
+        parts = [d.rows(kin, dt) for d in self.dampers]
+        return np.vstack([G for G, _ in parts]), np.concatenate([h for _, h in parts])
+
+    def groups(self, kin):
+        from stages.ik import Distances
+        merged = {}
+        for damper in self.dampers:
+            for name, distances in damper.groups(kin).items():
+                merged.setdefault(name, []).append(distances)
+        return {name: Distances.concatenate(parts) for name, parts in merged.items()}
+
+
+class FallbackQP:
+    """The configured QP backend, and Clarabel when it reports failure.
+
+    With many supports the stacked equalities of the levels above are linearly
+    dependent (two points on one forearm) and dampers sit exactly at their
+    safety distance; DAQP then occasionally reports infeasibility where the
+    interior-point solver finds the solution.
+    """
+
+    def __init__(self, name: str):
+        self.first = make_backend(name)
+        self.second = make_backend("clarabel") if name != "clarabel" else None
+        self.name = name
+
+    def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None):
+        result = self.first.solve(H, f, lb, ub, G, h, A, b)
+        if result.ok or self.second is None:
+            return result
+        return self.second.solve(H, f, lb, ub, G, h, A, b)
+
+
+@dataclass
+class MovingPoint:
+    """The tasks of a moving point contact: position (level 3), frame z axis (level 4)."""
+
+    position: PointTask
+    turn: NormalAlignmentTask
+
+    def set_target(self, pose: pin.SE3) -> None:
+        self.position.target = pose.translation.copy()
+        self.turn.target_direction = pose.rotation[:, 2].copy()
+
+
+@dataclass
+class PhaseSpec:
+    """What one phase holds, moves and may touch."""
+
+    name: str
+    transition: str                        # e.g. "C2->C3", for error messages
+    supports: dict[str, pin.SE3]           # link -> held contact-frame pose (world)
+    touching: dict[str, str]               # link -> surface its touching shape may touch (supports, placed link)
+    moving: dict[str, pin.SE3] = field(default_factory=dict)   # link -> initial target (updated by the path)
+    margin_links: tuple[str, ...] = ()     # limbs kept clearance_m clear (move phase)
+    com_target: np.ndarray | None = None   # horizontal CoM target (x, y), None: no CoM task
+    posture: np.ndarray | None = None      # reference posture (q)
+
+
+class Tracker:
+    """Builds the IK of a phase and runs it along the phase's targets."""
+
+    def __init__(self, world, params: dict, postures_params: dict):
+        self.world = world
+        self.robot = world.robot
+        self.model = world.robot.model
+        self.params = params
+        ik, col = postures_params["ik"], postures_params["collision"]
+        self.ik_params = ik
+        self.dt = float(ik["dt"])
+        self.task_gain = float(ik["task_gain"])
+        self.posture_gain = float(ik["posture_gain"])
+        speed = np.minimum(np.asarray(self.model.velocityLimit, float), float(params["ik_joint_speed_rps"]))
+        # the tracked path keeps limit_margin_rad inside the joint limits, so that its spline does not overshoot them
+        margin = float(params["limit_margin_rad"])
+        lower, upper = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+        lower[7:] += margin
+        upper[7:] -= margin
+        self.bounds = JointBounds(self.model, lower=lower, upper=upper, velocity_limit=speed,
+                                  base_velocity_limit=float(params["ik_base_speed"]))
+        buffer = float(params["damper_buffer_m"])
+        self.self_settings = DamperSettings(float(col["self_influence_distance"]),
+                                            float(col["self_safety_distance"]) + buffer, float(col["self_gain"]))
+        self.obstacle_settings = DamperSettings(float(col["obstacle_influence_distance"]),
+                                                float(col["obstacle_safety_distance"]) + buffer,
+                                                float(col["obstacle_gain"]))
+        margin = float(params["clearance_m"]) + float(params["clearance_buffer_m"])
+        self.margin_settings = DamperSettings(margin + float(col["obstacle_influence_distance"]), margin,
+                                              float(col["obstacle_gain"]))
+        self.penetration = float(col["contact_penetration"])
+        self.contact_gain = float(col["contact_gain"])
+        self.self_safety = float(col["self_safety_distance"])
+        self.backend = FallbackQP(str(ik["backend"]))
+
+    # -- building ----------------------------------------------------------------------------
+    def damper(self, spec: PhaseSpec):
+        world = self.world
+        names = [o.name for o in world.obstacles]
+        margin_shapes = {s for link in spec.margin_links for s in world.limb_shapes(link)}
+        margin_shapes -= {world.touching_shape(link) for link in spec.touching}
+        others = [s.name for s in world.shapes if s.name not in margin_shapes]
+        main = CollisionModel(world.shapes, world.obstacles, self.robot.self_collision_pairs,
+                              [(s, o) for s in others for o in names])
+        dampers = [Damper(main, self.self_settings, self.obstacle_settings,
+                          contact_pairs=world.contact_pairs(spec.touching),
+                          allowed_penetration=self.penetration, contact_gain=self.contact_gain)]
+        if margin_shapes:
+            limb = CollisionModel(world.shapes, world.obstacles, [],
+                                  [(s, o) for s in sorted(margin_shapes) for o in names])
+            dampers.append(Damper(limb, self.self_settings, self.margin_settings, check_self=False))
+        return CompositeDamper(dampers)
+
+    def is_sole(self, link: str) -> bool:
+        return len(self.world.local_contact_points(link)) > 1
+
+    def support_task(self, link: str, pose: pin.SE3):
+        contact = self.robot.contact_links[link]
+        if self.is_sole(link):  # a sole: flat on its surface
+            return FrameTask(f"support {link}", gain=self.task_gain, frame_id=contact.frame_id, target=pose.copy())
+        return PointTask(f"support {link}", gain=self.task_gain, frame_id=contact.frame_id,
+                         target=pose.translation.copy())
+
+    def moving_task(self, link: str, pose: pin.SE3) -> FrameTask:
+        """A moving sole: its whole pose (orientation rows weighted by rotation_weight)."""
+        w = float(self.params["rotation_weight"])
+        return FrameTask(f"move {link}", gain=self.task_gain, weight=np.array([1, 1, 1, w, w, w], float),
+                         frame_id=self.robot.contact_links[link].frame_id, target=pose.copy())
+
+    def moving_point(self, link: str, pose: pin.SE3) -> "MovingPoint":
+        """A moving hand, elbow or knee: its contact point, and (one level lower) its frame's z axis."""
+        frame = self.robot.contact_links[link].frame_id
+        return MovingPoint(PointTask(f"move {link}", gain=self.task_gain, frame_id=frame,
+                                     target=pose.translation.copy()),
+                           NormalAlignmentTask(f"turn {link}", gain=self.task_gain,
+                                               weight=float(self.params["rotation_weight"]), frame_id=frame,
+                                               target_direction=pose.rotation[:, 2].copy()))
+
+    def build(self, spec: PhaseSpec) -> tuple[HierarchicalIK, dict]:
+        moving = {l: (self.moving_task(l, p) if self.is_sole(l) else self.moving_point(l, p))
+                  for l, p in spec.moving.items()}
+        tasks = {"supports": [self.support_task(l, p) for l, p in spec.supports.items()], "moving": moving}
+        levels = [tasks["supports"]]
+        if spec.com_target is not None:
+            tasks["com"] = ComTask("com", gain=self.task_gain, weight=np.array([1.0, 1.0, 0.0]),
+                                   target=np.array([*spec.com_target, 0.0]))
+            levels.append([tasks["com"]])
+        levels.append([m.position if isinstance(m, MovingPoint) else m for m in moving.values()])
+        lowest = [m.turn for m in moving.values() if isinstance(m, MovingPoint)]
+        if spec.posture is not None:
+            tasks["posture"] = PostureTask("posture", gain=self.posture_gain,
+                                           weight=float(self.params["posture_weight"]), q_hint=spec.posture.copy())
+            lowest.append(tasks["posture"])
+        levels.append(lowest)
+        ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.bounds, damper=self.damper(spec),
+                            dt=self.dt, damping=float(self.ik_params["damping"]), backend=self.backend)
+        return ik, tasks
+
+    # -- running -----------------------------------------------------------------------------
+    def step(self, ik: HierarchicalIK, q: np.ndarray, spec: PhaseSpec) -> tuple[np.ndarray, float]:
+        result = ik.step(q)
+        if result.failed_level == 0:
+            raise StageError(f"transition {spec.transition}, phase {spec.name}: the supports cannot be held "
+                             f"under the collision constraints ({result.status})", stage="transitions")
+        v = result.v
+        return self.bounds.clip(pin.integrate(self.model, q, v * self.dt)), float(np.max(np.abs(v)) * self.dt)
+
+    def track(self, spec: PhaseSpec, q: np.ndarray, n_nodes: int, update) -> tuple[list[np.ndarray], dict]:
+        """Run the phase: ``update(tasks, s)`` moves the targets to path parameter s in (0, 1].
+
+        Returns the configurations after each node (the first is q) and the tasks.
+        """
+        ik, tasks = self.build(spec)
+        nodes = [q.copy()]
+        iterations = int(self.params["node_iterations"])
+        for k in range(1, n_nodes + 1):
+            update(tasks, k / n_nodes)
+            for _ in range(iterations):
+                q, _ = self.step(ik, q, spec)
+            nodes.append(q.copy())
+        tolerance = float(self.ik_params["step_tolerance"])
+        for _ in range(int(self.params["final_iterations"])):
+            q, step = self.step(ik, q, spec)
+            if step < tolerance:
+                break
+        nodes.append(q.copy())
+        return nodes, tasks
