@@ -120,14 +120,15 @@ postures:
     com_margin_cap_m: 1.0          # m, the CoM-shift margin is reported up to this
     solver_tolerance: 1.0e-8       # Clarabel feasibility / gap tolerance (-)
     backend: daqp                  # LP solver: daqp (block by block, fast) or clarabel (one LP, reference)
-    com_margin: true               # also compute the CoM margin (daqp: 8 more small LPs per evaluation)
   # --- the postures stage itself (stages/postures): stage_* solve rules, placement_* contact placement ---
-  stage_max_iterations: 150        # IK iterations per stage solve at most (-)
+  stage_max_iterations: 300        # IK iterations per stage solve at most (-)
   stage_step_tolerance: 2.0e-4     # rad: a solve stops once the joint step |v dt| is below this and the contacts are reached
+  stage_max_step: 0.02             # rad or m: longest move of any coordinate in one IK iteration (trust region)
   stage_approach_height_m: 0.06    # m, a new contact first goes to a point this far off its surface (along the normal)
   stage_com_weight: 10.0           # weight of the level-3 CoM-over-contacts task beside the posture task (1/m^2 vs 1/rad^2)
   stage_orientation_tolerance_rad: 0.01  # rad, a held sole may turn at most this
   stage_clearance_slack_m: 0.001   # m, distances may fall this short of delta_s (and contacts sink this deeper) at convergence
+  stage_adjacent_safety_distance_m: 0.002  # m, delta_s of shapes on a touching shape's body or its parent (upper arm over a table elbow)
   placement_region_m: 0.05         # m, a contact target stays within this of its scaled reference
   placement_edge_margin_m: 0.03    # m, ... and this far inside the edges of its face
   placement_knee_edge_margin_m: 0.01  # m, a knee may land this close to an edge (shin over the near face)
@@ -139,6 +140,7 @@ postures:
   placement_foot_step_m: 0.02      # m, look-ahead: C0 feet move this much closer to the obstacle per retry
   placement_foot_clearance_m: 0.03 # m, C0 toes stay at least this far in front of the near face
   mcap_force_scale_m_per_n: 0.002  # m/N, length of a contact-force arrow in postures.mcap
+    com_margin: true               # also compute the CoM margin (daqp: 8 more small LPs per evaluation)
 
 transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---

@@ -63,7 +63,12 @@ class PostureJudge:
         robot, params = self.robot, self.params
         kin = self.kin.update(q)
         data = kin.data
-        groups = make_damper(robot, self.collision, problem, params["collision"]).groups(kin)
+        damper = make_damper(robot, self.collision, problem, params["collision"],
+                             float(params["stage_adjacent_safety_distance_m"]))
+        groups = damper.groups(kin)
+        obstacle = groups["obstacle"]
+        next_to_contact = np.array([p in damper.adjacent_pairs for p in obstacle.pairs], bool)
+        groups["adjacent"], groups["obstacle_far"] = obstacle.subset(next_to_contact), obstacle.subset(~next_to_contact)
         lower, upper = robot.lower, robot.upper
         joints = robot.joint_array(q)
         violation = float(max(0.0, np.max(lower - joints), np.max(joints - upper)))
@@ -93,6 +98,8 @@ class PostureJudge:
         self_min = float(col["self_safety_distance"]) - slack
         obstacle_min = float(col["obstacle_safety_distance"]) - slack
         sink_max = float(col["contact_penetration"]) + slack
+        adjacent_min = float(p["stage_adjacent_safety_distance_m"]) - slack
+        far, adjacent = groups["obstacle_far"].minimum(), groups["adjacent"].minimum()
         checks = [
             ("joint_limit", r.limit_violation > 1e-6, r.limit_violation, "rad beyond a joint limit"),
             ("support", worst_support[1] > support_tol, worst_support[1] - support_tol,
@@ -103,8 +110,10 @@ class PostureJudge:
              f"m: {worst_new[0]} ends {worst_new[1] * 1000:.1f} mm from its target"),
             ("self_collision", r.min_self_distance < self_min, self_min - r.min_self_distance,
              f"m: {_closest(groups['self'])} {r.min_self_distance * 1000:.1f} mm apart"),
-            ("collision", r.min_obstacle_distance < obstacle_min, obstacle_min - r.min_obstacle_distance,
-             f"m: {_closest(groups['obstacle'])} {r.min_obstacle_distance * 1000:.1f} mm from the scene"),
+            ("collision", far < obstacle_min, obstacle_min - far,
+             f"m: {_closest(groups['obstacle_far'])} {far * 1000:.1f} mm from the scene"),
+            ("collision", adjacent < adjacent_min, adjacent_min - adjacent,
+             f"m: {_closest(groups['adjacent'])} {adjacent * 1000:.1f} mm from the scene"),
             ("collision", r.max_contact_penetration > sink_max, r.max_contact_penetration - sink_max,
              f"m: a touching shape sinks {r.max_contact_penetration * 1000:.1f} mm"),
             ("stability", r.stability.margin_n <= 0.0 or r.stability.status == "no_equilibrium",

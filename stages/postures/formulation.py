@@ -16,13 +16,16 @@ For stage k with contact set Ck, support set Csup and reference link l in Csup
 - level 3: the posture task towards stage k's retargeted hint, beside a weak
   task keeping the CoM over the middle of the stage's contacts (horizontal
   rows, weight `stage_com_weight`): the hint alone may lean away from the supports.
+  A posture found without static equilibrium is solved again with that CoM
+  task raised into level 2 (beside the new contacts, under the supports).
 
 Constraints at every level (stages.ik): joint limits as velocity bounds,
 velocity limits, self-collision dampers, obstacle/floor dampers for every
 shape except the touching shapes of Ck's links, which get the
 non-penetration row instead (they may sink at most `contact_penetration`).
 
-`solve_levels` iterates HierarchicalIK.step with this stage's own stopping
+`solve_levels` iterates HierarchicalIK.step with a trust region (no
+coordinate moves more than `stage_max_step` per iteration) and its own stopping
 rule: it stops as soon as every contact task is within a tenth of its
 tolerance and the joint step has fallen below `stage_step_tolerance`, so a
 slowly converging posture task does not spend the stage budget.
@@ -123,6 +126,7 @@ class StageProblem:
     weights: dict[str, float]            # soft weight of each new contact
     q_hint: np.ndarray
     extra_level2: list[Task] = field(default_factory=list)   # e.g. C0's pelvis placement
+    com_level: int = 3                   # 2: the CoM task beside the new contacts (a posture lacking equilibrium)
 
     @property
     def targets(self) -> dict[str, Target]:
@@ -130,7 +134,11 @@ class StageProblem:
 
     def with_new(self, new: dict[str, Target]) -> "StageProblem":
         return StageProblem(self.stage, self.reference, self.supports, new, self.weights, self.q_hint,
-                            self.extra_level2)
+                            self.extra_level2, self.com_level)
+
+    def with_com_level(self, level: int) -> "StageProblem":
+        return StageProblem(self.stage, self.reference, self.supports, self.new, self.weights, self.q_hint,
+                            self.extra_level2, level)
 
 
 def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Task]]:
@@ -147,7 +155,10 @@ def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Tas
         level2 += [relative_task(robot, t, reference, gain, problem.weights.get(l, 1.0))
                    for l, t in problem.new.items()]
     posture = PostureTask("posture", float(ik_params["posture_gain"]), 1.0, q_hint=problem.q_hint)
-    return [level1, level2, [posture, com_task(problem, ik_params)]]
+    com = com_task(problem, ik_params)
+    if problem.com_level == 2:
+        return [level1, level2 + [com], [posture]]
+    return [level1, level2, [posture, com]]
 
 
 def com_task(problem: StageProblem, ik_params: dict) -> ComTask:
@@ -159,7 +170,41 @@ def com_task(problem: StageProblem, ik_params: dict) -> ComTask:
     return ComTask("com", float(ik_params["posture_gain"]), weight, target=target)
 
 
-def make_damper(robot, collision, problem: StageProblem, collision_params: dict) -> Damper:
+class StageDamper(Damper):
+    """stages.ik.Damper with a smaller safety distance for the shapes next to a touching shape.
+
+    With a forearm flat on the table and the elbow at its flexion limit, the upper arm passes a few
+    millimetres above the table's surface; a shin on a knee contact does the same with the thigh.  Holding
+    those shapes at the full delta_s is only possible by lifting the held contacts (the dampers are hard
+    constraints, the supports a task), so they keep `adjacent_safety` instead.
+    """
+
+    def __init__(self, *args, adjacent_pairs=(), adjacent_safety: float = 0.0, **kwargs):
+        self.adjacent_pairs = {tuple(p) for p in adjacent_pairs}
+        self.adjacent_safety = float(adjacent_safety)
+        super().__init__(*args, **kwargs)
+
+    def __post_init__(self):
+        super().__post_init__()
+        for k, pair in enumerate(self._plan.names):
+            if pair in self.adjacent_pairs and self._group_of[pair] == "obstacle":
+                self._safety[k] = self.adjacent_safety
+
+
+def adjacent_pairs(robot, collision, touching: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """(shape, obstacle) pairs of the shapes on a touching shape's body or on its parent body."""
+    model = robot.model
+    near = set()
+    for shape_name, obstacle in touching:
+        joint = robot.shape(shape_name).parent_joint
+        bodies = {joint, model.parents[joint]}
+        near |= {(s.name, obstacle) for s in robot.shapes if s.parent_joint in bodies and s.name != shape_name}
+    touching_set = set(touching)
+    return sorted(p for p in near if p in set(collision.obstacle_pairs) and p not in touching_set)
+
+
+def make_damper(robot, collision, problem: StageProblem, collision_params: dict,
+                adjacent_safety: float | None = None) -> Damper:
     links_on = {link: t.surface for link, t in problem.targets.items()}
     self_settings = DamperSettings(float(collision_params["self_influence_distance"]),
                                    float(collision_params["self_safety_distance"]),
@@ -168,8 +213,13 @@ def make_damper(robot, collision, problem: StageProblem, collision_params: dict)
                                        float(collision_params["obstacle_safety_distance"]),
                                        float(collision_params["obstacle_gain"]))
     extra = {"contact_gain": float(collision_params["contact_gain"])} if "contact_gain" in collision_params else {}
-    return Damper(collision, self_settings, obstacle_settings, contact_pairs=contact_pairs(robot, links_on),
-                  allowed_penetration=float(collision_params["contact_penetration"]), **extra)
+    touching = contact_pairs(robot, links_on)
+    if adjacent_safety is None:
+        adjacent_safety = obstacle_settings.safety_distance
+    return StageDamper(collision, self_settings, obstacle_settings, contact_pairs=touching,
+                       allowed_penetration=float(collision_params["contact_penetration"]),
+                       adjacent_pairs=adjacent_pairs(robot, collision, touching),
+                       adjacent_safety=adjacent_safety, **extra)
 
 
 @dataclass
@@ -191,23 +241,29 @@ def solve_levels(robot, collision, problem: StageProblem, q_start: np.ndarray, p
     if not with_posture:
         levels[2] = []
     bounds = JointBounds(model, base_velocity_limit=float(ik_params["base_velocity_limit"]))
-    damper = make_damper(robot, collision, problem, params["collision"])
+    damper = make_damper(robot, collision, problem, params["collision"],
+                         float(params["stage_adjacent_safety_distance_m"]))
     dt = float(ik_params["dt"])
     ik = HierarchicalIK(model, levels, bounds, damper=damper, dt=dt, damping=float(ik_params["damping"]),
                         backend=str(ik_params["backend"]))
     tolerances = params["tolerances"]
     close_enough = 0.1 * min(float(tolerances["support_m"]), float(tolerances["new_contact_m"]))
     step_tolerance = float(params["stage_step_tolerance"])
+    max_step = float(params["stage_max_step"])
     cap = int(max_iterations or params["stage_max_iterations"])
-    contact_tasks = levels[0] + levels[1][len(problem.extra_level2):]
+    contact_tasks = [t for t in levels[0] + levels[1][len(problem.extra_level2):] if t.name != "com"]
     q = np.array(q_start, float)
     step, converged, iterations = None, False, 0
     for iterations in range(1, cap + 1):
         step = ik.step(q)
         if step.failed_level == 0:
             break
-        q = bounds.clip(pin.integrate(model, q, step.v * dt))
-        if np.max(np.abs(step.v)) * dt < step_tolerance:
+        largest = np.max(np.abs(step.v)) * dt
+        # a trust region: a long step leaves the held contacts by its second-order error (a 0.1 rad turn of
+        # the base moves a foot 0.5 m away by 2.5 mm), so long steps are shortened, direction kept
+        scale = min(1.0, max_step / largest) if largest > 0 else 1.0
+        q = bounds.clip(pin.integrate(model, q, step.v * dt * scale))
+        if largest < step_tolerance:
             ik.kin.update(q)
             if all(np.linalg.norm(t.error(ik.kin)[:3]) < close_enough for t in contact_tasks):
                 converged = True

@@ -20,6 +20,11 @@ Rules carried through the sequence:
   moved `placement_foot_step_m` closer to the obstacle, up to
   `placement_region_m` from their references (and never closer than
   `placement_foot_clearance_m` of toe to the near face).
+- Placement is greedy stage by stage: a target that helps stage k can leave
+  a later stage j out of reach.  Then the sequence is solved again with the
+  stages before j at their references and placement from j on (placement at
+  j itself can still walk an unreachable reference into reach, e.g. a knee
+  towards the near edge); only when that fails too do the feet move.
 """
 
 from __future__ import annotations
@@ -173,6 +178,14 @@ def solve_stage_problem(scene: PostureScene, problem: StageProblem, q_start: np.
     solution = solve_levels(robot, scene.collision, problem, q, scene.params, max_iterations)
     report = scene.judge.evaluate(solution.q, problem)
     solves += 1
+    if report.binding == "stability" and problem.com_level != 2:
+        # no equilibrium: the hint leans too far; pull the CoM over the contacts at level 2
+        raised = solve_levels(robot, scene.collision, problem.with_com_level(2), solution.q, scene.params,
+                              max_iterations)
+        raised_report = scene.judge.evaluate(raised.q, problem)
+        solves += 1
+        if raised_report.ok:
+            solution, report = raised, raised_report
     if report.binding in ("support", "reach"):
         # the posture task can pull the body where the constraints no longer let level 1 (or 2) close its
         # error: settle the contacts alone, from there, without it
@@ -234,7 +247,7 @@ def solve_start(scene: PostureScene, plan: StagePlan, foot_advance: float) -> St
 
 
 def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float = 0.0,
-              place: bool = True) -> list[StageResult]:
+              place_from: int = 1) -> list[StageResult]:
     """Every stage in order; raises StageFailure at the first stage whose posture fails a check."""
     results = []
     held: dict[str, Target] = {}
@@ -243,7 +256,7 @@ def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float =
         if not results:
             result = solve_start(scene, plan, foot_advance)
         else:
-            result = solve_stage(scene, plan, held, q, place)
+            result = solve_stage(scene, plan, held, q, plan.stage >= place_from)
         if not result.report.ok:
             raise StageFailure(plan.stage, result.report)
         results.append(result)
@@ -262,15 +275,21 @@ def solve_sequence(scene: PostureScene, plans: list[StagePlan], place: bool = Tr
     """The look-ahead loop over C0's foot placement; returns (results, foot_advance, attempts)."""
     attempts = []
     for advance in foot_advances(scene.params):
-        try:
-            return solve_all(scene, plans, advance, place), advance, attempts
-        except StageFailure as failure:
-            attempts.append((advance, failure))
-            if failure.stage == 0:
-                break
+        place_from = 1 if place else len(plans)
+        while True:
+            try:
+                return solve_all(scene, plans, advance, place_from), advance, attempts
+            except StageFailure as failure:
+                failure.tried = f"placing from C{place_from}" if place_from < len(plans) else "unplaced"
+                attempts.append((advance, failure))
+                if failure.stage <= place_from:
+                    break
+                place_from = failure.stage  # keep the stages before it at their references
+        if attempts[-1][1].stage == 0:
+            break
     # report the attempt that got furthest (the first of those): its binding check is the informative one
     advance, failure = max(attempts, key=lambda attempt: attempt[1].stage)
-    tried = ", ".join(f"{a * 100:.0f} cm: C{f.stage} {f.report.binding}" for a, f in attempts)
+    tried = ", ".join(f"{a * 100:.0f} cm {f.tried}: C{f.stage} {f.report.binding}" for a, f in attempts)
     raise StageError(f"C{failure.stage} cannot be solved: {failure.report.binding} not met by "
                      f"{failure.report.excess:.4g} {failure.report.detail} (tried with the C0 feet moved "
                      f"towards the obstacle by {tried})", stage="postures")

@@ -1,0 +1,181 @@
+"""Acceptance of the postures stage on the sample demos (robot obstacle 0.25 m), through the runner.
+
+Every check recomputes from the artifact itself: forward kinematics with
+Pinocchio from the stored base and joints, FCL distances from the model's
+shapes, and the stability measure on the achieved contact points — the
+stage's own metric columns are only compared against those.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import fcl
+import numpy as np
+import pandas as pd
+import pytest
+
+import schemas.postures as S
+from mcplan.config import load_config
+from mcplan.mcap_io import read_messages, summarize_mcap
+from models import load_robot
+from schemas import BASE_COLUMNS
+from stages.postures.geometry import FEET, collision_model, sole_corners, surface_key, surfaces
+from stages.runner import run_stage
+from stages.stability import ContactPoint, StabilityEvaluator
+
+RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
+DEMOS = ("table_climb", "table_climb_small")
+CONFIG = load_config(None, [])
+P = CONFIG["postures"]
+HEIGHT = 0.25
+
+
+@pytest.fixture(scope="module", params=DEMOS)
+def solved(request, tmp_path_factory):
+    folder = RAW / request.param
+    if not (folder / "scene.yaml").is_file():
+        pytest.skip(f"sample demo {request.param} is not in data/raw yet")
+    out = tmp_path_factory.mktemp(f"postures_{request.param}")
+    for stage in ("ingest", "contacts", "retarget"):
+        run_stage(stage, folder, out_root=out, obstacle_height=HEIGHT)
+    outcome = run_stage("postures", folder, out_root=out, obstacle_height=HEIGHT)
+    table = pd.read_parquet(outcome.stage_dir / S.POSTURES)
+    stages = pd.read_parquet(out / "contacts" / "stages.parquet")
+    return outcome, table, stages
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot(CONFIG["model"])
+
+
+def configuration(robot, row):
+    return robot.q_from_joints([row[c] for c in BASE_COLUMNS[:3]], [row[c] for c in BASE_COLUMNS[3:]],
+                               {j: row[j] for j in robot.joint_names})
+
+
+def achieved(robot, data, link):
+    return data.oMf[robot.contact_links[link].frame_id].translation
+
+
+def test_all_nine_stages_solve_with_the_demo_contact_sets(solved):
+    outcome, table, stages = solved
+    assert outcome.status == "ran" and list(table["stage"]) == list(range(9))
+    assert [list(c) for c in table["contacts"]] == [list(c) for c in stages["contacts"]]
+    assert (table["status"] == "solved").all()
+    assert set(S.postures_schema(load_robot(CONFIG["model"]).joint_names).names) <= set(table.columns)
+
+
+def test_supports_never_move_and_new_contacts_reach_their_targets(solved, robot):
+    _, table, stages = solved
+    previous = None
+    for (_, row), (_, stage) in zip(table.iterrows(), stages.iterrows()):
+        data = robot.forward(configuration(robot, row))
+        for link in stage["contacts"]:
+            target = np.array([row[S.link_column("target", link, a)] for a in S.AXES])
+            error = np.linalg.norm(achieved(robot, data, link) - target)
+            if link in stage["added"]:
+                assert error <= P["tolerances"]["new_contact_m"], (row["stage"], link, error)
+            else:
+                assert error <= P["tolerances"]["support_m"], (row["stage"], link, error)
+            if previous is not None and link in stage["support"]:  # the exact target of the stage before
+                before = np.array([previous[S.link_column("target", link, a)] for a in S.AXES])
+                assert np.array_equal(target, before), (row["stage"], link)
+        for foot in FEET:  # soles flat on the floor while they are contacts
+            if foot in stage["contacts"]:
+                z_axis = data.oMf[robot.contact_links[foot].frame_id].rotation[:, 2]
+                assert z_axis[2] >= np.cos(0.01)
+        previous = row
+
+
+def test_targets_lie_on_their_surfaces(solved):
+    _, table, stages = solved
+    faces = surfaces((0.8, 1.2, HEIGHT))
+    for (_, row), (_, stage) in zip(table.iterrows(), stages.iterrows()):
+        for link, name in zip(stage["contacts"], stage["surfaces"]):
+            target = np.array([row[S.link_column("target", link, a)] for a in S.AXES])
+            assert abs(faces[surface_key(name)].height(target)) <= 1e-3, (row["stage"], link)
+
+
+def scene_objects():
+    """The obstacle box and the floor (a thick box below z = 0: FCL's signed distance to a half-space is not
+    dependable) as plain FCL objects, built here rather than taken from the stage."""
+    box = fcl.CollisionObject(fcl.Box(0.8, 1.2, HEIGHT), fcl.Transform(np.array([0.4, 0.0, HEIGHT / 2])))
+    floor = fcl.CollisionObject(fcl.Box(20.0, 20.0, 1.0), fcl.Transform(np.array([0.0, 0.0, -0.5])))
+    return {"obstacle": box, "floor": floor}
+
+
+def test_joints_within_limits_and_shapes_clear(solved, robot):
+    _, table, stages = solved
+    col = P["collision"]
+    world = scene_objects()
+    request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    objects = robot.collision_objects()
+    for (_, row), (_, stage) in zip(table.iterrows(), stages.iterrows()):
+        q = configuration(robot, row)
+        joints = robot.joint_array(q)
+        assert np.all(joints >= robot.lower - 1e-6) and np.all(joints <= robot.upper + 1e-6)
+        data = robot.forward(q)
+        self_d = min(d.distance for d in robot.pair_distances(data, objects=objects))
+        assert self_d >= col["self_safety_distance"] - 1e-3, (row["stage"], self_d)
+        touching = {(robot.contact_links[l].shape, "floor" if surface_key(s) == "floor" else "obstacle")
+                    for l, s in zip(stage["contacts"], stage["surfaces"])}
+        # shapes on a touching shape's body or its parent body (the upper arm over an elbow on the table)
+        # keep the smaller adjacent clearance; every other shape keeps delta_s
+        adjacent = set()
+        for shape, name in touching:
+            joint = robot.shape(shape).parent_joint
+            bodies = {joint, robot.model.parents[joint]}
+            adjacent |= {(s.name, name) for s in robot.shapes if s.parent_joint in bodies}
+        robot.place_objects(objects, data)
+        worst, worst_adjacent, deepest = np.inf, np.inf, 0.0
+        for shape in objects:
+            for name, obstacle in world.items():
+                d = fcl.distance(objects[shape], obstacle, request, fcl.DistanceResult())
+                if (shape, name) in touching:
+                    deepest = max(deepest, -d)
+                elif (shape, name) in adjacent:
+                    worst_adjacent = min(worst_adjacent, d)
+                else:
+                    worst = min(worst, d)
+        assert worst >= col["obstacle_safety_distance"] - 1e-3, (row["stage"], worst)
+        assert worst_adjacent >= P["stage_adjacent_safety_distance_m"] - 1e-3, (row["stage"], worst_adjacent)
+        assert deepest <= col["contact_penetration"] + 1e-3, (row["stage"], deepest)
+        assert row["min_obstacle_distance_m"] == pytest.approx(min(worst, worst_adjacent), abs=2e-3)
+
+
+def test_stable_within_torque_limits_and_placement_never_worse(solved, robot):
+    _, table, stages = solved
+    evaluator = StabilityEvaluator(robot.model, P["stability"], friction=CONFIG["model"]["friction"])
+    faces = surfaces((0.8, 1.2, HEIGHT))
+    corners = {foot: sole_corners(robot, foot) for foot in FEET}
+    for (_, row), (_, stage) in zip(table.iterrows(), stages.iterrows()):
+        q = configuration(robot, row)
+        data = robot.forward(q)
+        contacts = []
+        for link, name in zip(stage["contacts"], stage["surfaces"]):
+            frame = robot.contact_links[link].frame_id
+            joint = robot.model.frames[frame].parentJoint
+            local = corners[link] if link in FEET else [np.zeros(3)]
+            contacts += [ContactPoint(link, joint, data.oMf[frame].act(p), faces[surface_key(name)].normal)
+                         for p in local]
+        result = evaluator.evaluate(q, contacts)
+        assert result.margin_n > 0 and result.torque_ratio <= 1.0, (row["stage"], result.status)
+        assert row["stability_margin_n"] == pytest.approx(result.margin_n, rel=1e-3, abs=1e-3)
+        if np.isfinite(row["reference_margin_n"]):
+            assert row["stability_margin_n"] >= row["reference_margin_n"] - 1e-6, row["stage"]
+
+
+def test_mcap_holds_one_posture_per_stage(solved):
+    outcome, table, _ = solved
+    path = outcome.stage_dir / S.MCAP
+    summary = summarize_mcap(path)
+    assert summary["topics"][S.TOPIC_LINKS]["schema"] == "foxglove.FrameTransforms"
+    assert summary["topics"][S.TOPIC_CONTACTS]["schema"] == "foxglove.SceneUpdate"
+    links = list(read_messages(path, S.TOPIC_LINKS))
+    scenes = list(read_messages(path, S.TOPIC_CONTACTS))
+    assert len(links) == len(scenes) == len(table)
+    assert [t for _, t, _ in links] == [float(k) for k in table["stage"]]
+    arrows = [e for _, _, m in scenes[:1] for e in m["entities"] if e["id"] == "contacts"][0]["arrows"]
+    assert len(arrows) == 2  # C0: one force arrow per sole
