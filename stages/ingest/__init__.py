@@ -46,6 +46,7 @@ def run(ctx) -> dict:
     params = ctx.params
     rec = read_mvnx(mvnx_path, streams=XSENS_STREAMS) if mvnx_path else None
     take = read_motive_csv(csv_path) if csv_path else None
+    _check_plausible(rec, take, params["max_abs_position_m"])
     summary: dict = {"xsens": None, "optitrack": None}
 
     optitrack = _optitrack_in_obstacle(take, human, scene_file) if take else None
@@ -94,6 +95,7 @@ def run(ctx) -> dict:
             ctx.write_parquet(bodies, S.RIGID_BODIES, **marker_meta, obstacle_from_optitrack=obstacle_report)
         summary["optitrack"] = {"frames": take.n_frames, "frame_rate_hz": take.frame_rate,
                                 "length_unit": take.length_unit, "format_version": take.format_version,
+                                "encoding": take.encoding,
                                 "markers": len(take.markers), "rigid_bodies": len(take.rigid_bodies),
                                 "duration_s": _duration(take.time_s),
                                 "samples_filled": sum(s["filled"] for s in stats.values()),
@@ -113,6 +115,28 @@ def run(ctx) -> dict:
 
 
 # -- scene -----------------------------------------------------------------------
+
+def _check_plausible(rec, take, limit: float) -> None:
+    """Positions far outside any capture volume are corrupt data, not motion: name the first one."""
+    if rec is not None:
+        for name in ("position", "centerOfMass"):
+            values = rec.streams.get(name)
+            if values is None or not len(values):
+                continue
+            rows = np.flatnonzero(np.any(np.abs(values) > limit, axis=1))
+            if len(rows):
+                r = int(rows[0])
+                raise InputError(f"implausible <{name}> value {values[r][np.abs(values[r]) > limit][0]:.6g} m "
+                                 f"(beyond ±{limit:g} m)", file=rec.path, line=int(rec.frame_line[r]),
+                                 frame=int(rec.frame_index[r]))
+    if take is not None:
+        for marker in [*take.markers, *take.rigid_bodies]:
+            rows = np.flatnonzero(np.any(np.abs(marker.xyz) > limit, axis=1))
+            if len(rows):
+                r = int(rows[0])
+                raise InputError(f"implausible position of {marker.key}: {np.nanmax(np.abs(marker.xyz[r])):.6g} m "
+                                 f"(beyond ±{limit:g} m)", file=take.path, frame=int(take.frame[r]))
+
 
 def _scene_value(human: dict, keys: tuple, scene_file, kind: str):
     node = human

@@ -78,7 +78,8 @@ class MotiveTake:
     timecode: list[str] | None
     markers: list[MotiveMarker]
     rigid_bodies: list[MotiveRigidBody]
-    ignored_columns: list[str] = field(default_factory=list)  # (Type/Name/quantity) the reader does not use
+    ignored_columns: list[str] = field(default_factory=list)
+    encoding: str = "utf-8"         # "latin-1" when the file was not valid UTF-8 (a recovered export)  # (Type/Name/quantity) the reader does not use
 
     @property
     def n_frames(self) -> int:
@@ -98,6 +99,7 @@ class MotiveTake:
 class _Csv:
     def __init__(self, path: Path):
         self.path = path
+        self.encoding = "utf-8"
 
     def fail(self, cause: str, line: int | None = None, frame: int | None = None):
         raise InputError(cause, file=self.path, line=line, frame=frame)
@@ -132,6 +134,9 @@ class _Csv:
         try:
             return data.decode("utf-8-sig")
         except UnicodeDecodeError:
+            # Motive on a Windows machine may write the take name in the local code page:
+            # read it as Latin-1 (every byte is a character) and say so in the take.
+            self.encoding = "latin-1"
             return data.decode("latin-1")
 
     def _cells(self, line: str) -> list[str]:
@@ -267,7 +272,7 @@ class _Csv:
                       line=first_line + r, frame=int(frame[r]))
         data = values[:, n_lead:]
         markers, bodies, ignored = self._group(columns, data, scale, first_line)
-        return MotiveTake(path=self.path, metadata=metadata, format_version=metadata.get("Format Version", ""),
+        return MotiveTake(encoding=self.encoding, path=self.path, metadata=metadata, format_version=metadata.get("Format Version", ""),
                           frame_rate=rate, length_unit=unit, frame=frame.astype(np.int64),
                           time_column_s=values[:, 1], timecode=timecode, markers=markers, rigid_bodies=bodies,
                           ignored_columns=ignored)

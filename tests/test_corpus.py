@@ -1,0 +1,72 @@
+"""The bad-input corpus (tests/corpus.py) through the command line.
+
+Every corruption must end in one clear line naming the damaged file (and the
+line or frame) with exit status 2 — no traceback — and leave the artifacts of
+the earlier good run byte-identical, with no temporary folder behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+from pathlib import Path
+
+import pytest
+
+import corpus
+from mcplan.artifacts import read_manifest
+from mcplan.cli import main as mcplan_main
+
+pytestmark = pytest.mark.skipif(not (corpus.SAMPLE / "xsens.mvnx").is_file(), reason="sample demo missing")
+
+CASES = corpus.cases()
+
+
+def _snapshot(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def baseline(tmp_path_factory):
+    """A short good demo and the artifacts of its ingest and contacts stages."""
+    root = tmp_path_factory.mktemp("corpus")
+    demo = corpus.short_demo(root / "demo")
+    out = root / "out"
+    for stage in ("ingest", "contacts"):
+        assert mcplan_main(["stage", stage, str(demo), "--out", str(out)]) == 0
+    return demo, out, _snapshot(out)
+
+
+def test_corpus_is_large_and_distinct():
+    assert len(CASES) >= 30
+    assert len({c.name for c in CASES}) == len(CASES)
+    assert {c.file for c in CASES} == {"xsens.mvnx", "optitrack.csv", "scene.yaml", "tags.csv"}
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_bad_input_is_one_clear_error_and_leaves_artifacts_intact(baseline, case, tmp_path, capsys):
+    demo, good_out, good_snapshot = baseline
+    bad_demo = tmp_path / "demo"
+    shutil.copytree(demo, bad_demo)
+    out = tmp_path / "out"
+    shutil.copytree(good_out, out)
+    case.damage(bad_demo)
+
+    status = mcplan_main(["stage", case.stage, str(bad_demo), "--out", str(out), "--force"])
+    err = capsys.readouterr().err
+    if case.expect is None:  # a documented recovery: the stage runs and its summary records it
+        assert status == 0, err
+        key, value = case.recovery.split("=")
+        summary = read_manifest(out / case.stage)["summary"]
+        for part in key.split("."):
+            summary = summary[part]
+        assert str(summary) == value
+        return
+    assert status == 2, f"{case.name}: exit {status}, stderr {err!r}"
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert case.file in lines[0] or case.stage in lines[0], lines[0]
+    assert case.expect in lines[0], lines[0]
+    assert _snapshot(out) == good_snapshot
+    assert not [p for p in out.rglob(".*") if p.is_dir()], "a temporary folder was left behind"
