@@ -120,6 +120,7 @@ postures:
     com_margin_cap_m: 1.0          # m, the CoM-shift margin is reported up to this
     solver_tolerance: 1.0e-8       # Clarabel feasibility / gap tolerance (-)
     backend: daqp                  # LP solver: daqp (block by block, fast) or clarabel (one LP, reference)
+    com_margin: true               # also compute the CoM margin (daqp: 8 more small LPs per evaluation)
   # --- the postures stage itself (stages/postures): stage_* solve rules, placement_* contact placement ---
   stage_max_iterations: 300        # IK iterations per stage solve at most (-)
   stage_step_tolerance: 2.0e-4     # rad: a solve stops once the joint step |v dt| is below this and the contacts are reached
@@ -140,7 +141,6 @@ postures:
   placement_foot_step_m: 0.02      # m, look-ahead: C0 feet move this much closer to the obstacle per retry
   placement_foot_clearance_m: 0.03 # m, C0 toes stay at least this far in front of the near face
   mcap_force_scale_m_per_n: 0.002  # m/N, length of a contact-force arrow in postures.mcap
-    com_margin: true               # also compute the CoM margin (daqp: 8 more small LPs per evaluation)
 
 transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---
