@@ -35,6 +35,13 @@
 #              are refitted inside the limits to the two segment directions
 #              (weighted least squares) instead of clamping each angle alone.
 #
+# A limb's `bones` name the COMAN joints/frames its proximal and distal bones run
+# between (shoulder centre -> elbow -> wrist; hip -> knee -> ankle).  COMAN's
+# elbow sits 15 mm in front of the upper arm's twist axis and its wrist 15 mm
+# behind the elbow (bones 4.8° and 3.9° off the links' -z): the map turns the
+# bones, not the link axes, onto the human segments, so a straight human arm
+# gives RElbj = LElbj = -8.7°.
+#
 # Per joint: q = sign * angle + offset, angle from the decomposition about
 # COMAN's own axis.  Because the decomposition uses COMAN's axes and the zero
 # pose is compensated by `identity_pose`, every sign is +1 and every offset 0;
@@ -61,6 +68,7 @@ chains:
     distal: RightForeArm
     xsens_joints: [jRightT4Shoulder, jRightShoulder, jRightElbow]
     coman_joints: [RShSag, RShLat, RShYaw, RElbj]
+    bones: {proximal: [RShLat, RElbj], distal: [RElbj, r_wrist]}
     identity_pose_deg: {RShLat: -90.0}
   left_arm:
     kind: limb
@@ -69,6 +77,7 @@ chains:
     distal: LeftForeArm
     xsens_joints: [jLeftT4Shoulder, jLeftShoulder, jLeftElbow]
     coman_joints: [LShSag, LShLat, LShYaw, LElbj]
+    bones: {proximal: [LShLat, LElbj], distal: [LElbj, l_wrist]}
     identity_pose_deg: {LShLat: 90.0}
   right_leg:
     kind: limb
@@ -77,6 +86,7 @@ chains:
     distal: RightLowerLeg
     xsens_joints: [jRightHip, jRightKnee]
     coman_joints: [RHipSag, RHipLat, RHipYaw, RKneeSag]
+    bones: {proximal: [RHipLat, RKneeSag], distal: [RKneeSag, RAnkLat]}
     identity_pose_deg: {}
   left_leg:
     kind: limb
@@ -85,6 +95,7 @@ chains:
     distal: LeftLowerLeg
     xsens_joints: [jLeftHip, jLeftKnee]
     coman_joints: [LHipSag, LHipLat, LHipYaw, LKneeSag]
+    bones: {proximal: [LHipLat, LKneeSag], distal: [LKneeSag, LAnkLat]}
     identity_pose_deg: {}
   right_ankle:
     kind: rotation2

@@ -13,7 +13,7 @@ from stages.retarget.rotations import quat_to_matrix
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 MVNX = REALDATA / "mvnx" / "blender-mvnx-io_test_mocap.mvnx"
-PARAMS = {"twist_from_hinge_deg": [10.0, 25.0], "limb_fit_weights": [1.0, 1.0], "limb_fit_iterations": 12, "limb_fit_tolerance_deg": 2.0}
+PARAMS = {"twist_from_hinge_deg": [10.0, 25.0], "limb_fit_weights": [1.0, 1.0], "limb_fit_iterations": 12, "limb_fit_tolerance_deg": 2.0, "limb_bone_passes": 3}
 # segment (start, end) of each human bone, and the COMAN frames spanning the same bone
 BONES = {
     "right upper arm": (("RightUpperArm", "RightForeArm"), ("RShr", "RElb")),
@@ -91,8 +91,9 @@ def test_map_conventions_match_the_recordings_segment_positions(recording, retar
     exact, _, _ = retargeted
     (h_start, h_end), (c_start, c_end) = BONES[bone]
     error = angle_deg(human_directions(recording, h_start, h_end), coman_directions(robot, exact, c_start, c_end))
-    # COMAN's own bones lean 4-5° off its link axes (the elbow sits 15 mm in front of the shoulder axis)
-    assert np.median(error) < 6.0
+    # the acceptance asks for 20°; the map turns COMAN's own bones (which lean 4-5° off its link
+    # axes) onto the segments, so with the limits aside it is exact
+    assert np.median(error) < 0.5
 
 
 @pytest.mark.parametrize("bone", sorted(BONES))

@@ -140,12 +140,13 @@ def test_clamps_are_flagged_and_reported(stage_run, robot):
     path = outcome.stage_dir / S.COMAN_JOINTS
     df = pd.read_parquet(path)
     report = parquet_metadata(path)["clamp_report"]
-    # the elbows bend to 150°, 15° past COMAN's 135°: clamped around the middle of the motion
+    # the elbows bend to 150°; COMAN's straight arm already has its elbow at -8.7° (its bones lean off
+    # the link axes), so the exact map asks for 158.7°, 23.7° past COMAN's 135°
     for elbow in ("RElbj", "LElbj"):
-        assert report[elbow]["max_violation_rad"] == pytest.approx(np.radians(150 - 135), abs=0.01)
+        assert report[elbow]["max_violation_rad"] == pytest.approx(np.radians(150 + 8.66 - 135), abs=0.01)
         assert 0.05 < report[elbow]["fraction_position"] < 0.5
         assert df[S.clamped_column(elbow)].mean() == pytest.approx(report[elbow]["fraction_clamped"], abs=1e-6)
-        assert df[S.mapped_column(elbow)].min() == pytest.approx(-np.radians(150), abs=0.01)
+        assert df[S.mapped_column(elbow)].min() == pytest.approx(-np.radians(150 + 8.66), abs=0.01)
     # the 8° trunk jerk at 3 s exceeds 4 rad/s: the waist is velocity-limited there, and only there
     sag = df[S.clamped_column("WaistSag")].to_numpy()
     times = df["time_s"].to_numpy()[sag]

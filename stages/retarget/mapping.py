@@ -47,6 +47,8 @@ class Chain:
     distal: str | None               # limb only: the segment beyond the hinge
     joints: list[JointAxis]
     identity_pose: dict[str, float]  # rad
+    # limb only: unit directions of COMAN's proximal and distal bones in their own link frames at q = 0
+    bones: tuple = (BONE, BONE)
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)
 
@@ -55,9 +57,16 @@ class Chain:
         self.upper = np.array([j.upper for j in self.joints])
         if self.kind == "limb":
             twist, hinge = self.joints[2].axis, self.joints[3].axis
-            if np.linalg.norm(np.cross(twist, BONE)) > 1e-6 or abs(hinge @ BONE) > 1e-6:
-                raise ConfigError(f"chain '{self.name}': a limb needs its twist axis along the bone (-z) "
-                                  "and its hinge axis across it", file=MAP_PATH)
+            if (np.linalg.norm(np.cross(twist, BONE)) > 1e-6
+                    or max(abs(hinge @ BONE), *(abs(hinge @ b) for b in self.bones)) > 1e-6):
+                raise ConfigError(f"chain '{self.name}': a limb needs its twist axis along -z and its hinge "
+                                  "axis across both bones", file=MAP_PATH)
+
+    @property
+    def bone_tilt(self) -> float:
+        """Angle about the hinge axis from -z to COMAN's proximal bone (the elbow sits off the twist axis)."""
+        hinge = self.joints[3].axis
+        return float(rot.signed_angle(hinge, BONE[None], self.bones[0][None])[0])
 
     @property
     def segments(self) -> list[str]:
@@ -97,11 +106,13 @@ class XsensToComan:
     @classmethod
     def from_robot(cls, robot, params: dict, path: Path = MAP_PATH) -> "XsensToComan":
         """Build the map with the joint axes and limits of the Pinocchio model."""
-        return cls.from_axes(joint_axes_from_model(robot), robot.joint_names, params, path)
+        return cls.from_axes(joint_axes_from_model(robot), robot.joint_names, params, path,
+                             bones=bones_from_model(robot, load_map(path)))
 
     @classmethod
     def from_axes(cls, axes: dict[str, JointAxis], joint_names, params: dict,
-                  path: Path = MAP_PATH) -> "XsensToComan":
+                  path: Path = MAP_PATH, bones: dict | None = None) -> "XsensToComan":
+        """``bones``: chain -> (proximal, distal) bone directions; straight along -z when not given."""
         spec = load_map(path)
         missing = sorted(set(spec["joints"]) ^ set(joint_names))
         if missing:
@@ -112,7 +123,8 @@ class XsensToComan:
             pose = {k: np.radians(float(v)) for k, v in (c.get("identity_pose_deg") or {}).items()}
             chains.append(Chain(name=name, kind=c["kind"], parent=c["parent"],
                                 child=c.get("proximal", c.get("child")), distal=c.get("distal"),
-                                joints=joints, identity_pose=pose))
+                                joints=joints, identity_pose=pose,
+                                bones=(bones or {}).get(name, (BONE, BONE))))
         sign = {n: float(j["sign"]) for n, j in spec["joints"].items()}
         offset = {n: float(j["offset"]) for n, j in spec["joints"].items()}
         return cls(chains, joint_names, sign, offset, params)
@@ -133,6 +145,10 @@ class XsensToComan:
                 align[chain.child] = align[chain.parent] @ proximal
                 if chain.distal:
                     align[chain.distal] = align[chain.parent] @ distal
+                    # COMAN's proximal bone leans off its twist axis: turn the link so that the bone,
+                    # not the link's -z, follows the human segment
+                    tilt = rot.axis_angle(chain.joints[3].axis, [-chain.bone_tilt])[0]
+                    align[chain.child] = align[chain.child] @ tilt
                 pending.remove(chain)
         return align
 
@@ -220,31 +236,58 @@ class XsensToComan:
         directions in the chain's parent frame (the targets of ``fit_limb``).
         """
         n1, n2, n3, hinge = (j.axis for j in chain.joints)
+        bone_proximal, bone_distal = chain.bones
         lower, upper = chain.lower, chain.upper
         sag, lat, twist_rot = rot.decompose_within(proximal_rot, (n1, n2, n3), lower[:3], upper[:3]).T
-        # the distal segment's direction in the frame reached after sag and lat
-        distal_dir = self._relative(rotations, chain.parent, chain.distal) @ BONE
-        k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))   # (R1 R2)^T distal_dir
-        along = k @ BONE
-        perpendicular = k - along[:, None] * BONE
-        bend = np.arctan2(np.linalg.norm(perpendicular, axis=1), along)   # 0 = straight
+        distal_dir = self._relative(rotations, chain.parent, chain.distal) @ BONE   # the human's distal segment
+        proximal_dir = proximal_rot @ bone_proximal                               # the human's proximal segment
+        bend = np.arccos(np.clip(np.einsum("ni,ni->n", proximal_dir, distal_dir), -1.0, 1.0))  # 0 = straight
+        lo, hi = np.radians(self.params["twist_from_hinge_deg"])
+        weight = np.clip((bend - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+        # COMAN's proximal bone leans off the twist axis, so the twist moves it a little: alternate
+        # twist (from the hinge plane) and sag/lat (putting the bone back on the human's); one pass
+        # is exact for a bone along the twist axis (the legs)
+        passes = 1 if abs(chain.bone_tilt) < 1e-9 else int(self.params["limb_bone_passes"])
+        for _ in range(passes):
+            k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))   # (R1 R2)^T distal_dir
+            twist_dir = self._twist_from_hinge_plane(n3, hinge, bone_distal, k, lower, upper)
+            twist = twist_rot + weight * (np.mod(twist_dir - twist_rot + np.pi, rot.TWO_PI) - np.pi)
+            if passes > 1:
+                sag, lat = swing_onto(n1, n2, rot.rotate_fixed(n3, twist, bone_proximal), proximal_dir, lat)
+        k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))
+        # hinge angle in the plane the final twist defines (exact when weight = 1)
+        in_plane = rot.rotate(n3, -twist, k)
+        hinge_angle = rot.signed_angle(hinge, np.broadcast_to(bone_distal, k.shape), in_plane)
+        angles = np.stack([sag, lat, twist, hinge_angle], axis=1)
+        return angles, (proximal_dir, distal_dir)
+
+    @staticmethod
+    def _twist_from_hinge_plane(n3, hinge, bone_distal, k, lower, upper) -> np.ndarray:
+        """The twist about n3 that puts direction k (frame before the twist) into the hinge's plane;
+        of its two solutions (hinge bent either way) the one that violates the limits least."""
+        perpendicular = k - (k @ BONE)[:, None] * BONE                # k across the twist axis
         swing = np.cross(hinge, BONE)               # where a positive hinge angle moves the bone
         candidates = []
         for side in (1.0, -1.0):
             twist = rot.signed_angle(n3, np.broadcast_to(side * swing, k.shape), perpendicular)
-            guess = np.stack([twist, side * bend], axis=1)
-            candidates.append(rot.wrap_into(guess, lower[2:], upper[2:]))
+            bend = rot.signed_angle(hinge, np.broadcast_to(bone_distal, k.shape), rot.rotate(n3, -twist, k))
+            candidates.append(rot.wrap_into(np.stack([twist, bend], axis=1), lower[2:], upper[2:]))
         take_second = (rot.violation(candidates[1], lower[2:], upper[2:])
                        < rot.violation(candidates[0], lower[2:], upper[2:]) - 1e-9)
-        twist_dir = np.where(take_second, candidates[1][:, 0], candidates[0][:, 0])
-        lo, hi = np.radians(self.params["twist_from_hinge_deg"])
-        weight = np.clip((bend - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
-        twist = twist_rot + weight * (np.mod(twist_dir - twist_rot + np.pi, rot.TWO_PI) - np.pi)
-        # hinge angle in the plane the final twist defines (exact when weight = 1)
-        in_plane = rot.rotate(n3, -twist, k)
-        hinge_angle = rot.signed_angle(hinge, np.broadcast_to(BONE, k.shape), in_plane)
-        angles = np.stack([sag, lat, twist, hinge_angle], axis=1)
-        return angles, (proximal_rot @ BONE, distal_dir)
+        return np.where(take_second, candidates[1][:, 0], candidates[0][:, 0])
+
+
+def swing_onto(n1, n2, c: np.ndarray, h: np.ndarray, near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Angles (a, b) with R_n1(a) R_n2(b) c = h (n1 perpendicular to n2; c, h unit (N, 3)), the b
+    closest to ``near``.  n1 . h = n1 . R_n2(b) c = A cos b + B sin b fixes b; then a turns into h."""
+    big_a, big_b = c @ n1, rot.cross(n2, c) @ n1
+    phase, reach = np.arctan2(big_b, big_a), np.hypot(big_a, big_b)
+    spread = np.arccos(np.clip((h @ n1) / np.maximum(reach, 1e-12), -1.0, 1.0))
+    options = np.stack([phase + spread, phase - spread], axis=1)
+    options = near[:, None] + np.mod(options - near[:, None] + np.pi, rot.TWO_PI) - np.pi
+    b = np.where(np.abs(options[:, 0] - near) <= np.abs(options[:, 1] - near), options[:, 0], options[:, 1])
+    a = rot.signed_angle(n1, rot.rotate(n2, b, c), h)
+    return a, b
 
 
 def limb_directions(chain: Chain, angles: np.ndarray):
@@ -253,13 +296,14 @@ def limb_directions(chain: Chain, angles: np.ndarray):
     n1, n2, n3, hinge = (j.axis for j in chain.joints)
     s, l, t, e = angles.T
 
-    def to_parent(v):          # R1 R2 R3 v, innermost first
-        return rot.rotate(n1, s, rot.rotate(n2, l, rot.rotate(n3, t, v)))
+    def to_parent(v):          # R1 R2 v (v already turned by the twist R3), innermost first
+        return rot.rotate(n1, s, rot.rotate(n2, l, v))
 
-    proximal = rot.rotate(n1, s, rot.rotate_fixed(n2, l, BONE))   # the twist axis n3 runs along the bone
-    distal = to_parent(rot.rotate_fixed(hinge, e, BONE))
+    bone_proximal, bone_distal = chain.bones
+    proximal = to_parent(rot.rotate_fixed(n3, t, bone_proximal))
+    distal = to_parent(rot.rotate(n3, t, rot.rotate_fixed(hinge, e, bone_distal)))
     axes = (np.broadcast_to(n1, proximal.shape), rot.rotate_fixed(n1, s, n2),
-            rot.rotate(n1, s, rot.rotate_fixed(n2, l, n3)), to_parent(np.broadcast_to(hinge, proximal.shape)))
+            rot.rotate(n1, s, rot.rotate_fixed(n2, l, n3)), to_parent(rot.rotate_fixed(n3, t, hinge)))
     return proximal, distal, axes
 
 
@@ -327,6 +371,34 @@ def load_map(path: Path = MAP_PATH) -> dict:
     if sorted(listed) != sorted(spec["joints"]):
         raise ConfigError("every COMAN joint must belong to exactly one chain", file=path)
     return spec
+
+
+def bones_from_model(robot, spec: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per limb chain the unit directions of COMAN's proximal and distal bones at q = 0, between
+    the joints or frames the map names (``bones: {proximal: [a, b], distal: [b, c]}``)."""
+    import pinocchio as pin
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+
+    def position(name):
+        if model.existJointName(name):
+            return data.oMi[model.getJointId(name)].translation
+        if model.existFrame(name):
+            return data.oMf[model.getFrameId(name)].translation
+        raise ConfigError(f"the joint map names '{name}', which COMAN does not have", file=MAP_PATH)
+
+    bones = {}
+    for name, chain in spec["chains"].items():
+        if chain["kind"] != "limb":
+            continue
+        pair = []
+        for key in ("proximal", "distal"):
+            start, end = chain["bones"][key]
+            v = position(end) - position(start)     # the pelvis frame = every link frame at q = 0
+            pair.append(v / np.linalg.norm(v))
+        bones[name] = tuple(pair)
+    return bones
 
 
 def joint_axes_from_model(robot) -> dict[str, JointAxis]:
