@@ -151,6 +151,8 @@ class _Reader:
             reason = str(exc).split(":")[0]
             raise InputError(f"not a well-formed MVNX/XML file ({reason}, column {column})",
                              file=self.path, line=line) from None
+        except LookupError as exc:  # an XML declaration naming an encoding Python does not know
+            raise InputError(f"not a readable MVNX/XML file ({exc})", file=self.path, line=self.line) from None
         except OSError as exc:
             raise InputError(f"cannot read: {exc.strerror or exc}", file=self.path) from None
         return self._finish()
