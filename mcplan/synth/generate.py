@@ -18,6 +18,8 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from mcplan.synth import truth as truth_files
+from mcplan.synth.frames import (draw_motive_transform, draw_xsens_transform, motive_transform_matrix,
+                                 xsens_rotation)
 from mcplan.synth.choreography import LINKS, keyframes, stage_contacts, stage_times, timeline
 from mcplan.synth.geometry import TableScene
 from mcplan.synth.motion import MotionBuilder
@@ -57,6 +59,7 @@ def generate(out_dir, *, seed: int, body_height: float, table, params: dict) -> 
 
 
 def _generate_into(folder: Path, seed, body_height, table, p) -> dict:
+    # random draws in a fixed order: Xsens world, Motive world, marker noise, gaps
     rng = np.random.default_rng(seed)
     sk = build_skeleton(body_height)
     scene = TableScene(*table)
@@ -64,7 +67,29 @@ def _generate_into(folder: Path, seed, body_height, table, p) -> dict:
     phases = timeline(p["phase_s"], p["duration_s"])
     stages = stage_times(phases)
     contact_sets = stage_contacts()
+    motion = _solve_motion(sk, scene, keys, phases, stages, contact_sets, p)
+    xsens_T = draw_xsens_transform(rng, p)
+    motive_T = draw_motive_transform(rng)
+    t_end = phases[-1].t1
 
+    xs = _xsens_part(folder / "xsens.mvnx", sk, scene, motion, t_end, xsens_T, seed, p)
+    ot = _optitrack_part(folder / "optitrack.csv", motion, rng, table, stages, contact_sets, t_end,
+                         motive_T, seed, p)
+    _write_scene(folder / "scene.yaml", body_height, table, p)
+    truth_dir = folder / "truth"
+    truth_dir.mkdir()
+    truth_files.write_all(
+        truth_dir, sk=sk, keys=keys, stages=stages, contact_sets=contact_sets, t_x=xs["t"],
+        poses_x=xs["poses"], distances=xs["distances"], t_o=ot["t"], names=ot["names"],
+        true_xyz=ot["true_xyz"], visible=ot["visible"], offset=float(p["clock_offset_s"]),
+        xsens_T=xsens_T, motive_T=motive_T, skin_markers=SKIN_MARKERS, seed=seed,
+        body_height=body_height, table=table)
+    return {"xsens_frames": len(xs["t"]), "optitrack_frames": len(ot["t"]), "duration_s": t_end,
+            "stages": [(round(a, 3), round(b, 3)) for a, b in stages]}
+
+
+def _solve_motion(sk, scene, keys, phases, stages, contact_sets, p) -> "Motion":
+    """Keyframe postures, then the IK grid of the whole climb."""
     def contacts_at(t):
         for (a, b), links in zip(stages, contact_sets):
             if a - 1e-9 <= t < b - 1e-9:
@@ -74,52 +99,41 @@ def _generate_into(folder: Path, seed, body_height, table, p) -> dict:
     builder = MotionBuilder(sk, scene, p)
     q_keys = builder.solve_keyframes(keys, KEY_ORDER)
     grid_t, grid_q = builder.trajectory(keys, q_keys, phases, contacts_at)
-    motion = Motion(sk, grid_t, grid_q)
+    return Motion(sk, grid_t, grid_q)
 
-    xsens_T = _xsens_transform(rng, p)
-    motive_T = _motive_transform(rng)
-    t_end = phases[-1].t1
 
-    # Xsens: frames on its own clock from 0
-    rate_x = float(p["rate_xsens_hz"])
-    t_x = np.arange(int(np.floor(t_end * rate_x + 1e-9)) + 1) / rate_x
-    poses_x = motion.sample(t_x)
-    distances = motion.contact_distances(scene, t_x)
+def _xsens_part(path, sk, scene, motion, t_end, xsens_T, seed, p) -> dict:
+    """Sample the motion at the MVNX frames (Xsens clock from 0) and write xsens.mvnx."""
+    rate = float(p["rate_xsens_hz"])
+    t = np.arange(int(np.floor(t_end * rate + 1e-9)) + 1) / rate
+    poses = motion.sample(t)
+    distances = motion.contact_distances(scene, t)
     in_contact = {l: distances[l][0] <= truth_files.CONTACT_DISTANCE_M for l in LINKS}
-    _write_xsens(folder / "xsens.mvnx", sk, motion, poses_x, t_x, in_contact, xsens_T, rate_x, seed)
+    _write_xsens(path, sk, poses, t, in_contact, xsens_T, rate, seed)
+    return {"t": t, "poses": poses, "distances": distances}
 
-    # OptiTrack: frames on its clock; Xsens time = OptiTrack time + clock offset
-    rate_o = float(p["rate_optitrack_hz"])
+
+def _optitrack_part(path, motion, rng, table, stages, contact_sets, t_end, motive_T, seed, p) -> dict:
+    """Markers at the Motive frames (Xsens time = OptiTrack time + clock offset), noise, gaps; the CSV."""
+    rate = float(p["rate_optitrack_hz"])
     offset = float(p["clock_offset_s"])
-    n_o = int(np.floor((t_end + p["optitrack_tail_s"] - offset) * rate_o + 1e-9)) + 1
-    t_o = np.arange(n_o) / rate_o + offset
+    n = int(np.floor((t_end + p["optitrack_tail_s"] - offset) * rate + 1e-9)) + 1
+    t = np.arange(n) / rate + offset
     names = [SKIN_MARKERS[l] for l in LINKS] + list(TABLE_MARKERS)
-    markers_true = motion.markers(t_o, [m for m in names if m not in TABLE_MARKERS])
-    table_pts = table_marker_positions(table)
-    for m in TABLE_MARKERS:
-        markers_true[m] = np.tile(table_pts[m], (n_o, 1))
+    markers_true = motion.markers(t, [SKIN_MARKERS[l] for l in LINKS])
+    for m, xyz in table_marker_positions(table).items():
+        markers_true[m] = np.tile(xyz, (n, 1))
     true_xyz = np.stack([markers_true[m] for m in names], axis=1)          # (N, M, 3) obstacle frame
     noisy = true_xyz + rng.normal(0.0, p["marker_noise_mm"] / 1000.0, true_xyz.shape)
-    window = _long_gap_window(stages, contact_sets, t_o)
-    visible = occlusion_mask(rng, n_o, names, rate_o, p, SKIN_MARKERS[LONG_GAP_LINK], window)
+    window = _long_gap_window(stages, contact_sets, t)
+    visible = occlusion_mask(rng, n, names, rate, p, SKIN_MARKERS[LONG_GAP_LINK], window)
     R_mo, t_mo = motive_transform_matrix(motive_T)
-    motive_mm = (noisy @ R_mo.T + t_mo) * 1000.0
-    write_motive_csv(folder / "optitrack.csv", names, motive_mm, visible, rate_o,
+    start = _date(seed, offset)
+    write_motive_csv(path, names, (noisy @ R_mo.T + t_mo) * 1000.0, visible, rate,
                      take_name=f"Take {_date(seed):%Y-%m-%d %I.%M.%S %p}",
-                     start_time=_date(seed, offset).strftime("%Y-%m-%d %I.%M.%S.") +
-                     f"{_date(seed, offset).microsecond // 1000:03d} " + _date(seed, offset).strftime("%p"),
+                     start_time=f"{start:%Y-%m-%d %I.%M.%S}.{start.microsecond // 1000:03d} {start:%p}",
                      start_frame=int(1000 + (seed % 9000)), seed=seed)
-
-    _write_scene(folder / "scene.yaml", body_height, table, p)
-    truth_dir = folder / "truth"
-    truth_dir.mkdir()
-    truth_files.write_all(
-        truth_dir, sk=sk, scene=scene, keys=keys, stages=stages, contact_sets=contact_sets,
-        t_x=t_x, poses_x=poses_x, distances=distances, t_o=t_o, names=names, true_xyz=true_xyz,
-        visible=visible, offset=offset, xsens_T=xsens_T, motive_T=motive_T, skin_markers=SKIN_MARKERS,
-        table_markers=table_pts, seed=seed, body_height=body_height, table=table)
-    return {"xsens_frames": len(t_x), "optitrack_frames": n_o, "duration_s": t_end,
-            "stages": [(round(a, 3), round(b, 3)) for a, b in stages]}
+    return {"t": t, "names": names, "true_xyz": true_xyz, "visible": visible}
 
 
 class Motion:
@@ -179,32 +193,7 @@ class Motion:
         return out
 
 
-def _xsens_transform(rng, p) -> dict:
-    nominal = p["xsens_to_obstacle"]
-    dxy = rng.uniform(-1.0, 1.0, 2) * p["xsens_error_m"]
-    dyaw = rng.uniform(-1.0, 1.0) * p["xsens_error_deg"]
-    t = np.array(nominal["translation"], float) + np.array([dxy[0], dxy[1], 0.0])
-    return {"translation": t, "yaw_deg": float(nominal["yaw_deg"]) + float(dyaw)}
-
-
-def xsens_rotation(T) -> np.ndarray:
-    return Rotation.from_euler("z", T["yaw_deg"], degrees=True).as_matrix()
-
-
-def _motive_transform(rng) -> dict:
-    """Motive's world: Y up; the table somewhere on the capture floor, turned about the vertical."""
-    return {"yaw_deg": float(rng.uniform(-40.0, 40.0)),
-            "translation": np.array([rng.uniform(-1.5, 1.5), 0.0, rng.uniform(-1.5, 1.5)])}
-
-
-def motive_transform_matrix(T):
-    """(R, t) with p_motive = R p_obstacle + t (metres): obstacle z is Motive's Y (right-handed)."""
-    base = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])   # (x, y, z) -> (x, z, -y)
-    R = Rotation.from_euler("y", T["yaw_deg"], degrees=True).as_matrix() @ base
-    return R, np.asarray(T["translation"], float)
-
-
-def _write_xsens(path, sk, motion, poses, t_x, in_contact, T, rate, seed):
+def _write_xsens(path, sk, poses, t_x, in_contact, T, rate, seed):
     R_ox = xsens_rotation(T)
     t_ox = T["translation"]
     pos = (poses["position"] - t_ox) @ R_ox            # p_x = R^T (p_o - t)

@@ -5,6 +5,8 @@ space, while the IK keeps every contact fixed and drives each moving link
 along its path.  A path ends (touchdown) or starts (release) with a straight
 segment along the surface normal at a constant speed, so contacts are made and
 broken with a non-zero normal speed rather than approached asymptotically.
+A slow postural sway of a few millimetres rides on the pelvis reference
+throughout, so that no stage is a frozen skeleton (contacts stay put).
 The true motion at any instant is the linear interpolation (in joint space)
 of the grid; every output file samples that same function.
 """
@@ -155,6 +157,7 @@ class MotionBuilder:
         tau = 0.0 if ph.t1 <= ph.t0 else np.clip((t - ph.t0) / (ph.t1 - ph.t0), 0.0, 1.0)
         blend = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)     # minimum jerk
         q_ref = pin.interpolate(self.sk.model, q_keys[ph.start_key], q_keys[ph.end_key], blend)
+        q_ref[:3] += self._sway(t)
         targets = {l: keys[ph.end_key].contacts.get(l, keys[ph.start_key].contacts.get(l)) for l in contacts}
         points, rotations = self.contact_tasks(targets)
         moving = []
@@ -174,6 +177,14 @@ class MotionBuilder:
         if err > self.p["contact_tolerance_m"]:
             raise StageError(f"t = {t:.2f} s: contacts drift by {err * 1000:.1f} mm", stage="synth")
         return q
+
+
+    def _sway(self, t: float) -> np.ndarray:
+        """A slow postural sway of the pelvis (nobody holds perfectly still); contacts stay put."""
+        a = self.p["sway_amplitude_m"]
+        f = self.p["sway_frequency_hz"]
+        return a * np.array([np.sin(2 * np.pi * f * t), 0.6 * np.sin(2 * np.pi * 0.73 * f * t + 1.0),
+                             0.3 * np.sin(2 * np.pi * 1.37 * f * t + 2.0)])
 
 
 def _touchdown_path(start, target, normal, t0, t1, speed, approach_s, clearance):

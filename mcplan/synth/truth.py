@@ -12,6 +12,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from mcplan.synth.choreography import LINKS
+from mcplan.synth.frames import motive_transform_matrix, xsens_rotation
 from mcplan.synth.geometry import SURFACE_NORMALS
 from mcplan.synth.skeleton import SEGMENTS
 
@@ -50,12 +51,11 @@ no sphere enters the floor or the table by more than a few millimetres.
 """
 
 
-def write_all(folder: Path, *, sk, scene, keys, stages, contact_sets, t_x, poses_x, distances, t_o, names,
-              true_xyz, visible, offset, xsens_T, motive_T, skin_markers, table_markers, seed, body_height,
-              table) -> None:
+def write_all(folder: Path, *, sk, keys, stages, contact_sets, t_x, poses_x, distances, t_o, names,
+              true_xyz, visible, offset, xsens_T, motive_T, skin_markers, seed, body_height, table) -> None:
     (folder / "README.md").write_text(README)
     _stages_csv(folder / "stages.csv", stages, contact_sets)
-    _contact_points_csv(folder / "contact_points.csv", keys, contact_sets, sk, poses_x, t_x, stages)
+    _contact_points_csv(folder / "contact_points.csv", keys, contact_sets)
     _intervals_csv(folder / "contact_intervals.csv", t_x, distances)
     _distances_parquet(folder / "contact_distances.parquet", t_x, distances)
     _transforms_yaml(folder / "transforms.yaml", offset, xsens_T, motive_T, seed, body_height, table,
@@ -81,7 +81,7 @@ def _stages_csv(path, stages, contact_sets):
             previous = set(links)
 
 
-def _contact_points_csv(path, keys, contact_sets, sk, poses_x, t_x, stages):
+def _contact_points_csv(path, keys, contact_sets):
     targets = {}
     for key in keys.values():
         for link, (surface, xyz) in key.contacts.items():
@@ -111,7 +111,10 @@ def _intervals_csv(path, t_x, distances):
 def _write_parquet(path, columns: dict, meta: dict):
     table = pa.table(columns)
     table = table.replace_schema_metadata({k: str(v) for k, v in meta.items()})
-    pq.write_table(table, path, compression="zstd")
+    floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+    others = [f.name for f in table.schema if f.name not in floats]
+    # byte-stream-split floats compress about twice as well as dictionary-encoded ones
+    pq.write_table(table, path, compression="zstd", use_dictionary=others, use_byte_stream_split=floats)
 
 
 def _distances_parquet(path, t_x, distances):
@@ -127,7 +130,6 @@ def _distances_parquet(path, t_x, distances):
 
 
 def _transforms_yaml(path, offset, xsens_T, motive_T, seed, body_height, table, n_x, n_o, t_x, t_o):
-    from mcplan.synth.generate import motive_transform_matrix, xsens_rotation
     R_ox = xsens_rotation(xsens_T)
     R_mo, t_mo = motive_transform_matrix(motive_T)
     R_om = R_mo.T                     # p_o = R_mo^T (p_m - t_mo)
