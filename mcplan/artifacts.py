@@ -61,7 +61,7 @@ def atomic_directory(final: Path):
     """
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
-    _clean_leftovers(final)
+    clean_leftovers(final)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
     os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private; a stage folder is an ordinary folder
     try:
@@ -86,7 +86,8 @@ def _umask() -> int:
     return mask
 
 
-def _clean_leftovers(final: Path) -> None:
+def clean_leftovers(final: Path) -> None:
+    """Remove what a killed run left beside ``final`` (or restore its old folder, see atomic_directory)."""
     for leftover in final.parent.glob(f".{final.name}.*-*"):
         if leftover.name.startswith(f".{final.name}.old-") and not final.exists():
             os.replace(leftover, final)  # a crash between the two renames: restore the old folder

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcplan import __version__
-from mcplan.artifacts import (MANIFEST, atomic_directory, read_manifest, sha256_file,
+from mcplan.artifacts import (MANIFEST, atomic_directory, clean_leftovers, read_manifest, sha256_file,
                               write_json_atomic, write_parquet)
 from mcplan.config import PROJECT_ROOT, digest, load_config
 from mcplan.errors import InputError, UpstreamMissing
@@ -174,6 +174,7 @@ def run_stage(name: str, demo_dir, *, out_root=None, config: dict | None = None,
     params = _params(module, config, scene, name)
     params_digest = digest(params)
     code = code_version(name)
+    clean_leftovers(final_dir)  # a killed earlier run may have left its temporary folder
     previous = read_manifest(final_dir)
     if not force and _is_current(previous, inputs, params_digest, code, final_dir):
         return StageOutcome(name, "cached", final_dir, previous)
