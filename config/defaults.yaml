@@ -81,8 +81,8 @@ retarget:
   max_joint_speed_rps: 4.0        # velocity limit applied to the retargeted joints (rad/s; COMAN's URDF limit is 4)
   twist_from_hinge_deg: [10.0, 25.0]  # limb twist (ShYaw, HipYaw): taken from the segment rotation below the first
                                   # elbow/knee bend (deg), from the forearm/shin plane above the second, blended between
-  limb_bone_passes: 3             # arms: passes alternating twist and sag/lat, as COMAN's upper arm leans 4.8° off
-                                  # its twist axis (each pass shrinks the bone error about 10x) (-)
+  limb_bone_passes: 1             # arms: passes alternating sag/lat and twist, as COMAN's upper arm leans 4.8° off
+                                  # its twist axis (each pass shrinks the bone error about 10x: 3.3° -> 0.3°) (-)
   limb_fit_weights: [1.0, 1.0]    # where a limb's exact angles leave COMAN's limits: weights of the proximal and
                                   # distal segment direction errors in the refit within limits (-)
   limb_fit_iterations: 4          # Gauss-Newton iterations of that refit (converged by then on the real MVNX) (-)

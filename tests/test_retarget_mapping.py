@@ -27,7 +27,7 @@ COMAN = {  # name: (axis, lower, upper) from the COMAN URDF
     "LHipSag": (Y, -1.9199, 0.7854), "LHipLat": (X, -0.4363, 1.0472), "LHipYaw": (Z, -0.8727, 0.8727),
     "LKneeSag": (Y, -0.1745, 1.9199), "LAnkLat": (X, -0.6109, 0.6109), "LAnkSag": (Y, -1.2217, 1.2217),
 }
-PARAMS = {"twist_from_hinge_deg": [10.0, 25.0], "limb_fit_weights": [1.0, 1.0], "limb_fit_iterations": 12, "limb_fit_tolerance_deg": 2.0, "limb_bone_passes": 3}
+PARAMS = {"twist_from_hinge_deg": [10.0, 25.0], "limb_fit_weights": [1.0, 1.0], "limb_fit_iterations": 12, "limb_fit_tolerance_deg": 2.0, "limb_bone_passes": 1}
 
 
 def Rx(deg):

@@ -13,7 +13,7 @@ from stages.retarget.rotations import quat_to_matrix
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 MVNX = REALDATA / "mvnx" / "blender-mvnx-io_test_mocap.mvnx"
-PARAMS = {"twist_from_hinge_deg": [10.0, 25.0], "limb_fit_weights": [1.0, 1.0], "limb_fit_iterations": 12, "limb_fit_tolerance_deg": 2.0, "limb_bone_passes": 3}
+PARAMS = {"twist_from_hinge_deg": [10.0, 25.0], "limb_fit_weights": [1.0, 1.0], "limb_fit_iterations": 12, "limb_fit_tolerance_deg": 2.0, "limb_bone_passes": 1}
 # segment (start, end) of each human bone, and the COMAN frames spanning the same bone
 BONES = {
     "right upper arm": (("RightUpperArm", "RightForeArm"), ("RShr", "RElb")),

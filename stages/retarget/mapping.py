@@ -245,16 +245,17 @@ class XsensToComan:
         lo, hi = np.radians(self.params["twist_from_hinge_deg"])
         weight = np.clip((bend - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
         # COMAN's proximal bone leans off the twist axis, so the twist moves it a little: alternate
-        # twist (from the hinge plane) and sag/lat (putting the bone back on the human's); one pass
-        # is exact for a bone along the twist axis (the legs)
-        passes = 1 if abs(chain.bone_tilt) < 1e-9 else int(self.params["limb_bone_passes"])
+        # sag/lat (putting the bone back on the human's) and twist (from the hinge plane); a bone
+        # along the twist axis (the legs) needs no pass
+        passes = 0 if abs(chain.bone_tilt) < 1e-9 else int(self.params["limb_bone_passes"])
+        k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))       # (R1 R2)^T distal_dir
+        twist_dir, side = self._twist_from_hinge_plane(n3, hinge, k, lower, upper)
+        twist = twist_rot + weight * (np.mod(twist_dir - twist_rot + np.pi, rot.TWO_PI) - np.pi)
         for _ in range(passes):
-            k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))   # (R1 R2)^T distal_dir
-            twist_dir = self._twist_from_hinge_plane(n3, hinge, bone_distal, k, lower, upper)
+            sag, lat = swing_onto(n1, n2, rot.rotate_fixed(n3, twist, bone_proximal), proximal_dir, lat)
+            k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))
+            twist_dir = rot.signed_angle(n3, side[:, None] * np.cross(hinge, BONE), k - (k @ BONE)[:, None] * BONE)
             twist = twist_rot + weight * (np.mod(twist_dir - twist_rot + np.pi, rot.TWO_PI) - np.pi)
-            if passes > 1:
-                sag, lat = swing_onto(n1, n2, rot.rotate_fixed(n3, twist, bone_proximal), proximal_dir, lat)
-        k = rot.rotate(n2, -lat, rot.rotate(n1, -sag, distal_dir))
         # hinge angle in the plane the final twist defines (exact when weight = 1)
         in_plane = rot.rotate(n3, -twist, k)
         hinge_angle = rot.signed_angle(hinge, np.broadcast_to(bone_distal, k.shape), in_plane)
@@ -262,19 +263,21 @@ class XsensToComan:
         return angles, (proximal_dir, distal_dir)
 
     @staticmethod
-    def _twist_from_hinge_plane(n3, hinge, bone_distal, k, lower, upper) -> np.ndarray:
+    def _twist_from_hinge_plane(n3, hinge, k, lower, upper) -> tuple[np.ndarray, np.ndarray]:
         """The twist about n3 that puts direction k (frame before the twist) into the hinge's plane;
-        of its two solutions (hinge bent either way) the one that violates the limits least."""
-        perpendicular = k - (k @ BONE)[:, None] * BONE                # k across the twist axis
+        of its two solutions (hinge bent either way) the one that violates the limits least, and
+        which one it is (+1 / -1, the side the hinge bends to)."""
+        along = k @ BONE
+        perpendicular = k - along[:, None] * BONE                     # k across the twist axis
+        bend = np.arctan2(np.linalg.norm(perpendicular, axis=1), along)   # about the hinge angle's size
         swing = np.cross(hinge, BONE)               # where a positive hinge angle moves the bone
         candidates = []
         for side in (1.0, -1.0):
             twist = rot.signed_angle(n3, np.broadcast_to(side * swing, k.shape), perpendicular)
-            bend = rot.signed_angle(hinge, np.broadcast_to(bone_distal, k.shape), rot.rotate(n3, -twist, k))
-            candidates.append(rot.wrap_into(np.stack([twist, bend], axis=1), lower[2:], upper[2:]))
+            candidates.append(rot.wrap_into(np.stack([twist, side * bend], axis=1), lower[2:], upper[2:]))
         take_second = (rot.violation(candidates[1], lower[2:], upper[2:])
                        < rot.violation(candidates[0], lower[2:], upper[2:]) - 1e-9)
-        return np.where(take_second, candidates[1][:, 0], candidates[0][:, 0])
+        return np.where(take_second, candidates[1][:, 0], candidates[0][:, 0]), np.where(take_second, -1.0, 1.0)
 
 
 def swing_onto(n1, n2, c: np.ndarray, h: np.ndarray, near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
