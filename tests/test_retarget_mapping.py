@@ -237,3 +237,20 @@ def test_a_limb_beyond_its_limits_is_refitted_closer_than_a_clamp(joint_map):
     assert clamped[0] == pytest.approx(0.0, abs=1e-6) and clamped[1] > 35.0   # clamping keeps the arm, loses the hand
     assert refitted[1] < clamped[1] - 3.0                                      # the refit trades some arm for hand
     assert chord_cost(refitted) < chord_cost(clamped) - 0.02
+
+
+def test_with_comans_bones_a_straight_hanging_arm_hangs_straight():
+    """COMAN's elbow sits 15 mm in front of the upper arm's twist axis and the wrist 15 mm behind
+    the elbow: the map bends COMAN's elbow by 8.7° so that both of its bones hang vertically."""
+    models = pytest.importorskip("models")
+    robot = models.load_robot()
+    joint_map = XsensToComan.from_robot(robot, PARAMS)
+    pose = {s: np.eye(3)[None] for s in joint_map.segments}
+    pose.update(ARMS_DOWN)
+    q = joint_map.map(pose)[0]
+    elbow = q[joint_map.joint_names.index("RElbj")]
+    assert np.degrees(elbow) == pytest.approx(-8.66, abs=0.05)
+    data = robot.forward(robot.q_from_joints(joints=q))
+    for a, b in (("RShr", "RElb"), ("RElb", "r_wrist"), ("LShr", "LElb"), ("LElb", "l_wrist")):
+        d = robot.frame_position(data, b) - robot.frame_position(data, a)
+        assert np.degrees(np.arccos(-d[2] / np.linalg.norm(d))) < 0.01, (a, b)
