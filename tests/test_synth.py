@@ -153,18 +153,18 @@ def test_same_arguments_give_identical_files_and_other_seeds_differ(short_demo, 
     assert d_other["xsens.mvnx"] != d_short["xsens.mvnx"]
 
 
-def test_duration_scales_the_demo(tmp_path):
-    coarse = ["--rate-xsens", "10", "--rate-optitrack", "10", "--set", "synth.motion_rate_hz=10"]
-    short = synth(tmp_path / "d10", "--duration", "10", *coarse)
-    long = synth(tmp_path / "d40", "--duration", "40", *coarse)
-    t_short = yaml.safe_load((short / "truth" / "transforms.yaml").read_text())
+def test_duration_scales_the_demo(short_demo, tmp_path):
+    long = synth(tmp_path / "d40", "--duration", "40", "--rate-xsens", "10", "--rate-optitrack", "10",
+                 "--set", "synth.motion_rate_hz=8")
+    t_short = yaml.safe_load((short_demo / "truth" / "transforms.yaml").read_text())
     t_long = yaml.safe_load((long / "truth" / "transforms.yaml").read_text())
-    assert t_short["xsens_frames"] == 101 and t_long["xsens_frames"] == 401
+    assert t_short["xsens_time_span_s"] == [0.0, 10.0] and t_long["xsens_time_span_s"] == [0.0, 40.0]
+    assert t_short["xsens_frames"] == 301 and t_long["xsens_frames"] == 401   # 30 Hz and 10 Hz
 
     def stage_starts(folder):
         with open(folder / "truth" / "stages.csv") as fh:
             return np.array([float(r["t_start"]) for r in csv.DictReader(fh)])
-    np.testing.assert_allclose(stage_starts(long), 4.0 * stage_starts(short), atol=1e-3)
+    np.testing.assert_allclose(stage_starts(long), 4.0 * stage_starts(short_demo), atol=1e-3)
 
 
 def test_bad_arguments_are_one_clear_error(tmp_path, capsys):
