@@ -147,6 +147,9 @@ def test_clamps_are_flagged_and_reported(stage_run, robot):
         assert 0.05 < report[elbow]["fraction_position"] < 0.5
         assert df[S.clamped_column(elbow)].mean() == pytest.approx(report[elbow]["fraction_clamped"], abs=1e-6)
         assert df[S.mapped_column(elbow)].min() == pytest.approx(-np.radians(150 + 8.66), abs=0.01)
+    summary = outcome.manifest["summary"]["clamped"]
+    assert summary["RElbj"][1] == pytest.approx(report["RElbj"]["max_violation_rad"], abs=1e-4)
+    assert "WaistYaw" not in summary                                  # never touched: not listed
     # the 8° trunk jerk at 3 s exceeds 4 rad/s: the waist is velocity-limited there, and only there
     sag = df[S.clamped_column("WaistSag")].to_numpy()
     times = df["time_s"].to_numpy()[sag]

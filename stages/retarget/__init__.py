@@ -69,7 +69,10 @@ def run(ctx) -> dict:
     return {"frames": int(len(time_s)), "stages": int(len(stages)), "contact_refs": int(len(refs)),
             "scale": round(scaling.scale, 4),
             "fraction_clamped_any": round(float(report.clamped.any(axis=1).mean()), 4),
-            "most_clamped_joint": worst, "most_clamped_fraction": clamp_summary[worst]["fraction_clamped"]}
+            "most_clamped_joint": worst, "most_clamped_fraction": clamp_summary[worst]["fraction_clamped"],
+            # per joint that the limits touched: [fraction of samples changed, largest violation (rad)]
+            "clamped": {j: [round(r["fraction_clamped"], 4), round(r["max_violation_rad"], 4)]
+                        for j, r in clamp_summary.items() if r["fraction_clamped"] > 0}}
 
 
 # ---------------------------------------------------------------------- inputs
