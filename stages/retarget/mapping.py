@@ -9,7 +9,9 @@ chain's ``identity_pose``), so that
     COMAN link rotation in the world = R_segment(t) @ A[segment]
 
 and a chain's COMAN rotation is ``A[parent]^T R_parent^T R_child A[child]``,
-decomposed onto COMAN's joint axes.  Everything is vectorised over frames.
+decomposed onto COMAN's joint axes.  For a limb, ``A`` of the proximal link
+also turns COMAN's real bone (shoulder centre to elbow, which leans 4.8° off
+the link's -z) onto the human segment.  Everything is vectorised over frames.
 """
 
 from __future__ import annotations
