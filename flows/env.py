@@ -20,3 +20,5 @@ def configure_prefect_env(quiet: bool | None = None) -> None:
     if quiet is None:
         quiet = bool(os.environ.get("CI")) or not sys.stderr.isatty()
     os.environ.setdefault("PREFECT_LOGGING_LEVEL", "WARNING" if quiet else "INFO")
+    # Dask's scheduler and nannies log every worker start and stop: only warnings, please.
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")

@@ -31,18 +31,22 @@ def _task_runner(workers: int, address: str | None):
 
 
 def sweep(demo_dirs: list[str], heights: list[float], *, out_base: str | None = None, config_file=None,
-          sets=(), workers: int = 2, dask_address: str | None = None) -> list[dict]:
+          sets=(), workers: int = 2, dask_address: str | None = None, until: str | None = None) -> list[dict]:
     """Run the sweep flow with a Dask task runner; returns one row per (demo, height)."""
     runner = _task_runner(workers, dask_address)
     return sweep_flow.with_options(task_runner=runner)(
-        demo_dirs=demo_dirs, heights=heights, out_base=out_base, config_file=config_file, sets=list(sets))
+        demo_dirs=demo_dirs, heights=heights, out_base=out_base, config_file=config_file, sets=list(sets),
+        until=until)
 
 
 @flow(name="mcplan-sweep", log_prints=True)
 def sweep_flow(demo_dirs: list[str], heights: list[float], out_base: str | None = None,
-               config_file: str | None = None, sets: list[str] | None = None) -> list[dict]:
+               config_file: str | None = None, sets: list[str] | None = None,
+               until: str | None = None) -> list[dict]:
     config = load_config(config_file, sets or ())
     names = available_stages()
+    if until:
+        names = names[: names.index(until) + 1] if until in names else names
     recording = [n for n in names if n in RECORDING_STAGES]
     robot = [n for n in names if n not in RECORDING_STAGES]
     chains = []
@@ -86,10 +90,15 @@ def _error_text(state) -> str:
 def summary_table(rows: list[dict]) -> str:
     lines = [f"{'demo':<22} {'height m':>8}  {'verdict':<8} {'last stage':<12} note"]
     for r in rows:
-        lines.append(f"{r['demo']:<22} {r['height_m']:>8.3f}  {str(r['verdict']):<8} {str(r['last_stage']):<12} "
+        lines.append(f"{r['demo']:<22} {r['height_m']:>8.3f}  {r['verdict'] or '-':<8} {str(r['last_stage']):<12} "
                      f"{r['error'] or ''}")
     for demo in sorted({r["demo"] for r in rows}):
-        passing = [r["height_m"] for r in rows if r["demo"] == demo and r["verdict"] == "pass"]
-        lines.append(f"{demo}: largest height that validates: {max(passing):.3f} m" if passing
-                     else f"{demo}: no height validates")
+        mine = [r for r in rows if r["demo"] == demo]
+        passing = [r["height_m"] for r in mine if r["verdict"] == "pass"]
+        if passing:
+            lines.append(f"{demo}: largest height that validates: {max(passing):.3f} m")
+        elif any(r["last_stage"] == "validate" or r["verdict"] == "error" for r in mine):
+            lines.append(f"{demo}: no height validates")
+        else:
+            lines.append(f"{demo}: not validated (the sweep stopped before the validate stage)")
     return "\n".join(lines)

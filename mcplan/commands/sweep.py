@@ -12,6 +12,7 @@ def configure(parser) -> None:
     parser.add_argument("--out", metavar="DIR", help="base output folder (default: data/processed)")
     parser.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
     parser.add_argument("--dask-address", metavar="ADDR", help="use an existing Dask cluster instead")
+    parser.add_argument("--until", metavar="STAGE", help="stop after this stage (default: run every stage)")
     parser.add_argument("--config", metavar="FILE")
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="STAGE.KEY=VALUE")
 
@@ -35,6 +36,6 @@ def run(args) -> int:
 
     with prefect_server():
         rows = sweep(args.demo_dirs, heights, out_base=args.out, config_file=args.config, sets=args.sets,
-                     workers=args.workers, dask_address=args.dask_address)
+                     workers=args.workers, dask_address=args.dask_address, until=args.until)
     print(summary_table(rows))
     return 0
