@@ -171,3 +171,7 @@ def test_bad_arguments_are_one_clear_error(tmp_path, capsys):
     assert main(["synth", "--out", str(tmp_path / "x"), "--duration", "2"]) == 2
     assert "too short" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+    (tmp_path / "notes.txt").write_text("keep me")
+    assert main(["synth", "--out", str(tmp_path), "--duration", "8"]) == 2
+    assert "not a demo folder (contains notes.txt)" in capsys.readouterr().err
+    assert (tmp_path / "notes.txt").read_text() == "keep me"

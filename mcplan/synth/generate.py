@@ -17,6 +17,7 @@ import pinocchio as pin
 import yaml
 from scipy.spatial.transform import Rotation
 
+from mcplan.errors import InputError
 from mcplan.synth import truth as truth_files
 from mcplan.synth.frames import (draw_motive_transform, draw_xsens_transform, motive_transform_matrix,
                                  xsens_rotation)
@@ -41,9 +42,18 @@ def table_marker_positions(size) -> dict:
     return {"TableCorner": [0.0, w / 2, h], "TableA": [0.0, -w / 2, h], "TableB": [d, w / 2, h]}
 
 
+DEMO_ENTRIES = {"xsens.mvnx", "optitrack.csv", "scene.yaml", "truth"}   # what synth writes, nothing else
+
+
 def generate(out_dir, *, seed: int, body_height: float, table, params: dict) -> dict:
     """Write a demo folder atomically; returns a short summary (frame counts, stage times)."""
     out_dir = Path(out_dir)
+    if out_dir.exists():
+        foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in DEMO_ENTRIES) \
+            if out_dir.is_dir() else [out_dir.name]
+        if foreign:   # never delete what is not a demo
+            raise InputError(f"refusing to replace: not a demo folder (contains {', '.join(foreign[:3])})",
+                             file=out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     try:
