@@ -19,18 +19,18 @@ def _table(text: str):
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", required=True, help="demo folder to write (replaced if it exists)")
-    parser.add_argument("--seed", type=int, default=1, help="random seed (noise, gaps, transforms); default 1")
-    parser.add_argument("--body-height", type=float, default=1.75, help="demonstrator height, m (default 1.75)")
-    parser.add_argument("--table", type=_table, default=[0.8, 3.8, 0.65],
+    parser.add_argument("--out", required=True, metavar="DIR", help="demo folder to write (an existing demo folder is replaced)")
+    parser.add_argument("--seed", type=int, default=1, metavar="N", help="random seed (noise, gaps, transforms); default 1")
+    parser.add_argument("--body-height", type=float, default=1.75, metavar="M", help="demonstrator height, m (default 1.75)")
+    parser.add_argument("--table", type=_table, default=[0.8, 3.8, 0.65], metavar="L,B,H",
                         help="table depth,width,height in m (default 0.8,3.8,0.65)")
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="total length, s (default: the nominal 22.1 s; phases scale with it)")
-    parser.add_argument("--rate-xsens", type=float, default=None, help="MVNX frame rate, Hz (default 100)")
-    parser.add_argument("--rate-optitrack", type=float, default=None, help="Motive frame rate, Hz (default 120)")
-    parser.add_argument("--clock-offset", type=float, default=None,
-                        help="OptiTrack start minus Xsens start, s (default from config)")
-    parser.add_argument("--config", default=None, help="config file overriding config/defaults.yaml")
+    parser.add_argument("--rate-xsens", type=float, default=None, metavar="HZ", help="MVNX frame rate, Hz (default synth.rate_xsens_hz, 100)")
+    parser.add_argument("--rate-optitrack", type=float, default=None, metavar="HZ", help="Motive frame rate, Hz (default synth.rate_optitrack_hz, 120)")
+    parser.add_argument("--clock-offset", type=float, default=None, metavar="S",
+                        help="OptiTrack start minus Xsens start, s (default synth.clock_offset_s)")
+    parser.add_argument("--config", default=None, metavar="FILE", help="config file overriding config/defaults.yaml")
     parser.add_argument("--set", action="append", default=[], metavar="synth.KEY=VALUE",
                         help="override one parameter")
 
