@@ -149,8 +149,9 @@ transitions:
   hold_s: 1.0                      # s, every stage posture is held this long (validate judges the stage there)
   clearance_m: 0.03                # m, the moving limb keeps this far from obstacle and floor during "move"
   clearance_buffer_m: 0.01         # m, its dampers aim this much beyond clearance_m (discretisation headroom)
-  damper_buffer_m: 0.0             # m, self/obstacle dampers aim this much beyond their safety distance (stage
+  damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)
+  self_buffer_m: 0.003             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom)
   lift_m: 0.05                     # m, a released link first rises this far along its surface normal
   approach_m: 0.06                 # m, a new contact is approached along its surface normal from this far
   over_edge_m: 0.08                # m, a link crossing onto the obstacle top passes this high above it
@@ -161,7 +162,8 @@ transitions:
   final_iterations: 150            # IK iterations to converge at the end of a phase (-)
   ik_joint_speed_rps: 1.0          # rad/s, joint velocity bound of the tracking IK (small steps keep supports exact)
   ik_base_speed: 0.5               # m/s and rad/s, free-flyer velocity bound of the tracking IK
-  limit_margin_rad: 0.01           # rad, the tracking IK keeps joints this far inside their limits
+  limit_margin_rad: 0.003          # rad, the tracking IK keeps joints this far inside their limits
+  limit_gain: 0.2                  # fraction of its remaining range a joint may cover per IK step near a limit (-)
   rotation_weight: 0.3             # weight of a moving link's orientation (frame z axis; a sole's rotation rows) (-)
   posture_weight: 0.02             # weight of the posture task (lowest level) (-)
   place_tolerance_m: 0.002         # m, a placed contact must end this close to its stage-posture position (the
@@ -173,14 +175,16 @@ transitions:
                                    # (then the start posture's) CoM towards the centre of the Csup contacts (-)
   # --- checks of every output sample (stages/transitions/checks.py) ---
   support_drift_m: 0.002           # m, largest displacement of a held support contact from where it was made
-  contact_penetration_m: 0.005     # m, deepest an active contact's touching shape may sink into its surface
+  contact_penetration_m: 0.006     # m, deepest an active contact's touching shape may sink into its surface
+                                   # (the IK allows postures.collision.contact_penetration; 1 mm of discretisation)
   # --- time parameterisation (stages/transitions/timing.py) ---
   rate_hz: 100.0                   # Hz, sample rate of trajectory.parquet
   joint_speed_cap_rps: 1.0         # rad/s, quasi-static cap on every joint speed
-  joint_acceleration_cap_rps2: 5.0 # rad/s^2, cap on every joint acceleration (a bound: phases bend smoothly)
+  joint_acceleration_cap_rps2: 30.0  # rad/s^2, bound on every joint acceleration of the timing spline (-> phase length)
   base_speed_cap_mps: 0.3          # m/s, cap on the floating base's linear speed (per axis)
   base_rotation_cap_rps: 0.5       # rad/s, cap on the floating base's angular speed (per axis)
   min_phase_s: 0.3                 # s, shortest phase (a phase with no motion is skipped)
+  node_spacing_s: 0.02             # s at the speed caps, closest spacing of the path nodes the spline goes through
   # --- trajectory.mcap ---
   mcap_rate_hz: 25.0               # Hz, frame rate of trajectory.mcap
 

@@ -306,7 +306,7 @@ def test_every_sample_is_collision_free_stable_and_within_limits(outcome, trajec
 def test_timing_is_smooth_capped_and_chosen_from_the_path(trajectory, robot, config):
     timing = verify_timing(trajectory, robot.joint_names, config)
     assert timing["speed"] > 0.3          # phases are as short as the cap allows, not padded
-    assert timing["acceleration"] < 20.0  # rad/s^2: no velocity jumps at phase joints or nodes
+    assert timing["acceleration"] <= 30.0 + 1.0  # rad/s^2, the timing bound (+ finite-difference error)
     durations = trajectory[trajectory["phase"] != "hold"].groupby("phase").size() / 100.0
     assert durations.min() >= 0.3 and durations["move"] > durations["settle"]
 

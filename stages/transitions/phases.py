@@ -6,7 +6,8 @@
             towards the centre of the Csup contact points, then the same from the current
             CoM (the CoM then stays there until the new contacts are made, so the goal's
             CoM, when stable on Csup, leaves the moving link the most reach).  A transition
-            that only releases contacts takes the target of largest margin instead.
+            that only releases contacts takes the target of largest margin instead, with the
+            posture task towards q*_{i+1} (a new link's limb stays where it is: towards q*_i).
     lift    Csup held, CoM held; a released link rises lift_m along its surface normal
             (and a new link whose limb starts closer than clearance_m to the scene
             first rises straight up).
@@ -18,6 +19,13 @@
             touching shape may now touch the surface.
     settle  all of Ci+1 held; the posture task moves the body to q*_{i+1}
             (a transition that only releases contacts: from the lifted posture).
+
+The last new contact of a transition is placed by planning place and settle
+backwards from q*_{i+1} (reach_goal), and a transition that only releases
+contacts is planned backwards from q*_{i+1} too (release, falling back to the
+forward shift/lift/settle when the released link cannot be brought back from
+q*): the motion then ends exactly at the stage posture and the contact is made
+exactly where q* makes it.
     hold    q*_{i+1} kept for hold_s.
 
 A phase that would not move (e.g. no shift needed) is left out.  Failures are
@@ -111,6 +119,15 @@ class TransitionPlanner:
         """Segments of the transition into ``after``, ending at after.q; returns (segments, anchors)."""
         name = f"C{before.stage}->C{after.stage}"
         support = {l: before.surfaces[l] for l in after.support}
+        if after.removed and not after.added:
+            try:
+                segments = self.release(name, before, after, q, anchors, support)
+            except StageError:
+                segments = None  # planned forwards below (shift candidates, lift, settle)
+            if segments:
+                for link in after.removed:
+                    anchors.pop(link, None)
+                return segments, anchors
         segments = []
         q, com_target, segment = self.shift(name, before, after, q, anchors, support)
         if segment:
@@ -123,17 +140,73 @@ class TransitionPlanner:
             segments.append(segment)
             q = segment.nodes[-1]
             parked = {l: self.frame_pose(q, l) for l in after.removed}
-        for link in after.added:
-            for segment in self.reach(name, after, q, supports, support, parked, link, com_target):
+        for k, link in enumerate(after.added):
+            last = k == len(after.added) - 1
+            reach = self.reach_goal if last else self.reach
+            for segment in reach(name, after, q, supports, support, parked, link, com_target):
                 segments.append(segment)
                 q = segment.nodes[-1]
             anchors[link] = self.frame_pose(q, link)
             supports[link] = anchors[link]
             support[link] = after.surfaces[link]
-        segments.append(self.settle(name, after, q, supports))
+        if not after.added:
+            segments.append(self.settle(name, after, q, supports))
         for link in after.removed:
             anchors.pop(link, None)
         return segments, anchors
+
+    # -- release only ----------------------------------------------------------------------------
+    def release(self, name, before, after, q, anchors, support) -> list[Segment]:
+        """A transition that only releases contacts: shift, lift, ending exactly at q*_{i+1}.
+
+        Planned backwards from q* (stable on Csup = Ci+1): with Csup held where q* has it and the
+        CoM held at q*'s, each released link goes back to lift_m above where it rests, then down
+        onto it.  That touching posture is the transition posture: the shift moves there with all
+        of Ci held, and the lift is the backward path played forwards.
+        """
+        goal = after.q
+        held = {l: self.frame_pose(goal, l) for l in after.contacts}
+        released = {l: before.surfaces[l] for l in after.removed}
+        resting = {l: anchors[l] for l in released}
+        start = {l: self.frame_pose(goal, l) for l in released}
+        rise = float(self.params["lift_m"])
+        spec = PhaseSpec("lift", name, supports=held, touching={**support, **released}, moving=dict(start),
+                         com_target=self.com(goal)[:2], posture=goal.copy())
+        paths = {l: polyline([start[l].translation, resting[l].translation + rise * surface_normal(released[l]),
+                              resting[l].translation], float(self.params["path_step_m"])) for l in released}
+        n = max(len(path) for path in paths.values())
+
+        def back_down(tasks, s):
+            for link, path in paths.items():
+                index = min(max(int(round(s * len(path))) - 1, 0), len(path) - 1)
+                turn = pin.log3(start[link].rotation.T @ resting[link].rotation)
+                set_moving(tasks, link, pin.SE3(start[link].rotation @ pin.exp3(min(1.0, 2 * s) * turn), path[index]))
+        lift_back, _ = self.tracker.track(spec, goal.copy(), n, back_down)
+        touch = lift_back[-1]
+        for link in released:
+            error = float(np.linalg.norm(self.frame_pose(touch, link).translation - resting[link].translation))
+            if error > float(self.params["place_tolerance_m"]):
+                raise StageError(f"transition {name}, phase lift: from the stage posture {link} cannot be brought "
+                                 f"back to where it rests ({1000 * error:.1f} mm short)", stage="transitions")
+        result = self.stability(touch, support)
+        required = float(self.params["shift_margin_n"])
+        if not (result.feasible and result.margin_n >= required):
+            raise StageError(f"transition {name}, phase shift: the transition posture is not statically stable on "
+                             f"Csup {sorted(support)} with a margin of {required:g} N ({result.margin_n:.1f} N, "
+                             f"{result.status})", stage="transitions")
+        # shift forwards: all of Ci held, CoM and posture towards the touching posture
+        com_start, com_end = self.com(q)[:2], self.com(touch)[:2]
+        spec = PhaseSpec("shift", name, supports={l: anchors[l] for l in before.contacts},
+                         touching=dict(before.surfaces), com_target=com_start.copy(), posture=touch.copy())
+        n = max(int(np.ceil(np.linalg.norm(com_end - com_start) / float(self.params["com_step_m"]))), 1)
+
+        def toward(tasks, s):
+            tasks["com"].target[:2] = com_start + s * (com_end - com_start)
+        shift, _ = self.tracker.track(spec, q, n, toward)
+        shift.append(touch.copy())
+        moving = ",".join(released)
+        return [Segment("shift", after.stage, dict(before.surfaces), "", shift, name),
+                Segment("lift", after.stage, dict(support), moving, lift_back[::-1], name)]
 
     # -- shift ---------------------------------------------------------------------------------
     def shift_targets(self, q, goal_q, support: dict[str, str]) -> list[np.ndarray]:
@@ -160,7 +233,8 @@ class TransitionPlanner:
                 nodes = [q.copy()]
             else:
                 spec = PhaseSpec("shift", name, supports={l: anchors[l] for l in before.contacts},
-                                 touching=dict(before.surfaces), com_target=start, posture=q.copy())
+                                 touching=dict(before.surfaces), com_target=start,
+                                 posture=(q if after.added else after.q).copy())
                 n = max(int(np.ceil(distance / float(self.params["com_step_m"]))), 1)
 
                 def update(tasks, s, start=start, target=target):
@@ -238,8 +312,74 @@ class TransitionPlanner:
                              stage="transitions")
         return segments
 
+    def reach_goal(self, name, after, q, supports, support, parked, link, com_target) -> list[Segment]:
+        """Move, place and settle the last new contact so that the motion ends exactly at q*_{i+1}.
+
+        Place and settle are planned backwards from q*: first the CoM goes from q*'s back to the
+        transition CoM with every contact of Ci+1 held where q* has it (reversed: settle), then the
+        link rises approach_m along its normal with the CoM held (reversed: place).  The forward
+        move ends at that pre-place posture, so the contact is made exactly where q* makes it.
+        """
+        goal = after.q
+        held = {l: self.frame_pose(goal, l) for l in after.contacts}
+        surface = after.surfaces[link]
+        # settle, backwards: all of Ci+1 held, CoM from the goal's to the transition CoM
+        start_com = self.com(goal)[:2]
+        spec = PhaseSpec("settle", name, supports=held, touching=dict(after.surfaces),
+                         com_target=start_com.copy(), posture=goal.copy())
+        n = max(int(np.ceil(np.linalg.norm(com_target - start_com) / float(self.params["com_step_m"]))), 1)
+
+        def toward_transition_com(tasks, s):
+            tasks["com"].target[:2] = start_com + s * (com_target - start_com)
+        settle_back, _ = self.tracker.track(spec, goal.copy(), n, toward_transition_com)
+        touch = settle_back[-1]
+        result = self.stability(touch, support)
+        if not (result.feasible and result.margin_n > float(self.params["min_margin_n"])):
+            raise StageError(f"transition {name}, phase settle: with {link} on its target the CoM cannot return "
+                             f"over Csup {sorted(support)} (margin {result.margin_n:.1f} N, {result.status})",
+                             stage="transitions")
+        # place, backwards: Csup held, CoM held, the link leaves its target along the normal
+        touch_pose = self.frame_pose(touch, link)
+        rise = float(self.params["approach_m"]) * surface_normal(surface)
+        spec = PhaseSpec("place", name, supports={l: held[l] for l in support}, touching=dict(after.surfaces),
+                         moving={link: touch_pose, **parked}, com_target=self.com(touch)[:2], posture=touch.copy())
+
+        def away(tasks, s):
+            set_moving(tasks, link, pin.SE3(touch_pose.rotation, touch_pose.translation + s * rise))
+        n = max(int(np.ceil(float(self.params["approach_m"]) / float(self.params["path_step_m"]))), 1)
+        place_back, _ = self.tracker.track(spec, touch.copy(), n, away)
+        pre_place = place_back[-1]
+        # lift (if needed) and move forwards, to the pre-place posture
+        start = self.frame_pose(q, link).translation
+        approach = self.frame_pose(pre_place, link)
+        rise_path, across, _ = self.waypoints(start, approach.translation - rise, surface)
+        across[-1] = approach.translation
+        segments = []
+        margin = float(self.params["clearance_m"])
+        exclude = {self.world.touching_shape(l) for l in support}
+        if self.limb_clearance(q, [link], exclude) < margin + 0.5 * float(self.params["clearance_buffer_m"]):
+            if np.linalg.norm(rise_path[1] - rise_path[0]) < 1e-6:
+                rise_path = [start, start + np.array([0.0, 0.0, float(self.params["lift_m"])])]
+                across[0] = rise_path[1]
+            segments.append(self.follow("lift", name, after, q, supports, support, parked, link, approach,
+                                        rise_path, com_target, touching_link=False, margin=False))
+            q = segments[-1].nodes[-1]
+        elif np.linalg.norm(rise_path[1] - rise_path[0]) >= 1e-6:
+            across = rise_path[:1] + across
+        else:
+            across = [start] + across[1:]
+        move = self.follow("move", name, after, q, supports, support, parked, link, approach, across, com_target,
+                           touching_link=False, margin=True, posture=pre_place)
+        segments.append(move)
+        # place: the body settles into the pre-place posture above the target, then the link goes down
+        approach_nodes = self.converge(name, "place", move.nodes[-1], pre_place, supports, support)
+        segments.append(Segment("place", after.stage, dict(support), link,
+                                [move.nodes[-1]] + approach_nodes + place_back[::-1][1:], name, surface))
+        segments.append(Segment("settle", after.stage, dict(after.surfaces), "", settle_back[::-1], name))
+        return segments
+
     def follow(self, phase, name, after, q, supports, support, parked, link, goal, corners, com_target,
-               touching_link: bool, margin: bool) -> Segment:
+               touching_link: bool, margin: bool, posture=None) -> Segment:
         points = polyline([np.asarray(c, float) for c in corners], float(self.params["path_step_m"]))
         touching = dict(support)
         if touching_link:
@@ -248,13 +388,27 @@ class TransitionPlanner:
         turn = pin.log3(start.rotation.T @ goal.rotation)  # the orientation follows the path evenly
         moving = {link: start.copy(), **parked}
         spec = PhaseSpec(phase, name, supports=supports, touching=touching, moving=moving,
-                         margin_links=(link,) if margin else (), com_target=com_target, posture=after.q)
+                         margin_links=(link,) if margin else (), com_target=com_target,
+                         posture=after.q if posture is None else posture)
 
         def update(tasks, s):
             index = min(int(round(s * len(points))) - 1, len(points) - 1)
             set_moving(tasks, link, pin.SE3(start.rotation @ pin.exp3(s * turn), points[max(index, 0)]))
         nodes, _ = self.tracker.track(spec, q, len(points), update)
         return Segment(phase, after.stage, dict(support), link, nodes, name, after.surfaces[link])
+
+    def converge(self, name, phase, q, target, supports, touching, margin_links=()) -> list[np.ndarray]:
+        """Nodes from q to exactly ``target``: supports held, the posture task (level 2) interpolated to it."""
+        spec = PhaseSpec(phase, name, supports=supports, touching=dict(touching), margin_links=margin_links,
+                         posture=q.copy())
+        start = q.copy()
+        largest = float(np.max(np.abs(pin.difference(self.model, start, target))))
+        n = max(int(np.ceil(largest / float(self.params["posture_step_rad"]))), 1)
+
+        def update(tasks, s):
+            tasks["posture"].q_hint = pin.interpolate(self.model, start, target, s)
+        nodes, _ = self.tracker.track(spec, q, n, update)
+        return nodes[1:] + [target.copy()]
 
     # -- settle ----------------------------------------------------------------------------------
     def settle(self, name, after, q, supports) -> Segment:

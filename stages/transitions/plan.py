@@ -86,6 +86,8 @@ def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict
             builder.segment(segment, lower, upper)
         builder.hold(after, segments[-1].transition, include_first=False)
         q = after.q.copy()
+        # the hold is at q*: the next transition holds the contacts where q* has them
+        anchors = {link: planner.frame_pose(q, link) for link in after.contacts}
     motion = builder.motion()
     motion.metrics = measure(world, evaluator, motion.q, motion.contacts, motion.phase, motion.moving_link,
                              motion.moving_surface)

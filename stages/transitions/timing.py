@@ -60,6 +60,22 @@ def caps(params: dict) -> np.ndarray:
                            np.full(23, float(params["joint_speed_cap_rps"]))])
 
 
+def thin(x: np.ndarray, cap: np.ndarray, spacing: float) -> np.ndarray:
+    """Nodes at least ``spacing`` apart (in seconds at the speed caps), first and last kept: nodes crowded
+    where the IK converges would make the spline through them bend sharply."""
+    kept = [0]
+    for k in range(1, len(x) - 1):
+        if np.max(np.abs(x[k] - x[kept[-1]]) / cap) >= spacing:
+            kept.append(k)
+    last = len(x) - 1
+    if last > 0:
+        if len(kept) > 1 and np.max(np.abs(x[last] - x[kept[-1]]) / cap) < spacing / 2:
+            kept[-1] = last   # the end node replaces a node crowding it
+        else:
+            kept.append(last)
+    return x[kept]
+
+
 def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None) -> np.ndarray | None:
     """Samples (n, nq) of one phase at the stage's rate, without its first instant (the previous sample).
 
@@ -68,9 +84,8 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None) ->
     reference = pin.Quaternion(nodes[0][6], nodes[0][3], nodes[0][4], nodes[0][5]).toRotationMatrix()
     x = to_vector(nodes, reference)
     cap = caps(params)
+    x = thin(x, cap, float(params["node_spacing_s"]))
     chord = np.r_[0.0, np.cumsum(np.max(np.abs(np.diff(x, axis=0)) / cap, axis=1))]
-    keep = np.r_[True, np.diff(chord) > 1e-12]
-    x, chord = x[keep], chord[keep]
     if len(x) < 2 or chord[-1] < 1e-9:
         return None
     u = chord / chord[-1]

@@ -8,7 +8,8 @@ Priority levels of every phase (the IK library's cascade of QPs):
     3. the moving link's contact point along its path (a moving sole: its whole pose,
        orientation rows weighted by rotation_weight), and any lifted link kept where it was lifted
     4. the moving point contact's frame z axis turning towards its stage-posture direction
-       (rotation_weight), and the posture task towards the phase's reference posture
+       (rotation_weight; in "place" it joins level 3: the orientation decides where the
+       touching shape lands), and the posture task towards the phase's reference posture
 
 Constraints at every level: joint position and velocity limits, self-collision
 dampers, obstacle dampers for every shape, the non-penetration rows of the
@@ -28,6 +29,25 @@ import pinocchio as pin
 from mcplan.errors import StageError
 from stages.ik import (CollisionModel, ComTask, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds,
                        NormalAlignmentTask, PointTask, PostureTask, make_backend)
+
+
+class SoftLimitBounds(JointBounds):
+    """Joint bounds whose position-limit part lets a joint cover only `limit_gain` of its remaining range
+    per step: it slows down exponentially towards a limit instead of stopping in one step, so the
+    tracked path has no kink there (a kink would make the timing spline bend sharply)."""
+
+    def __init__(self, *args, limit_gain: float = 1.0, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.limit_gain = float(limit_gain)
+
+    def bounds(self, q, dt):
+        lb, ub = -self.vmax.copy(), self.vmax.copy()
+        q_now = q[self.q_idx]
+        to_lower = self.limit_gain * (self.lower[self.q_idx] - q_now) / dt
+        to_upper = self.limit_gain * (self.upper[self.q_idx] - q_now) / dt
+        lb[self.v_idx] = np.maximum(lb[self.v_idx], np.minimum(to_lower, 0.0))
+        ub[self.v_idx] = np.minimum(ub[self.v_idx], np.maximum(to_upper, 0.0))
+        return lb, ub
 
 
 class CompositeDamper:
@@ -115,11 +135,13 @@ class Tracker:
         lower, upper = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
         lower[7:] += margin
         upper[7:] -= margin
-        self.bounds = JointBounds(self.model, lower=lower, upper=upper, velocity_limit=speed,
-                                  base_velocity_limit=float(params["ik_base_speed"]))
+        self.bounds = SoftLimitBounds(self.model, lower=lower, upper=upper, velocity_limit=speed,
+                                      base_velocity_limit=float(params["ik_base_speed"]),
+                                      limit_gain=float(params["limit_gain"]))
         buffer = float(params["damper_buffer_m"])
         self.self_settings = DamperSettings(float(col["self_influence_distance"]),
-                                            float(col["self_safety_distance"]) + buffer, float(col["self_gain"]))
+                                            float(col["self_safety_distance"]) + float(params["self_buffer_m"]),
+                                            float(col["self_gain"]))
         self.obstacle_settings = DamperSettings(float(col["obstacle_influence_distance"]),
                                                 float(col["obstacle_safety_distance"]) + buffer,
                                                 float(col["obstacle_gain"]))
@@ -183,8 +205,14 @@ class Tracker:
             tasks["com"] = ComTask("com", gain=self.task_gain, weight=np.array([1.0, 1.0, 0.0]),
                                    target=np.array([*spec.com_target, 0.0]))
             levels.append([tasks["com"]])
-        levels.append([m.position if isinstance(m, MovingPoint) else m for m in moving.values()])
-        lowest = [m.turn for m in moving.values() if isinstance(m, MovingPoint)]
+        points = [m for m in moving.values() if isinstance(m, MovingPoint)]
+        level = [m.position if isinstance(m, MovingPoint) else m for m in moving.values()]
+        if spec.name == "place":  # touching down: the link's orientation decides where its shape lands
+            levels.append(level + [m.turn for m in points])
+            lowest = []
+        else:
+            levels.append(level)
+            lowest = [m.turn for m in points]
         if spec.posture is not None:
             tasks["posture"] = PostureTask("posture", gain=self.posture_gain,
                                            weight=float(self.params["posture_weight"]), q_hint=spec.posture.copy())
@@ -216,10 +244,14 @@ class Tracker:
             for _ in range(iterations):
                 q, _ = self.step(ik, q, spec)
             nodes.append(q.copy())
+        # converge on the final targets; the path keeps a node every `iterations` steps so that the
+        # spline between nodes stays close to the IK's (support-holding) configurations
         tolerance = float(self.ik_params["step_tolerance"])
-        for _ in range(int(self.params["final_iterations"])):
+        for count in range(1, int(self.params["final_iterations"]) + 1):
             q, step = self.step(ik, q, spec)
             if step < tolerance:
                 break
+            if count % iterations == 0:
+                nodes.append(q.copy())
         nodes.append(q.copy())
         return nodes, tasks
