@@ -179,3 +179,34 @@ def test_mcap_holds_one_posture_per_stage(solved):
     assert [t for _, t, _ in links] == [float(k) for k in table["stage"]]
     arrows = [e for _, _, m in scenes[:1] for e in m["entities"] if e["id"] == "contacts"][0]["arrows"]
     assert len(arrows) == 2  # C0: one force arrow per sole
+
+
+BINDINGS = "joint_limit|support|reach|self_collision|collision|stability|torque"
+
+
+def test_at_031_m_every_stage_solves_or_the_stage_fails_clearly(tmp_path_factory, robot):
+    """The thesis's second obstacle: either the nine stages pass the same checks, or the stage fails with
+    one message naming the stage, the binding check and by how much, and leaves no artifact."""
+    import re
+
+    from mcplan.errors import StageError
+
+    folder = RAW / "table_climb_small"
+    if not (folder / "scene.yaml").is_file():
+        pytest.skip("sample demo table_climb_small is not in data/raw yet")
+    out = tmp_path_factory.mktemp("postures_031")
+    for stage in ("ingest", "contacts", "retarget"):
+        run_stage(stage, folder, out_root=out, obstacle_height=0.31)
+    try:
+        outcome = run_stage("postures", folder, out_root=out, obstacle_height=0.31)
+    except StageError as error:
+        message = str(error)
+        assert re.match(rf"stage postures: C\d cannot be solved: ({BINDINGS}) not met by \d", message), message
+        assert "tried with the C0 feet moved" in message
+        assert not (out / "robot_h0.310" / "postures").exists()
+        return
+    table = pd.read_parquet(outcome.stage_dir / S.POSTURES)
+    assert len(table) == 9 and (table["stability_margin_n"] > 0).all() and (table["torque_ratio"] <= 1).all()
+    for _, row in table.iterrows():
+        joints = robot.joint_array(configuration(robot, row))
+        assert np.all(joints >= robot.lower - 1e-6) and np.all(joints <= robot.upper + 1e-6)

@@ -61,4 +61,5 @@ def run(ctx) -> dict:
     return {"stages": len(results), "foot_advance_m": advance, "attempts": tried,
             "min_margin_n": round(float(min(r.report.stability.margin_n for r in results)), 3),
             "max_torque_ratio": round(float(max(r.report.stability.torque_ratio for r in results)), 4),
-            "solves": int(sum(r.solves for r in results))}
+            "solves": int(sum(r.solves for r in results)),
+            "stage_wall_s": [round(r.wall_s, 3) for r in results]}

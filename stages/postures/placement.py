@@ -20,7 +20,8 @@ Search (a compass pattern search, deterministic):
     repeat placement_rounds times:
         for each new contact, for each of its directions (+-u, +-v, or +-arc):
             x' = x moved by s; skip it when outside the region
-            solve the stage at x' from the best posture so far (warm start)
+            solve the stage at x' from the best posture so far (warm start, at most
+            placement_max_iterations when the best is feasible)
             accept x' when the posture passes every check (PostureJudge) and its
             margin exceeds the best by more than placement_min_gain_n
         no move accepted in a round: s <- s / 2 (stop below placement_min_step_m)
@@ -141,7 +142,10 @@ class PlacementResult:
 
 def place_contacts(params: dict, problem: StageProblem, regions: dict[str, Region], q_start: np.ndarray,
                    solve, rounds: int | None = None) -> PlacementResult:
-    """Pattern search over the new contacts' targets; `solve(problem, q, approach)` -> (solution, report, n)."""
+    """Pattern search over the new contacts' targets.
+
+    `solve(problem, q, approach, short)` -> (solution, report, solves); `short`: a capped warm-started trial.
+    """
     xs = {link: region.start() for link, region in regions.items()}
 
     def problem_at(points) -> StageProblem:
@@ -166,7 +170,8 @@ def place_contacts(params: dict, problem: StageProblem, regions: dict[str, Regio
                     continue
                 trial = dict(best[0])
                 trial[link] = x
-                sol, rep, n = solve(problem_at(trial), best[1].q, False)
+                # trials around a feasible incumbent are short; walking an infeasible one gets full solves
+                sol, rep, n = solve(problem_at(trial), best[1].q, False, best[2].ok)
                 solves += n
                 score = _score(rep)
                 gain = min_gain if best[2].ok else 1e-4

@@ -29,7 +29,8 @@ Rules carried through the sequence:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -87,7 +88,7 @@ class StageResult:
     reference_targets: dict[str, Target]
     solves: int = 1                          # IK solves spent on this stage (placement included)
     placement_moves: int = 0
-    notes: list[str] = field(default_factory=list)
+    wall_s: float = 0.0                      # wall time of the stage (manifest only, never in an artifact)
 
 
 def stage_plans(robot, stages: pd.DataFrame, refs: pd.DataFrame, hints: pd.DataFrame) -> list[StagePlan]:
@@ -206,8 +207,9 @@ def initial_configuration(scene: PostureScene, plan: StagePlan) -> np.ndarray:
 class StageFailure(Exception):
     """A stage whose best posture fails a check (carried up to the look-ahead loop)."""
 
-    def __init__(self, stage: int, report: PostureReport, tried: str = ""):
+    def __init__(self, stage: int, report: PostureReport, tried: str = "", results=()):
         self.stage, self.report, self.tried = stage, report, tried
+        self.results = list(results)   # the stages solved before it
         super().__init__(f"C{stage}: {report.binding} not met by {report.excess:.4g} {report.detail}")
 
 
@@ -230,9 +232,9 @@ def solve_stage(scene: PostureScene, plan: StagePlan, held: dict[str, Target], q
                                  lookup_surface(scene.surfaces, plan.surface_names[link], plan.stage, link),
                                  plan.refs[link], problem.supports) for link in plan.added}
     placed = place_contacts(scene.params, problem, regions, q_start,
-                            lambda prob, q, approach: solve_stage_problem(
+                            lambda prob, q, approach, short=False: solve_stage_problem(
                                 scene, prob, q, approach,
-                                None if approach else int(scene.params["placement_max_iterations"])),
+                                int(scene.params["placement_max_iterations"]) if short else None),
                             rounds=None if place else 0)
     return StageResult(plan, placed.problem, placed.solution, placed.report, placed.reference_report,
                        placed.reference_targets, placed.solves, placed.moves)
@@ -253,12 +255,14 @@ def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float =
     held: dict[str, Target] = {}
     q = None
     for plan in plans:
+        started = time.perf_counter()
         if not results:
             result = solve_start(scene, plan, foot_advance)
         else:
             result = solve_stage(scene, plan, held, q, plan.stage >= place_from)
+        result.wall_s = time.perf_counter() - started
         if not result.report.ok:
-            raise StageFailure(plan.stage, result.report)
+            raise StageFailure(plan.stage, result.report, results=results)
         results.append(result)
         held = result.problem.targets
         q = result.solution.q
