@@ -64,12 +64,19 @@ def keyframes(body_height: float, table_size) -> dict:
     xf = -0.29 * s                 # heel centres: the toes end ~4 cm from the near face
     feet = {"LFoot": ("floor", np.array([xf, 0.10 * s, 0.0])),
             "RFoot": ("floor", np.array([xf, -0.10 * s, 0.0]))}
-    hands = {"LHand": ("obstacle_top", np.array([0.60 * s, 0.22 * s, h])),
-             "RHand": ("obstacle_top", np.array([0.60 * s, -0.22 * s, h]))}
-    elbows = {"LElbow": ("obstacle_top", np.array([0.30 * s, 0.24 * s, h])),
-              "RElbow": ("obstacle_top", np.array([0.30 * s, -0.24 * s, h]))}
-    knees = {"LKnee": ("obstacle_top", np.array([0.15 * s, 0.10 * s, h])),
-             "RKnee": ("obstacle_top", np.array([0.15 * s, -0.10 * s, h]))}
+    # on a shallow table everything moves back to keep the hands 0.1 m from the far edge
+    # (the forearm, palm to elbow, stays 0.30 s long; the knees stay 0.1 m behind the elbows)
+    x_hand, x_elbow, x_knee = 0.60 * s, 0.30 * s, 0.15 * s
+    if x_hand > table_size[0] - 0.10:
+        x_hand = table_size[0] - 0.10
+        x_elbow = x_hand - 0.30 * s
+        x_knee = min(x_knee, x_elbow - 0.10)
+    hands = {"LHand": ("obstacle_top", np.array([x_hand, 0.22 * s, h])),
+             "RHand": ("obstacle_top", np.array([x_hand, -0.22 * s, h]))}
+    elbows = {"LElbow": ("obstacle_top", np.array([x_elbow, 0.24 * s, h])),
+              "RElbow": ("obstacle_top", np.array([x_elbow, -0.24 * s, h]))}
+    knees = {"LKnee": ("obstacle_top", np.array([x_knee, 0.10 * s, h])),
+             "RKnee": ("obstacle_top", np.array([x_knee, -0.10 * s, h]))}
     hand_flat = {"LeftHand": (_yaw(-90), 0.3), "RightHand": (_yaw(90), 0.3)}
     forearm_flat = {}
     shin_back = {"LeftLowerLeg": (_pitch(90), 0.05), "RightLowerLeg": (_pitch(90), 0.05)}

@@ -46,6 +46,9 @@ def params_from_args(args) -> dict:
     for key in ("rate_xsens_hz", "rate_optitrack_hz"):
         if not 10.0 <= float(params[key]) <= 1000.0:
             raise ConfigError(f"{key} = {params[key]} Hz is outside 10..1000 Hz")
+    if args.table[0] < 0.45 or args.table[1] < 0.8 or not 0.3 <= args.table[2] <= 1.0:
+        raise ConfigError(f"--table {','.join(f'{v:g}' for v in args.table)}: the climb needs a table at least "
+                          "0.45 m deep and 0.8 m wide, 0.3..1.0 m high")
     if not 1.2 <= args.body_height <= 2.2:
         raise ConfigError(f"--body-height {args.body_height} m is outside 1.2..2.2 m")
     return params
