@@ -125,7 +125,7 @@ postures:
     com_margin: true               # also compute the CoM margin (daqp: 8 more small LPs per evaluation)
   # --- the postures stage itself (stages/postures): stage_* solve rules, placement_* contact placement ---
   stage_max_iterations: 300        # IK iterations per stage solve at most (-)
-  stage_step_tolerance: 2.0e-4     # rad: a solve stops once the joint step |v dt| is below this and the contacts are reached
+  stage_step_tolerance: 1.0e-3     # rad: a solve stops once the joint step |v dt| is below this and the contacts are reached
   stage_max_step: 0.02             # rad or m: longest move of any coordinate in one IK iteration (trust region)
   stage_approach_height_m: 0.06    # m, a new contact first goes to a point this far off its surface (along the normal)
   stage_com_weight: 10.0           # weight of the level-3 CoM-over-contacts task beside the posture task (1/m^2 vs 1/rad^2)

@@ -115,7 +115,7 @@ class PostureJudge:
             ("collision", adjacent < adjacent_min, adjacent_min - adjacent,
              f"m: {_closest(groups['adjacent'])} {adjacent * 1000:.1f} mm from the scene"),
             ("collision", r.max_contact_penetration > sink_max, r.max_contact_penetration - sink_max,
-             f"m: a touching shape sinks {r.max_contact_penetration * 1000:.1f} mm"),
+             f"m: touching shape {_closest(groups['contact'])} sinks {r.max_contact_penetration * 1000:.1f} mm"),
             ("stability", r.stability.margin_n <= 0.0 or r.stability.status == "no_equilibrium",
              -r.stability.margin_n, "N: no static equilibrium in the friction cones"),
             ("torque", r.stability.torque_ratio > 1.0, r.stability.torque_ratio - 1.0,
