@@ -210,3 +210,20 @@ def test_at_031_m_every_stage_solves_or_the_stage_fails_clearly(tmp_path_factory
     for _, row in table.iterrows():
         joints = robot.joint_array(configuration(robot, row))
         assert np.all(joints >= robot.lower - 1e-6) and np.all(joints <= robot.upper + 1e-6)
+
+
+def test_an_elbow_placed_after_its_hand_keeps_the_forearm_length(solved, robot):
+    """LHand and LElbow sit on one rigid forearm: the elbow's target is on the circle the held hand allows."""
+    _, table, stages = solved
+    model = robot.model
+    for side in "LR":
+        hand, elbow = robot.contact_links[f"{side}Hand"], robot.contact_links[f"{side}Elbow"]
+        length = np.linalg.norm(model.frames[hand.frame_id].placement.translation
+                                - model.frames[elbow.frame_id].placement.translation)
+        rows = [row for (_, row), (_, st) in zip(table.iterrows(), stages.iterrows())
+                if f"{side}Elbow" in st["added"] and f"{side}Hand" in st["support"]]
+        assert rows, f"no stage adds {side}Elbow after {side}Hand"
+        for row in rows:
+            hand_t = np.array([row[S.link_column("target", f"{side}Hand", a)] for a in S.AXES])
+            elbow_t = np.array([row[S.link_column("target", f"{side}Elbow", a)] for a in S.AXES])
+            assert np.linalg.norm(hand_t - elbow_t) == pytest.approx(length, abs=1e-3)
