@@ -20,7 +20,7 @@ from mcplan.config import load_config
 from mcplan.mcap_io import read_messages, summarize_mcap
 from models import load_robot
 from schemas import BASE_COLUMNS
-from stages.postures.geometry import FEET, collision_model, sole_corners, surface_key, surfaces
+from stages.postures.geometry import FEET, sole_corners, surface_key, surfaces
 from stages.runner import run_stage
 from stages.stability import ContactPoint, StabilityEvaluator
 

@@ -26,6 +26,9 @@ Search (a compass pattern search, deterministic):
             margin exceeds the best by more than placement_min_gain_n
         no move accepted in a round: s <- s / 2 (stop below placement_min_step_m)
 
+Feet are not searched: a new sole is placed flat, facing +x, at its
+reference (the sample's feet are all placed at C0, see sequence.py).
+
 A move is only ever accepted when it is feasible and improves the margin, so
 the placed margin is never below the reference's.  When the reference itself
 cannot be solved, a move is accepted when it is feasible or misses its

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import pinocchio as pin
 
 from mcplan.errors import StageError
 from stages.ik import PointTask
@@ -200,7 +199,7 @@ def solve_stage_problem(scene: PostureScene, problem: StageProblem, q_start: np.
 
 
 def initial_configuration(scene: PostureScene, plan: StagePlan) -> np.ndarray:
-    """The home posture at the start distance, with the C0 hint's joints where they are within limits."""
+    """C0 starts from the home posture at the start distance (the C0 hint then pulls at level 3)."""
     return scene.robot.home_q(x=-scene.start_distance)
 
 
