@@ -148,7 +148,7 @@ transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---
   hold_s: 1.0                      # s, every stage posture is held this long (validate judges the stage there)
   clearance_m: 0.03                # m, the moving limb keeps this far from obstacle and floor during "move"
-  clearance_buffer_m: 0.01         # m, its dampers aim this much beyond clearance_m (discretisation headroom)
+  clearance_buffer_m: 0.006        # m, its dampers aim this much beyond clearance_m (discretisation headroom)
   damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)
   self_buffer_m: 0.003             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom)
@@ -171,6 +171,7 @@ transitions:
   # --- stability (stages/stability, the postures: stability section) ---
   min_margin_n: 1.0                # N, the stability margin on the active supports must exceed this at every sample
   shift_margin_n: 3.0              # N, margin the transition posture must have on Csup alone
+  shift_inset_m: 0.03              # m, a shift CoM target on the Csup hull's edge is moved this far inside
   shift_blends: [0.0, 0.25, 0.5, 0.75, 1.0]  # CoM targets tried for the shift: fractions from the goal posture's
                                    # (then the start posture's) CoM towards the centre of the Csup contacts (-)
   # --- checks of every output sample (stages/transitions/checks.py) ---
@@ -184,7 +185,7 @@ transitions:
   base_speed_cap_mps: 0.3          # m/s, cap on the floating base's linear speed (per axis)
   base_rotation_cap_rps: 0.5       # rad/s, cap on the floating base's angular speed (per axis)
   min_phase_s: 0.3                 # s, shortest phase (a phase with no motion is skipped)
-  node_spacing_s: 0.02             # s at the speed caps, closest spacing of the path nodes the spline goes through
+  node_spacing_s: 0.005            # s at the speed caps, closest spacing of the path nodes the spline goes through
   # --- trajectory.mcap ---
   mcap_rate_hz: 25.0               # Hz, frame rate of trajectory.mcap
 

@@ -2,7 +2,9 @@
 
     shift   all of Ci held; the horizontal CoM moves to a transition CoM at which the
             posture is statically stable on Csup alone (margin >= shift_margin_n).  Tried
-            targets, first acceptable wins: the goal posture's CoM and blends from it
+            targets, first acceptable wins: the points of the Csup contacts' horizontal hull
+            nearest to the goal posture's and to the current CoM (shift_inset_m inside), the
+            goal posture's CoM and blends from it
             towards the centre of the Csup contact points, then the same from the current
             CoM (the CoM then stays there until the new contacts are made, so the goal's
             CoM, when stable on Csup, leaves the moving link the most reach).  A transition
@@ -41,6 +43,8 @@ import pinocchio as pin
 
 from types import SimpleNamespace
 
+from scipy.spatial import ConvexHull, QhullError
+
 from mcplan.errors import StageError
 from stages.ik import CollisionModel
 from stages.transitions.geometry import surface_normal
@@ -67,6 +71,31 @@ def set_moving(tasks: dict, link: str, pose: pin.SE3) -> None:
         task.set_target(pose)
     else:
         task.target = pose.copy()
+
+
+def inside_hull(points: np.ndarray, p: np.ndarray, inset: float) -> np.ndarray:
+    """The point of the contacts' horizontal convex hull nearest to p, moved ``inset`` towards the hull's
+    centre (for contacts on horizontal surfaces the static-equilibrium region of the CoM is this hull)."""
+    centre = points.mean(axis=0)
+    try:
+        hull = points[ConvexHull(points).vertices]
+    except (QhullError, ValueError):  # fewer than three distinct points, or all on a line
+        return centre.copy()
+    edges = list(zip(hull, np.roll(hull, -1, axis=0)))
+    inside = all((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0 for a, b in edges)
+    if inside:
+        nearest = p.copy()
+    else:
+        candidates = []
+        for a, b in edges:
+            s = np.clip((p - a) @ (b - a) / max((b - a) @ (b - a), 1e-12), 0.0, 1.0)
+            candidates.append(a + s * (b - a))
+        nearest = min(candidates, key=lambda c: np.linalg.norm(c - p))
+    towards = centre - nearest
+    length = np.linalg.norm(towards)
+    if inside or length < 1e-9:
+        return nearest
+    return nearest + towards * min(1.0, inset / length)
 
 
 def polyline(points: list[np.ndarray], step: float) -> list[np.ndarray]:
@@ -214,7 +243,8 @@ class TransitionPlanner:
         points = np.array([c.position for c in self.world.stability_contacts(data, support)])
         centre = points[:, :2].mean(axis=0)
         start, goal = self.com(q)[:2], self.com(goal_q)[:2]
-        targets = []
+        inset = float(self.params["shift_inset_m"])
+        targets = [inside_hull(points[:, :2], goal, inset), inside_hull(points[:, :2], start, inset)]
         for base in (goal, start):
             targets += [base + a * (centre - base) for a in self.params["shift_blends"]]
         unique = []
@@ -323,21 +353,8 @@ class TransitionPlanner:
         goal = after.q
         held = {l: self.frame_pose(goal, l) for l in after.contacts}
         surface = after.surfaces[link]
-        # settle, backwards: all of Ci+1 held, CoM from the goal's to the transition CoM
-        start_com = self.com(goal)[:2]
-        spec = PhaseSpec("settle", name, supports=held, touching=dict(after.surfaces),
-                         com_target=start_com.copy(), posture=goal.copy())
-        n = max(int(np.ceil(np.linalg.norm(com_target - start_com) / float(self.params["com_step_m"]))), 1)
-
-        def toward_transition_com(tasks, s):
-            tasks["com"].target[:2] = start_com + s * (com_target - start_com)
-        settle_back, _ = self.tracker.track(spec, goal.copy(), n, toward_transition_com)
+        settle_back = self.settle_backwards(name, link, goal, held, after, support, com_target)
         touch = settle_back[-1]
-        result = self.stability(touch, support)
-        if not (result.feasible and result.margin_n > float(self.params["min_margin_n"])):
-            raise StageError(f"transition {name}, phase settle: with {link} on its target the CoM cannot return "
-                             f"over Csup {sorted(support)} (margin {result.margin_n:.1f} N, {result.status})",
-                             stage="transitions")
         # place, backwards: Csup held, CoM held, the link leaves its target along the normal
         touch_pose = self.frame_pose(touch, link)
         rise = float(self.params["approach_m"]) * surface_normal(surface)
@@ -377,6 +394,34 @@ class TransitionPlanner:
                                 [move.nodes[-1]] + approach_nodes + place_back[::-1][1:], name, surface))
         segments.append(Segment("settle", after.stage, dict(after.surfaces), "", settle_back[::-1], name))
         return segments
+
+    def settle_backwards(self, name, link, goal, held, after, support, com_target) -> list[np.ndarray]:
+        """From q*, all of Ci+1 held, the CoM back towards the transition CoM: the first of the fractions
+        shift_blends (largest first) of the way whose posture is stable on Csup and keeps every held
+        contact within half the drift tolerance."""
+        start_com = self.com(goal)[:2]
+        required = float(self.params["min_margin_n"])
+        tolerance = 0.5 * float(self.params["support_drift_m"])
+        best = (-np.inf, "no fraction tried")
+        for fraction in sorted(self.params["shift_blends"], reverse=True):
+            target = start_com + fraction * (com_target - start_com)
+            spec = PhaseSpec("settle", name, supports=held, touching=dict(after.surfaces),
+                             com_target=start_com.copy(), posture=goal.copy())
+            n = max(int(np.ceil(np.linalg.norm(target - start_com) / float(self.params["com_step_m"]))), 1)
+
+            def toward(tasks, s, target=target):
+                tasks["com"].target[:2] = start_com + s * (target - start_com)
+            nodes, _ = self.tracker.track(spec, goal.copy(), n, toward)
+            drift = max(float(np.linalg.norm(self.frame_pose(node, l).translation - pose.translation))
+                        for node in nodes for l, pose in held.items())
+            result = self.stability(nodes[-1], support)
+            margin = result.margin_n if result.feasible else -np.inf
+            if drift <= tolerance and margin > required:
+                return nodes
+            best = max(best, (margin, f"{result.status}, contacts moved {1000 * drift:.1f} mm"), key=lambda b: b[0])
+        raise StageError(f"transition {name}, phase settle: with {link} on its target the CoM cannot return over "
+                         f"Csup {sorted(support)} with the contacts held (best margin {best[0]:.1f} N, {best[1]})",
+                         stage="transitions")
 
     def follow(self, phase, name, after, q, supports, support, parked, link, goal, corners, com_target,
                touching_link: bool, margin: bool, posture=None) -> Segment:

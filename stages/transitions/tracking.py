@@ -12,7 +12,8 @@ Priority levels of every phase (the IK library's cascade of QPs):
        touching shape lands), and the posture task towards the phase's reference posture
 
 Constraints at every level: joint position and velocity limits, self-collision
-dampers, obstacle dampers for every shape, the non-penetration rows of the
+dampers, obstacle dampers for every shape (the shapes next to a touching shape
+with the postures stage's smaller safety distance), the non-penetration rows of the
 touching shapes of active contacts, and in the "move" phase a second obstacle
 damper that keeps the moving limb `clearance_m` (+ buffer) clear.  The IK
 library's Damper takes one setting per pair group; `CompositeDamper` stacks
@@ -130,20 +131,18 @@ class Tracker:
         self.task_gain = float(ik["task_gain"])
         self.posture_gain = float(ik["posture_gain"])
         speed = np.minimum(np.asarray(self.model.velocityLimit, float), float(params["ik_joint_speed_rps"]))
-        # the tracked path keeps limit_margin_rad inside the joint limits, so that its spline does not overshoot them
-        margin = float(params["limit_margin_rad"])
-        lower, upper = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
-        lower[7:] += margin
-        upper[7:] -= margin
-        self.bounds = SoftLimitBounds(self.model, lower=lower, upper=upper, velocity_limit=speed,
-                                      base_velocity_limit=float(params["ik_base_speed"]),
-                                      limit_gain=float(params["limit_gain"]))
+        self.speed = speed
+        self.bounds = self.phase_bounds(None)
         buffer = float(params["damper_buffer_m"])
         self.self_settings = DamperSettings(float(col["self_influence_distance"]),
                                             float(col["self_safety_distance"]) + float(params["self_buffer_m"]),
                                             float(col["self_gain"]))
         self.obstacle_settings = DamperSettings(float(col["obstacle_influence_distance"]),
                                                 float(col["obstacle_safety_distance"]) + buffer,
+                                                float(col["obstacle_gain"]))
+        self.adjacent_settings = DamperSettings(float(col["obstacle_influence_distance"]),
+                                                float(postures_params.get("stage_adjacent_safety_distance_m",
+                                                                          col["obstacle_safety_distance"])),
                                                 float(col["obstacle_gain"]))
         margin = float(params["clearance_m"]) + float(params["clearance_buffer_m"])
         self.margin_settings = DamperSettings(margin + float(col["obstacle_influence_distance"]), margin,
@@ -153,18 +152,48 @@ class Tracker:
         self.self_safety = float(col["self_safety_distance"])
         self.backend = FallbackQP(str(ik["backend"]))
 
+    def phase_bounds(self, q_start: np.ndarray | None) -> SoftLimitBounds:
+        """Joint bounds limit_margin_rad inside the limits (so the timing spline cannot overshoot them),
+        but never tighter than the phase's start: a stage posture at a limit is not moved off it."""
+        margin = float(self.params["limit_margin_rad"])
+        lower, upper = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+        lower[7:] += margin
+        upper[7:] -= margin
+        if q_start is not None:
+            lower[7:] = np.minimum(lower[7:], q_start[7:])
+            upper[7:] = np.maximum(upper[7:], q_start[7:])
+        return SoftLimitBounds(self.model, lower=lower, upper=upper, velocity_limit=self.speed,
+                               base_velocity_limit=float(self.params["ik_base_speed"]),
+                               limit_gain=float(self.params["limit_gain"]))
+
     # -- building ----------------------------------------------------------------------------
+    def adjacent_pairs(self, touching: list[tuple[str, str]]) -> set[tuple[str, str]]:
+        """(shape, obstacle) of the shapes on a touching shape's body or its parent body (the upper arm over a
+        forearm on the table, the thigh over a knee): the stage postures keep them only
+        postures.stage_adjacent_safety_distance_m from that obstacle, so their damper does too."""
+        model = self.model
+        near = set()
+        for shape, obstacle in touching:
+            joint = self.robot.shape(shape).parent_joint
+            bodies = {joint, model.parents[joint]}
+            near |= {(s.name, obstacle) for s in self.robot.shapes if s.parent_joint in bodies and s.name != shape}
+        return near - set(touching)
+
     def damper(self, spec: PhaseSpec):
         world = self.world
         names = [o.name for o in world.obstacles]
         margin_shapes = {s for link in spec.margin_links for s in world.limb_shapes(link)}
         margin_shapes -= {world.touching_shape(link) for link in spec.touching}
-        others = [s.name for s in world.shapes if s.name not in margin_shapes]
-        main = CollisionModel(world.shapes, world.obstacles, self.robot.self_collision_pairs,
-                              [(s, o) for s in others for o in names])
-        dampers = [Damper(main, self.self_settings, self.obstacle_settings,
-                          contact_pairs=world.contact_pairs(spec.touching),
+        touching = world.contact_pairs(spec.touching)
+        adjacent = {p for p in self.adjacent_pairs(touching) if p[0] not in margin_shapes}
+        others = [(s.name, o) for s in world.shapes if s.name not in margin_shapes for o in names
+                  if (s.name, o) not in adjacent]
+        main = CollisionModel(world.shapes, world.obstacles, self.robot.self_collision_pairs, others)
+        dampers = [Damper(main, self.self_settings, self.obstacle_settings, contact_pairs=touching,
                           allowed_penetration=self.penetration, contact_gain=self.contact_gain)]
+        if adjacent:
+            near = CollisionModel(world.shapes, world.obstacles, [], sorted(adjacent))
+            dampers.append(Damper(near, self.self_settings, self.adjacent_settings, check_self=False))
         if margin_shapes:
             limb = CollisionModel(world.shapes, world.obstacles, [],
                                   [(s, o) for s in sorted(margin_shapes) for o in names])
@@ -196,7 +225,7 @@ class Tracker:
                                                weight=float(self.params["rotation_weight"]), frame_id=frame,
                                                target_direction=pose.rotation[:, 2].copy()))
 
-    def build(self, spec: PhaseSpec) -> tuple[HierarchicalIK, dict]:
+    def build(self, spec: PhaseSpec, q_start: np.ndarray | None = None) -> tuple[HierarchicalIK, dict]:
         moving = {l: (self.moving_task(l, p) if self.is_sole(l) else self.moving_point(l, p))
                   for l, p in spec.moving.items()}
         tasks = {"supports": [self.support_task(l, p) for l, p in spec.supports.items()], "moving": moving}
@@ -218,7 +247,8 @@ class Tracker:
                                            weight=float(self.params["posture_weight"]), q_hint=spec.posture.copy())
             lowest.append(tasks["posture"])
         levels.append(lowest)
-        ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.bounds, damper=self.damper(spec),
+        ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.phase_bounds(q_start),
+                            damper=self.damper(spec),
                             dt=self.dt, damping=float(self.ik_params["damping"]), backend=self.backend)
         return ik, tasks
 
@@ -229,14 +259,14 @@ class Tracker:
             raise StageError(f"transition {spec.transition}, phase {spec.name}: the supports cannot be held "
                              f"under the collision constraints ({result.status})", stage="transitions")
         v = result.v
-        return self.bounds.clip(pin.integrate(self.model, q, v * self.dt)), float(np.max(np.abs(v)) * self.dt)
+        return ik.bounds.clip(pin.integrate(self.model, q, v * self.dt)), float(np.max(np.abs(v)) * self.dt)
 
     def track(self, spec: PhaseSpec, q: np.ndarray, n_nodes: int, update) -> tuple[list[np.ndarray], dict]:
         """Run the phase: ``update(tasks, s)`` moves the targets to path parameter s in (0, 1].
 
         Returns the configurations after each node (the first is q) and the tasks.
         """
-        ik, tasks = self.build(spec)
+        ik, tasks = self.build(spec, q)
         nodes = [q.copy()]
         iterations = int(self.params["node_iterations"])
         for k in range(1, n_nodes + 1):
