@@ -239,6 +239,9 @@ synth:                              # `mcplan synth`: the synthetic demonstratio
   posture_stiff_factor: 10.0        # extra posture weight on clavicles, neck, elbow ab/adduction, wrist twist (-)
   trajectory_posture_gain: 1.0      # posture weight multiplier between keyframes (-)
   trajectory_pelvis_weight: 1.0     # IK weight of the blended keyframe pelvis pose between keyframes (1/m^2, 1/rad^2)
+  max_joint_speed_radps: 4.0        # joint speed limit between IK grid instants (rad/s): no jumps
+  max_pelvis_speed_mps: 1.0         # pelvis speed limit (m/s)
+  max_pelvis_turn_radps: 2.0        # pelvis angular speed limit (rad/s)
   sway_amplitude_m: 0.006           # amplitude of the slow postural sway added to the pelvis reference (m)
   sway_frequency_hz: 0.25           # its main frequency (Hz); two slower/faster components ride on it
   path_weight: 100.0                # IK weight of a moving link's path (1/m^2, relative)

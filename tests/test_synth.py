@@ -175,3 +175,14 @@ def test_bad_arguments_are_one_clear_error(tmp_path, capsys):
     assert main(["synth", "--out", str(tmp_path), "--duration", "8"]) == 2
     assert "not a demo folder (contains notes.txt)" in capsys.readouterr().err
     assert (tmp_path / "notes.txt").read_text() == "keep me"
+
+
+def test_short_demo_optitrack_is_the_noisy_truth_on_the_offset_clock(short_demo):
+    """The committed demos' clock and noise check holds for another seed, rate and offset.
+
+    (The 5 mm / 2 cm contact checks are run on the committed demos only: this
+    coarse IK grid, chosen for speed, does not hold contacts that tightly.)
+    """
+    import test_synth_demos as checks   # same folder; pytest puts it on sys.path
+
+    checks.test_optitrack_is_the_noisy_truth_on_the_offset_clock(checks.Demo(short_demo))

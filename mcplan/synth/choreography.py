@@ -144,6 +144,11 @@ class Phase:
     added: str | None
 
 
+def nominal_duration(phase_seconds: dict) -> float:
+    """Length of the climb at the nominal phase lengths (s)."""
+    return sum(phase_seconds[name] for *_, name in PHASES)
+
+
 def timeline(phase_seconds: dict, duration: float | None) -> list[Phase]:
     """Phase start/end times; ``duration`` (s) rescales the nominal phase lengths."""
     nominal = [phase_seconds[name] for *_, name in PHASES]

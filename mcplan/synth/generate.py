@@ -21,7 +21,7 @@ from mcplan.errors import InputError
 from mcplan.synth import truth as truth_files
 from mcplan.synth.frames import (draw_motive_transform, draw_xsens_transform, motive_transform_matrix,
                                  xsens_rotation)
-from mcplan.synth.choreography import LINKS, keyframes, stage_contacts, stage_times, timeline
+from mcplan.synth.choreography import LINKS, keyframes, nominal_duration, stage_contacts, stage_times, timeline
 from mcplan.synth.geometry import TableScene
 from mcplan.synth.motion import MotionBuilder
 from mcplan.synth.mvnx import write_mvnx
@@ -106,7 +106,8 @@ def _solve_motion(sk, scene, keys, phases, stages, contact_sets, p) -> "Motion":
                 return links
         return contact_sets[-1]
 
-    builder = MotionBuilder(sk, scene, p)
+    nominal = nominal_duration(p["phase_s"])
+    builder = MotionBuilder(sk, scene, p, speed_scale=nominal / (p["duration_s"] or nominal))
     q_keys = builder.solve_keyframes(keys, KEY_ORDER)
     grid_t, grid_q = builder.trajectory(keys, q_keys, phases, contacts_at)
     return Motion(sk, grid_t, grid_q)

@@ -96,9 +96,14 @@ class BodyIK:
 
     # -- the solver ---------------------------------------------------------
     def solve(self, q, points=(), rotations=(), q_ref=None, posture_weights=None,
-              clear=(), iterations=None):
-        """Iterate QP steps from q; returns (q, worst hard-task error in m or rad)."""
+              clear=(), iterations=None, max_change=None):
+        """Iterate QP steps from q; returns (q, worst hard-task error in m or rad).
+
+        ``max_change`` (nv,) bounds how far the result may move from the start
+        (a velocity limit times the time step), so the motion cannot jump.
+        """
         p = self.p
+        q_start = q.copy()
         iterations = iterations or p["ik_iterations"]
         nv = self.model.nv
         err = np.inf
@@ -135,7 +140,11 @@ class BodyIK:
                 H += np.diag(posture_weights)
                 f -= posture_weights * e
             A_in, lo_in = self._inequalities(q, clear)
-            v = self._qp(q, H, f, A_in, lo_in)
+            bounds = None
+            if max_change is not None:
+                moved = pin.difference(self.model, q_start, q)
+                bounds = (-max_change - moved, max_change - moved)
+            v = self._qp(q, H, f, A_in, lo_in, bounds)
             # a step that undoes the last one means the linearisation is too coarse: shrink
             if v_prev is not None and v @ v_prev < -0.5 * np.linalg.norm(v) * np.linalg.norm(v_prev):
                 trust *= 0.5
@@ -180,13 +189,16 @@ class BodyIK:
                 lows.append(p["clearance_m"] - d[0])
         return rows, lows
 
-    def _qp(self, q, H, f, A_in, lo_in):
+    def _qp(self, q, H, f, A_in, lo_in, bounds=None):
         nv = self.model.nv
         step = self.p["ik_max_step"]
         lo_b = np.full(nv, -step)
         hi_b = np.full(nv, step)
         lo_b[6:] = np.maximum(lo_b[6:], self.model.lowerPositionLimit[7:] - q[7:])
         hi_b[6:] = np.minimum(hi_b[6:], self.model.upperPositionLimit[7:] - q[7:])
+        if bounds is not None:
+            lo_b = np.maximum(lo_b, np.minimum(bounds[0], 0.0))
+            hi_b = np.minimum(hi_b, np.maximum(bounds[1], 0.0))
         hi_b = np.maximum(hi_b, lo_b)   # a joint pushed past its limit may only come back
         if not A_in:
             x, _, flag, _ = daqp.solve(H, f, np.zeros((0, nv)), hi_b, lo_b)

@@ -60,13 +60,19 @@ def posture_weights(sk: Skeleton, weight: float, stiff_factor: float, base_weigh
 
 
 class MotionBuilder:
-    def __init__(self, sk: Skeleton, scene, params: dict):
+    def __init__(self, sk: Skeleton, scene, params: dict, speed_scale: float = 1.0):
+        """``speed_scale``: how much faster than nominal the climb runs (a short --duration)."""
         self.sk = sk
         self.scene = scene
         self.p = params
         self.ik = BodyIK(sk, scene, params)
         self.w_post = posture_weights(sk, params["posture_weight"], params["posture_stiff_factor"])
         # between keyframes the pelvis also follows the blended keyframe pelvis (no hip hiking)
+        dt = 1.0 / params["motion_rate_hz"]
+        speed = np.full(sk.model.nv, params["max_joint_speed_radps"])
+        speed[:3] = params["max_pelvis_speed_mps"]
+        speed[3:6] = params["max_pelvis_turn_radps"]
+        self.max_change = speed * max(1.0, speed_scale) * dt   # per grid step: no jumps between IK solutions
         self.w_traj = posture_weights(sk, params["posture_weight"], params["posture_stiff_factor"],
                                       params["trajectory_pelvis_weight"]) * params["trajectory_posture_gain"]
 
@@ -162,18 +168,20 @@ class MotionBuilder:
         points, rotations = self.contact_tasks(targets)
         moving = []
         for link, path in paths.items():
-            target = path(t)
+            target, scale = path(t)
             if target is None or link in contacts:
                 continue
             seg, local = self.sk.contact_points[link]
-            points.append(PointTask(seg, local, target, self.p["path_weight"]))
-            moving.append(link)
+            points.append(PointTask(seg, local, target, self.p["path_weight"] * scale))
+            if self.scene.distance(target[None])[0][0] < self.p["clearance_m"]:
+                moving.append(link)   # only its last approach / first lift may come closer
         for seg, (R, w) in keys[ph.end_key].segment_rotations.items():
             if w * blend > 0:   # (a zero weight would make it a hard task)
                 rotations.append(RotationTask(seg, R, w * blend, free_axis=np.array([0.0, 0.0, 1.0])))
-        exempt = set(moving) | ({ph.added} if ph.added else set())
+        exempt = set(moving)
         q, err = self.ik.solve(q, points, rotations, q_ref, self.w_traj,
-                               self.clear_points(contacts, exempt), iterations=self.p["ik_iterations"])
+                               self.clear_points(contacts, exempt), iterations=self.p["ik_iterations"],
+                               max_change=self.max_change)
         if err > self.p["contact_tolerance_m"]:
             raise StageError(f"t = {t:.2f} s: contacts drift by {err * 1000:.1f} mm", stage="synth")
         return q
@@ -200,17 +208,23 @@ def _touchdown_path(start, target, normal, t0, t1, speed, approach_s, clearance)
 
     def path(t):
         if t < t0 or t > t1:
-            return None
+            return None, 0.0
         if t <= t_app:
-            return spline(t)
-        return target + normal * speed * (t1 - t)
+            return spline(t), 1.0
+        return target + normal * speed * (t1 - t), 1.0
     return path
 
 
 def _liftoff_path(start, normal, t0, speed, approach_s):
-    """Leave the surface along its normal at a constant speed, then let the posture take over."""
+    """Leave the surface along its normal at a constant speed, then slow down while the
+    path hands the link over to the posture (its weight fades out, so nothing snaps)."""
     def path(t):
-        if t < t0 or t > t0 + approach_s:
-            return None
-        return start + normal * speed * (t - t0)
+        tau = t - t0
+        if tau < 0 or tau > 2 * approach_s:
+            return None, 0.0
+        if tau <= approach_s:
+            return start + normal * speed * tau, 1.0
+        fade = (tau - approach_s) / approach_s          # 0 -> 1
+        rise = speed * approach_s * (1.0 + fade - 0.5 * fade ** 2)
+        return start + normal * rise, 1.0 - fade
     return path
