@@ -4,7 +4,7 @@ Per sample (FCL distances through the IK library's collision model, the
 stability measure of stages/stability):
 
 - clearance_m: the smallest distance of every shape except the active contacts'
-  touching shapes (and, while it is placed, the placed link's) to obstacle and floor; it must be >= 0, and during "move" the
+  touching shapes (and, while placed or lifted off, the moving link's) to obstacle and floor; it must be >= 0, and during "move" the
   moving limb (the shapes of the moving link's chain, touching shapes of
   active contacts excepted) must stay >= clearance_m;
 - an active contact's touching shape may sink at most contact_penetration_m into
@@ -30,6 +30,8 @@ from mcplan.errors import StageError
 from stages.ik import CollisionModel
 from stages.transitions.geometry import surface_body
 
+NUMERICAL_ZERO_M = 1e-6  # m: a distance of -1e-10 from a shape resting on a surface is contact, not penetration
+
 
 @dataclass
 class Metrics:
@@ -50,8 +52,8 @@ def touching_sets(contacts, phases, moving, surfaces_of_moving) -> list[dict]:
     out = []
     for k, active in enumerate(contacts):
         allowed = dict(active)
-        if phases[k] == "place" and moving[k]:
-            allowed[moving[k]] = surfaces_of_moving[k]
+        if phases[k] in ("place", "lift") and moving[k] and surfaces_of_moving[k]:
+            allowed.update(zip(moving[k].split(","), surfaces_of_moving[k].split(",")))
         out.append(allowed)
     return out
 
@@ -120,12 +122,13 @@ def measure(world, evaluator, q: np.ndarray, contacts: list[dict], phases: list[
 def first_failure(metrics: Metrics, params: dict, self_safety: float) -> tuple[int, str] | None:
     """(sample, description) of the first violated check, or None."""
     tests = [
-        (metrics.clearance_m < 0.0, "a shape penetrates obstacle or floor", metrics.clearance_m, "m"),
+        (metrics.clearance_m < -NUMERICAL_ZERO_M, "a shape penetrates obstacle or floor", metrics.clearance_m, "m"),
         (metrics.limb_clearance_m < float(params["clearance_m"]), "the moving limb is closer than "
          f"{params['clearance_m']} m to obstacle or floor", metrics.limb_clearance_m, "m"),
         (metrics.contact_gap_m < -float(params["contact_penetration_m"]), "a contact sinks too deep into its "
          "surface", metrics.contact_gap_m, "m"),
-        (metrics.contact_other_m < 0.0, "a contact shape penetrates the other obstacle", metrics.contact_other_m,
+        (metrics.contact_other_m < -NUMERICAL_ZERO_M, "a contact shape penetrates the other obstacle",
+         metrics.contact_other_m,
          "m"),
         (metrics.self_distance_m < self_safety, f"self-collision distance below {self_safety} m",
          metrics.self_distance_m, "m"),

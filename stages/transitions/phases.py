@@ -235,7 +235,8 @@ class TransitionPlanner:
         shift.append(touch.copy())
         moving = ",".join(released)
         return [Segment("shift", after.stage, dict(before.surfaces), "", shift, name),
-                Segment("lift", after.stage, dict(support), moving, lift_back[::-1], name)]
+                Segment("lift", after.stage, dict(support), moving, lift_back[::-1], name,
+                        ",".join(released.values()))]
 
     # -- shift ---------------------------------------------------------------------------------
     def shift_targets(self, q, goal_q, support: dict[str, str]) -> list[np.ndarray]:
@@ -297,7 +298,7 @@ class TransitionPlanner:
                                                 pose.translation + s * rise * surface_normal(lifted[link])))
         n = max(int(np.ceil(rise / float(self.params["path_step_m"]))), 1)
         nodes, _ = self.tracker.track(spec, q, n, update)
-        return Segment("lift", after.stage, dict(support), ",".join(lifted), nodes, name)
+        return Segment("lift", after.stage, dict(support), ",".join(lifted), nodes, name, ",".join(lifted.values()))
 
     # -- move and place --------------------------------------------------------------------------
     def waypoints(self, start: np.ndarray, target: np.ndarray, surface: str) -> tuple[list, np.ndarray]:
@@ -443,15 +444,18 @@ class TransitionPlanner:
         return Segment(phase, after.stage, dict(support), link, nodes, name, after.surfaces[link])
 
     def converge(self, name, phase, q, target, supports, touching, margin_links=()) -> list[np.ndarray]:
-        """Nodes from q to exactly ``target``: supports held, the posture task (level 2) interpolated to it."""
+        """Nodes from q to exactly ``target``: supports held, the horizontal CoM (level 2) and the posture
+        (level 3) interpolated to the target's, so the CoM crosses the support region on a straight line."""
+        com_start, com_end = self.com(q)[:2], self.com(target)[:2]
         spec = PhaseSpec(phase, name, supports=supports, touching=dict(touching), margin_links=margin_links,
-                         posture=q.copy())
+                         com_target=com_start.copy(), posture=q.copy())
         start = q.copy()
         largest = float(np.max(np.abs(pin.difference(self.model, start, target))))
         n = max(int(np.ceil(largest / float(self.params["posture_step_rad"]))), 1)
 
         def update(tasks, s):
             tasks["posture"].q_hint = pin.interpolate(self.model, start, target, s)
+            tasks["com"].target[:2] = com_start + s * (com_end - com_start)
         nodes, _ = self.tracker.track(spec, q, n, update)
         return nodes[1:] + [target.copy()]
 

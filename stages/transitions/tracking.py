@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from mcplan.errors import StageError
 from stages.ik import (CollisionModel, ComTask, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds,
+                       Kinematics,
                        NormalAlignmentTask, PointTask, PostureTask, make_backend)
 
 
@@ -89,6 +90,20 @@ class FallbackQP:
         if result.ok or self.second is None:
             return result
         return self.second.solve(H, f, lb, ub, G, h, A, b)
+
+
+def relax_to_start(composite: CompositeDamper, kin) -> None:
+    """Lower the safety distance of every avoidance pair already closer than it at the phase's start to that
+    distance (less 0.1 mm).  A stage posture may sit inside a damper's safety distance (the postures stage
+    checks with its own slack); a damper demanding more would push the held supports off their contacts.
+    Reads the Damper's per-pair arrays (stages.ik keeps them private)."""
+    for damper in composite.dampers:
+        every = damper.measure(kin, cull=False)
+        nearest = np.full(len(damper._plan.names), np.inf)
+        np.minimum.at(nearest, every.index, every.distance)
+        avoid = np.array([damper._group_of[p] != "contact" for p in damper._plan.names], bool)
+        closer = avoid & (nearest < damper._safety)
+        damper._safety[closer] = nearest[closer] - 1e-4
 
 
 @dataclass
@@ -247,8 +262,11 @@ class Tracker:
                                            weight=float(self.params["posture_weight"]), q_hint=spec.posture.copy())
             lowest.append(tasks["posture"])
         levels.append(lowest)
+        damper = self.damper(spec)
+        if q_start is not None:
+            relax_to_start(damper, Kinematics(self.model).update(q_start))
         ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.phase_bounds(q_start),
-                            damper=self.damper(spec),
+                            damper=damper,
                             dt=self.dt, damping=float(self.ik_params["damping"]), backend=self.backend)
         return ik, tasks
 
