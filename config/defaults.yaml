@@ -166,6 +166,7 @@ transitions:
   limit_gain: 0.2                  # fraction of its remaining range a joint may cover per IK step near a limit (-)
   rotation_weight: 0.3             # weight of a moving link's orientation (frame z axis; a sole's rotation rows) (-)
   posture_weight: 0.02             # weight of the posture task (lowest level) (-)
+  converge_tolerance_rad: 0.02     # rad, largest joint gap left when the IK settles into a planned posture (else error)
   place_tolerance_m: 0.002         # m, a placed contact must end this close to its stage-posture position (the
                                    # postures stage holds supports within 1 mm of their targets: 2 mm between stages)
   # --- stability (stages/stability, the postures: stability section) ---

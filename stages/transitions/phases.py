@@ -457,6 +457,11 @@ class TransitionPlanner:
             tasks["posture"].q_hint = pin.interpolate(self.model, start, target, s)
             tasks["com"].target[:2] = com_start + s * (com_end - com_start)
         nodes, _ = self.tracker.track(spec, q, n, update)
+        gap = float(np.max(np.abs(pin.difference(self.model, nodes[-1], target))))
+        if gap > float(self.params["converge_tolerance_rad"]):
+            raise StageError(f"transition {name}, phase {phase}: the posture cannot be brought to the planned "
+                             f"{'pre-place' if phase == 'place' else 'stage'} posture under the collision "
+                             f"constraints ({gap:.3f} rad away)", stage="transitions")
         return nodes[1:] + [target.copy()]
 
     # -- settle ----------------------------------------------------------------------------------

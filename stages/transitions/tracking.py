@@ -94,7 +94,7 @@ class FallbackQP:
 
 def relax_to_start(composite: CompositeDamper, kin) -> None:
     """Lower the safety distance of every avoidance pair already closer than it at the phase's start to that
-    distance (less 0.1 mm).  A stage posture may sit inside a damper's safety distance (the postures stage
+    distance.  A stage posture may sit inside a damper's safety distance (the postures stage
     checks with its own slack); a damper demanding more would push the held supports off their contacts.
     Reads the Damper's per-pair arrays (stages.ik keeps them private)."""
     for damper in composite.dampers:
@@ -103,7 +103,7 @@ def relax_to_start(composite: CompositeDamper, kin) -> None:
         np.minimum.at(nearest, every.index, every.distance)
         avoid = np.array([damper._group_of[p] != "contact" for p in damper._plan.names], bool)
         closer = avoid & (nearest < damper._safety)
-        damper._safety[closer] = nearest[closer] - 1e-4
+        damper._safety[closer] = nearest[closer] - 1e-7
 
 
 @dataclass
