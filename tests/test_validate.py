@@ -186,7 +186,7 @@ def test_falling_posture_fails_no_fall_and_cli_exits_1(tmp_path, robot, capsys):
         assert name in validation["failed"]
     assert _value(validation, "no_fall_base_angle") > 30.0     # it ends on its chest
     assert _value(validation, "no_fall_trunk_contact") > 50.0
-    assert '"verdict": "fail"' in capsys.readouterr().out
+    assert "verdict: \"fail\"" in capsys.readouterr().out
 
 
 def test_bad_trajectory_is_an_input_error_naming_file_and_frame(tmp_path, robot):
