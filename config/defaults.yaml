@@ -129,6 +129,7 @@ postures:
   stage_max_step: 0.02             # rad or m: longest move of any coordinate in one IK iteration (trust region)
   stage_approach_height_m: 0.06    # m, a new contact first goes to a point this far off its surface (along the normal)
   stage_com_weight: 10.0           # weight of the level-3 CoM-over-contacts task beside the posture task (1/m^2 vs 1/rad^2)
+  stage_release_weight: 0.1        # weight of the level-2 task lifting a just released link off its surface (1/m^2)
   stage_orientation_tolerance_rad: 0.01  # rad, a held sole may turn at most this
   stage_clearance_slack_m: 0.001   # m, distances may fall this short of delta_s (and contacts sink this deeper) at convergence
   stage_adjacent_safety_distance_m: 0.002  # m, delta_s of shapes on a touching shape's body or its parent (upper arm over a table elbow)

@@ -28,12 +28,6 @@ from stages.stability import ContactPoint, StabilityEvaluator
 RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
 DEMOS = ("table_climb", "table_climb_small")
 CONFIG = load_config(None, [])
-# Demos on which the stage is known not to solve yet at 0.25 m, with the reason (shown by pytest -ra).
-KNOWN_FAILING = {
-    "table_climb_small": "since the demos were regenerated (f24b841) C7 of this demo has no static equilibrium once "
-                         "RFoot is released: the CoM stays behind the LKnee-RElbow edge, and pulling it forward "
-                         "at level 2 swings the free right foot into the near face",
-}
 P = CONFIG["postures"]
 HEIGHT = 0.25
 
@@ -52,12 +46,7 @@ def solved(request, out_roots):
     out = out_roots[request.param]
     for stage in ("ingest", "contacts", "retarget"):
         run_stage(stage, folder, out_root=out, obstacle_height=HEIGHT)
-    try:
-        outcome = run_stage("postures", folder, out_root=out, obstacle_height=HEIGHT)
-    except StageError as error:
-        if request.param in KNOWN_FAILING:
-            pytest.xfail(f"{KNOWN_FAILING[request.param]}: {error}")
-        raise
+    outcome = run_stage("postures", folder, out_root=out, obstacle_height=HEIGHT)
     table = pd.read_parquet(outcome.stage_dir / S.POSTURES)
     stages = pd.read_parquet(out / "contacts" / "stages.parquet")
     return outcome, table, stages

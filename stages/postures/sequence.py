@@ -212,9 +212,22 @@ class StageFailure(Exception):
         super().__init__(f"C{stage}: {report.binding} not met by {report.excess:.4g} {report.detail}")
 
 
+def release_tasks(scene: PostureScene, plan: StagePlan, held: dict[str, Target]) -> list:
+    """Level 2 for a link released at this stage: its contact frame lifted `stage_approach_height_m` off the
+    surface it left, weight `stage_release_weight`, so the free limb does not swing into the obstacle while
+    the body leans onto the remaining contacts."""
+    lift = float(scene.params["stage_approach_height_m"])
+    weight = float(scene.params["stage_release_weight"])
+    gain = float(scene.params["ik"]["task_gain"])
+    return [PointTask(f"release {link}", gain, weight, frame_id=scene.robot.contact_links[link].frame_id,
+                      target=target.position + lift * target.surface.normal)
+            for link, target in held.items() if link not in plan.contacts]
+
+
 def stage_problem(scene: PostureScene, plan: StagePlan, held: dict[str, Target]) -> StageProblem:
     supports = {link: held[link] for link in plan.support}
-    return StageProblem(plan.stage, plan.reference, supports, {}, plan.weights, plan.q_hint)
+    return StageProblem(plan.stage, plan.reference, supports, {}, plan.weights, plan.q_hint,
+                        extra_level2=release_tasks(scene, plan, held))
 
 
 def solve_stage(scene: PostureScene, plan: StagePlan, held: dict[str, Target], q_start: np.ndarray,
