@@ -9,6 +9,10 @@ Rules carried through the sequence:
   exactly the targets the stage before placed its contacts on.
 - A new contact's target comes from contact placement (placement.py), which
   starts from the scaled demonstrated reference.
+- A link released at stage k (in Ck-1, not in Ck) gets a weak level-2 task
+  lifting it `stage_approach_height_m` off the surface it left: left to the
+  posture task alone, a free foot swings into the near face as the body
+  leans onto the obstacle.
 - A new contact that starts on the wrong side of its surface would have to
   pass through the obstacle; each new contact is first sent to an approach
   point `stage_approach_height_m` above its target (off the surface along its
