@@ -12,7 +12,9 @@ For stage k with contact set Ck, support set Csup and reference link l in Csup
   leaves the reference's orientation free, so its frame must not be used).
 - level 2: the new contacts of Ck (symmetric pairs together in the one
   level), relative to l in the same way, each weighted by its soft weight of
-  the contacts stage's priority table (elbow 1.0, hand 0.1 on one chain).
+  the contacts stage's priority table (elbow 1.0, hand 0.1 on one chain);
+  beside them the weak lift of a just released link (sequence.release_tasks)
+  and, at C0, the pelvis placement.
 - level 3: the posture task towards stage k's retargeted hint, beside a weak
   task keeping the CoM over the middle of the stage's contacts (horizontal
   rows, weight `stage_com_weight`): the hint alone may lean away from the supports.
