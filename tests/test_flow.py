@@ -46,6 +46,19 @@ def test_flow_runs_each_stage_once_then_reuses_it(prefect_harness, tmp_path):
     assert read_manifest(tmp_path / "contacts")["outputs"]["stages.parquet"] == digests["contacts"]["stages.parquet"]
 
 
+def test_a_postures_parameter_reruns_postures_and_nothing_before(prefect_harness, tmp_path):
+    from flows.pipeline import demo_flow
+
+    stages = ["ingest", "contacts", "retarget", "postures"]
+    first = demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=stages)
+    assert [r["status"] for r in first] == ["ran"] * 4
+    second = demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=stages,
+                       sets=["postures.mcap_force_scale_m_per_n=0.004"])
+    assert [r["status"] for r in second] == ["cached", "cached", "cached", "ran"]
+    manifest = read_manifest(tmp_path / "robot_h0.250" / "postures")
+    assert manifest["params"]["postures"]["mcap_force_scale_m_per_n"] == 0.004
+
+
 def test_flow_bad_override_fails_with_the_projects_error(prefect_harness, tmp_path):
     from flows.pipeline import demo_flow
     from mcplan.errors import ConfigError
