@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from mcplan.errors import ConfigError
+from mcplan.progress import Progress
 from models.mujoco_scene import FREE_JOINT
 from schemas import LINKS
 from schemas.transitions import SURFACES
@@ -211,9 +212,11 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
                                log.joints[row].copy(), data.qvel[dof_of].copy(), log.torque[row].copy()))
 
     record(0, 0)
-    for step in range(1, total + 1):
-        data.ctrl[:] = targets[step]
-        mujoco.mj_step(model, data)
-        if step % per_log == 0:
-            record(step // per_log, step)
+    with Progress("validate", total=total) as bar:
+        for step in range(1, total + 1):
+            data.ctrl[:] = targets[step]
+            mujoco.mj_step(model, data)
+            if step % per_log == 0:
+                record(step // per_log, step)
+                bar.advance(per_log, note=f"{log.time_s[step // per_log]:.1f} s simulated")
     return log
