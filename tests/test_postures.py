@@ -33,22 +33,19 @@ HEIGHT = 0.25
 
 
 @pytest.fixture(scope="module")
-def out_roots(tmp_path_factory):
-    """One output folder per demo: ingest and contacts run once and serve every obstacle height."""
-    return {demo: tmp_path_factory.mktemp(f"postures_{demo}") for demo in DEMOS}
+def out_roots(pipeline):
+    """One output folder per demo (the session's): ingest and contacts run once and serve every obstacle height."""
+    return {demo: pipeline.out_root(demo) for demo in DEMOS}
 
 
 @pytest.fixture(scope="module", params=DEMOS)
-def solved(request, out_roots):
-    folder = RAW / request.param
-    if not (folder / "scene.yaml").is_file():
-        pytest.skip(f"sample demo {request.param} is not in data/raw yet")
-    out = out_roots[request.param]
-    for stage in ("ingest", "contacts", "retarget"):
-        run_stage(stage, folder, out_root=out, obstacle_height=HEIGHT)
-    outcome = run_stage("postures", folder, out_root=out, obstacle_height=HEIGHT)
-    table = pd.read_parquet(outcome.stage_dir / S.POSTURES)
-    stages = pd.read_parquet(out / "contacts" / "stages.parquet")
+def solved(request, pipeline):
+    stage_dir = pipeline.run(request.param, "postures", obstacle_height=HEIGHT)
+    outcome = run_stage("postures", RAW / request.param, out_root=pipeline.out_root(request.param),
+                        obstacle_height=HEIGHT)  # a cache hit: the outcome with its manifest
+    assert outcome.status == "cached" and outcome.stage_dir == stage_dir
+    table = pd.read_parquet(stage_dir / S.POSTURES)
+    stages = pd.read_parquet(pipeline.out_root(request.param) / "contacts" / "stages.parquet")
     return outcome, table, stages
 
 
@@ -68,7 +65,7 @@ def achieved(robot, data, link):
 
 def test_all_nine_stages_solve_with_the_demo_contact_sets(solved):
     outcome, table, stages = solved
-    assert outcome.status == "ran" and list(table["stage"]) == list(range(9))
+    assert outcome.manifest["status"] == "ok" and list(table["stage"]) == list(range(9))
     assert [list(c) for c in table["contacts"]] == [list(c) for c in stages["contacts"]]
     assert (table["status"] == "solved").all()
     assert set(S.postures_schema(load_robot(CONFIG["model"]).joint_names).names) <= set(table.columns)
