@@ -42,6 +42,9 @@ robot:
 """
 BOX = (0.8, 1.2, 0.25)
 HAND_TARGET = np.array([0.06, 0.15, 0.25])   # on the box top, 6 cm behind the near edge
+# FCL's capsule-box distances (GJK) and the stage's own closed forms agree to about 1e-5 m: a shape resting
+# at zero distance may read as overlapping by that much here.
+FCL_AGREEMENT_M = 5e-5
 NORMALS = {"floor": (0, 0, 1), "obstacle_top": (0, 0, 1), "obstacle_front": (-1, 0, 0)}
 
 
@@ -154,7 +157,7 @@ def verify_trajectory(robot, trajectory: pd.DataFrame, stage_contacts: pd.DataFr
             result = evaluator.evaluate(q, points)
             worst["margin"] = min(worst["margin"], result.margin_n)
             worst["torque"] = max(worst["torque"], result.torque_ratio)
-    assert worst["clearance"] >= -1e-6, worst
+    assert worst["clearance"] >= -FCL_AGREEMENT_M, worst
     assert worst["limb"] >= float(params["clearance_m"]) - 1e-6, worst
     assert worst["sink"] >= -float(params["contact_penetration_m"]) - 1e-6, worst
     assert worst["self"] >= float(collision["self_safety_distance"]) - 1e-6, worst

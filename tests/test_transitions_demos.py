@@ -1,7 +1,10 @@
-"""The transitions stage on both sample demos at robot obstacle height 0.25 m (upstream stages run once per
+"""The transitions planner on both sample demos at robot obstacle height 0.25 m (upstream stages run once per
 demo through the runner): a continuous trajectory through all 9 stages, every check redone from the
-artifact (FCL, forward kinematics, the stability measure; every 4th sample and every phase boundary,
-stability every 8th), or a clear failure naming the transition and the phase.
+trajectory table (FCL, forward kinematics, the stability measure; every 4th sample and every phase
+boundary, stability every 8th).  A transition that cannot be made collision-free or stable must fail with
+an error naming the transition and the phase; the motion up to it is still verified sample by sample,
+and the test is then an expected failure carrying that error (the runner path of the stage is tested on
+the hand-made plan in test_transitions.py).
 
 The upstream stages belong to other parts of the pipeline: when one of them fails on a demo, the demo is
 skipped with its error.
@@ -11,13 +14,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pandas as pd
 import pytest
 
 from mcplan.config import load_config
-from mcplan.errors import McplanError, StageError
+from mcplan.errors import McplanError
 from models import load_robot
 from stages.runner import run_stage
+from stages.transitions import plan_motion, read_stage_specs
+from stages.transitions.artifacts import stage_contacts_table, trajectory_table
 from test_transitions import verify_timing, verify_trajectory
 
 RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
@@ -38,7 +42,7 @@ def robot(config):
 
 @pytest.fixture(scope="module", params=DEMOS)
 def planned(request, tmp_path_factory):
-    """(demo name, the transitions outcome or the StageError it raised)."""
+    """(demo name, its stage specs from the contacts and postures artifacts, the output root)."""
     folder = RAW / request.param
     if not (folder / "scene.yaml").is_file():
         pytest.skip(f"sample demo {request.param} is not in data/raw")
@@ -48,27 +52,28 @@ def planned(request, tmp_path_factory):
             run_stage(stage, folder, out_root=out, obstacle_height=HEIGHT)
         except McplanError as exc:
             pytest.skip(f"upstream stage {stage} fails on {request.param}: {exc}")
-    try:
-        return request.param, run_stage("transitions", folder, out_root=out, obstacle_height=HEIGHT)
-    except StageError as exc:
-        return request.param, exc
+    robot = load_robot(load_config(None, ())["model"])
+    specs = read_stage_specs(out / "contacts" / "stages.parquet",
+                             out / f"robot_h{HEIGHT:.3f}" / "postures" / "postures.parquet", robot)
+    return request.param, specs, out
 
 
 def test_a_continuous_trajectory_through_all_stages_or_a_clear_failure(planned, robot, config):
-    demo, outcome = planned
-    if isinstance(outcome, StageError):
-        # a transition that cannot be made collision-free or stable names itself and its phase
-        assert "transition C" in str(outcome) and "phase " in str(outcome)
-        pytest.xfail(f"{demo}: {outcome}")
-    folder = outcome.stage_dir
-    trajectory = pd.read_parquet(folder / "trajectory.parquet")
-    stage_contacts = pd.read_parquet(folder / "stage_contacts.parquet")
-    assert sorted(set(trajectory["stage"])) == list(range(9))
+    demo, specs, _ = planned
+    motion = plan_motion(robot, specs, (0.8, 1.2, HEIGHT), config["transitions"], config["postures"],
+                         config["model"], partial=True)
+    trajectory = trajectory_table(robot, motion).to_pandas()
+    reached = sorted(set(trajectory["stage"]))
+    stage_contacts = stage_contacts_table(robot, [s for s in specs if s.stage in reached]).to_pandas()
     holds = trajectory[trajectory["phase"] == "hold"].groupby("stage").size()
-    assert (holds >= 100).all() and len(holds) == 9
+    assert (holds >= 100).all() and list(holds.index) == reached == list(range(len(reached)))
     verify_timing(trajectory, robot.joint_names, config)
     worst = verify_trajectory(robot, trajectory, stage_contacts, (0.8, 1.2, HEIGHT), config, step=4,
                               stability_step=8)
-    summary = pd.read_parquet(folder / "transitions.parquet")
-    assert len(summary) == 8 and summary["min_margin_n"].min() > 1.0
     assert worst["drift"] <= 0.002
+    if motion.error is not None:
+        # a transition that cannot be made collision-free or stable names itself and its phase
+        message = str(motion.error)
+        assert f"transition C{reached[-1]}->C{reached[-1] + 1}, phase " in message
+        pytest.xfail(f"{demo}: stages C0..C{reached[-1]} planned and verified; {message}")
+    assert reached == list(range(9))

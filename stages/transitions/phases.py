@@ -256,7 +256,7 @@ class TransitionPlanner:
 
     def shift(self, name, before, after, q, anchors, support):
         required = float(self.params["shift_margin_n"])
-        best = (-np.inf, None, None)
+        best = (-np.inf, "no static equilibrium", None)
         for target in self.shift_targets(q, after.q, support):
             start = self.com(q)[:2]
             distance = float(np.linalg.norm(target - start))
@@ -282,8 +282,9 @@ class TransitionPlanner:
             segment = None if len(nodes) < 2 else Segment("shift", after.stage, dict(before.surfaces), "", nodes, name)
             return nodes[-1], self.com(nodes[-1])[:2], segment
         raise StageError(f"transition {name}, phase shift: no transition posture is statically stable on "
-                         f"Csup {sorted(support)} with a margin of {required:g} N (best "
-                         f"{best[0]:.1f} N, {best[1]})", stage="transitions")
+                         f"Csup {sorted(support)} with a margin of {required:g} N (best of the CoM targets "
+                         f"tried: {best[1]}" + (f", {best[0]:.1f} N)" if np.isfinite(best[0]) else ")"),
+                         stage="transitions")
 
     # -- lift ----------------------------------------------------------------------------------
     def lift(self, name, after, q, supports, support, lifted, com_target) -> Segment:

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mcplan.errors import StageError
+
 from stages.stability import StabilityEvaluator
 from stages.transitions.checks import Metrics, check, measure
 from stages.transitions.geometry import World
@@ -30,6 +32,7 @@ class Motion:
     moving_surface: list[str]     # the surface the moving link is placed on, "" when none
     q: np.ndarray                 # (T, nq)
     metrics: Metrics | None = None
+    error: StageError | None = None   # with plan_motion(partial=True): the transition that failed
 
 
 class MotionBuilder:
@@ -69,7 +72,13 @@ class MotionBuilder:
                       q=np.array(self.rows["q"]))
 
 
-def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict, model_params: dict) -> Motion:
+def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict, model_params: dict,
+                partial: bool = False) -> Motion:
+    """The checked motion through every stage (a StageError names the failing transition and phase).
+
+    With ``partial``, a failing transition ends the motion instead: the stages before it are returned
+    (checked) with the error in Motion.error (for tests and diagnosis; the stage never writes a partial plan).
+    """
     world = World(robot, tuple(float(v) for v in obstacle_size))
     tracker = Tracker(world, params, postures_params)
     evaluator = StabilityEvaluator(robot.model, postures_params["stability"], friction=float(model_params["friction"]),
@@ -80,8 +89,15 @@ def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict
     anchors = {link: planner.frame_pose(specs[0].q, link) for link in specs[0].contacts}
     q = specs[0].q.copy()
     lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    error = None
     for before, after in zip(specs[:-1], specs[1:]):
-        segments, anchors = planner.plan(before, after, q, anchors)
+        try:
+            segments, anchors = planner.plan(before, after, q, anchors)
+        except StageError as exc:
+            if not partial:
+                raise
+            error = exc
+            break
         for segment in segments:
             builder.segment(segment, lower, upper)
         builder.hold(after, segments[-1].transition, include_first=False)
@@ -91,5 +107,6 @@ def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict
     motion = builder.motion()
     motion.metrics = measure(world, evaluator, motion.q, motion.contacts, motion.phase, motion.moving_link,
                              motion.moving_surface)
+    motion.error = error
     check(motion.metrics, params, tracker.self_safety, motion.transition, motion.phase, motion.time_s)
     return motion
