@@ -28,7 +28,6 @@ system:
 	  else echo "chromium not found and cannot be installed here: the browser test of the report is skipped"; fi; }
 
 demo: setup
-	$(BIN)/mcplan model
 	$(BIN)/mcplan run data/raw/table_climb
 
 test: setup system
