@@ -3,13 +3,12 @@
     shift   all of Ci held; the horizontal CoM moves to a transition CoM at which the
             posture is statically stable on Csup alone (margin >= shift_margin_n).  Tried
             targets, first acceptable wins: the points of the Csup contacts' horizontal hull
-            nearest to the goal posture's and to the current CoM (shift_inset_m inside), the
-            goal posture's CoM and blends from it
-            towards the centre of the Csup contact points, then the same from the current
-            CoM (the CoM then stays there until the new contacts are made, so the goal's
-            CoM, when stable on Csup, leaves the moving link the most reach).  A transition
-            that only releases contacts takes the target of largest margin instead, with the
-            posture task towards q*_{i+1} (a new link's limb stays where it is: towards q*_i).
+            nearest to the goal posture's and to the current CoM (shift_inset_m inside), then
+            blends from the goal posture's CoM (then the current one) towards the centre of
+            the Csup contacts.  The CoM stays there until the new contact is made.  A
+            transition that only releases contacts takes the target of largest margin, with
+            the posture task towards q*_{i+1} (otherwise towards q*_i: the new link's limb
+            stays where it is).
     lift    Csup held, CoM held; a released link rises lift_m along its surface normal
             (and a new link whose limb starts closer than clearance_m to the scene
             first rises straight up).
@@ -17,18 +16,20 @@
             (over_edge_m above the obstacle top when it crosses onto it), across to
             above its target, down to approach_m along the target's normal; the
             limb keeps clearance_m from obstacle and floor.
-    place   along the normal onto the target (the position q* gives it); its
-            touching shape may now touch the surface.
-    settle  all of Ci+1 held; the posture task moves the body to q*_{i+1}
-            (a transition that only releases contacts: from the lifted posture).
+    place   the body settles into the pre-place posture (CoM and posture interpolated),
+            then the link goes down along the normal onto the target; its touching shape
+            may now touch the surface.
+    settle  all of Ci+1 held; the body moves to q*_{i+1}.
+    hold    q*_{i+1} kept for hold_s (plan.py).
 
-The last new contact of a transition is placed by planning place and settle
-backwards from q*_{i+1} (reach_goal), and a transition that only releases
-contacts is planned backwards from q*_{i+1} too (release, falling back to the
-forward shift/lift/settle when the released link cannot be brought back from
-q*): the motion then ends exactly at the stage posture and the contact is made
-exactly where q* makes it.
-    hold    q*_{i+1} kept for hold_s.
+Place and settle of the last new contact are planned backwards from q*_{i+1}
+(reach_goal): from q*, with every contact of Ci+1 held where q* has it, the CoM
+goes back to the transition CoM (settle reversed), then the link rises
+approach_m along its normal (place reversed).  A transition that only releases
+contacts is planned backwards too (release: from q* the released link is brought
+back onto where it rests with the CoM held; that posture is the shift's target),
+falling back to forward shift / lift / settle.  The motion then ends exactly at
+the stage posture and each contact is made exactly where q* makes it.
 
 A phase that would not move (e.g. no shift needed) is left out.  Failures are
 StageErrors naming the transition and the phase.
