@@ -21,6 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mcplan.errors import McplanError  # noqa: E402
 from stages.runner import available_stages, run_stage  # noqa: E402
 
 DEMOS = ("table_climb", "table_climb_small")
@@ -45,10 +46,14 @@ def end_to_end() -> None:
             totals = [0.0, 0.0]
             for name in stages:
                 times = []
-                for _ in range(2):
-                    t0 = time.perf_counter()
-                    run_stage(name, demo_dir, out_root=out)
-                    times.append(time.perf_counter() - t0)
+                try:
+                    for _ in range(2):
+                        t0 = time.perf_counter()
+                        run_stage(name, demo_dir, out_root=out)
+                        times.append(time.perf_counter() - t0)
+                except McplanError as exc:
+                    print(f"{demo:<20} {name:<12} failed: {exc}")
+                    break
                 totals = [totals[0] + times[0], totals[1] + times[1]]
                 print(f"{demo:<20} {name:<12} {times[0]:>8.2f} {times[1]:>9.3f}")
             print(f"{demo:<20} {'total':<12} {totals[0]:>8.2f} {totals[1]:>9.3f}")
