@@ -8,14 +8,22 @@ from mcplan.commands.common import add_run_options
 def configure(parser) -> None:
     parser.add_argument("demo_dir", metavar="DEMO_DIR", help="folder with xsens.mvnx / optitrack.csv / scene.yaml")
     parser.add_argument("--force", action="store_true", help="re-run every stage even when up to date")
+    parser.add_argument("--until", metavar="STAGE", help="stop after this stage (default: run every stage)")
     add_run_options(parser)
 
 
 def run(args) -> int:
     from flows.pipeline import demo_flow  # imports Prefect: only when running
+    from mcplan.errors import ConfigError
+    from stages.runner import available_stages
 
+    stages = available_stages()
+    if args.until:
+        if args.until not in stages:
+            raise ConfigError(f"--until: no stage '{args.until}' (stages: {', '.join(stages)})")
+        stages = stages[: stages.index(args.until) + 1]
     results = demo_flow(demo_dir=args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
-                        obstacle_height=args.obstacle_height, force=args.force)
+                        obstacle_height=args.obstacle_height, stages=stages, force=args.force)
     print(f"{'stage':<12} {'status':<7} {'wall s':>8}  folder")
     for r in results:
         wall = "" if r["status"] == "cached" else f"{r['wall_s']:.2f}"
