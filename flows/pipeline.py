@@ -12,6 +12,7 @@ from flows.env import configure_prefect_env
 
 configure_prefect_env()
 
+import logging  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from prefect import flow, get_run_logger, task  # noqa: E402
@@ -21,6 +22,31 @@ from prefect.cache_policies import NO_CACHE  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import McplanError  # noqa: E402
 from stages.runner import available_stages, default_out_root, run_stage  # noqa: E402
+
+
+_USER_ERRORS = ("McplanError", "InputError", "ConfigError", "StageError", "UpstreamMissing")
+
+
+class _UserErrorFilter(logging.Filter):
+    """A user's error is reported once, by the CLI, as one line: Prefect's copies of it (with tracebacks) are dropped.
+
+    Bugs (any other exception) keep Prefect's full logging.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if isinstance(exc, McplanError):
+            return False
+        message = record.getMessage()
+        return not any(f"{name}(" in message or f"{name}:" in message for name in _USER_ERRORS)
+
+
+def _quiet_user_errors() -> None:
+    user_filter = _UserErrorFilter()
+    for name in ("prefect", "prefect.flow_runs", "prefect.task_runs", ""):
+        for handler in logging.getLogger(name).handlers:
+            if not any(isinstance(f, _UserErrorFilter) for f in handler.filters):
+                handler.addFilter(user_filter)
 
 
 def _retry_transient(task_, task_run, state) -> bool:
@@ -64,6 +90,7 @@ def demo_flow(demo_dir: str, out_root: str | None = None, config_file: str | Non
               sets: list[str] | None = None, obstacle_height: float | None = None,
               stages: list[str] | None = None, force: bool = False) -> list[dict]:
     """Run ``demo_dir`` through ``stages`` (default: every available stage, in order)."""
+    _quiet_user_errors()
     config = load_config(config_file, sets or ())
     out_root = out_root or str(default_out_root(Path(demo_dir)))
     logger = get_run_logger()

@@ -70,3 +70,27 @@ def test_bad_input_is_one_clear_error_and_leaves_artifacts_intact(baseline, case
     assert case.expect in lines[0], lines[0]
     assert _snapshot(out) == good_snapshot
     assert not [p for p in out.rglob(".*") if p.is_dir()], "a temporary folder was left behind"
+
+
+@pytest.mark.parametrize("name", ["csv unknown unit", "mvnx NaN"])
+def test_bad_input_through_mcplan_run_is_one_line_without_prefect_tracebacks(baseline, name, tmp_path):
+    """The Prefect flow reports a user's error once, as the CLI's one line (its own copies are filtered)."""
+    import os
+    import subprocess
+    import sys
+
+    case = next(c for c in CASES if c.name == name)
+    demo, good_out, good_snapshot = baseline
+    bad_demo = tmp_path / "demo"
+    shutil.copytree(demo, bad_demo)
+    out = tmp_path / "out"
+    shutil.copytree(good_out, out)
+    case.damage(bad_demo)
+    env = {**os.environ, "CI": "true"}
+    result = subprocess.run([sys.executable, "-m", "mcplan.cli", "run", str(bad_demo), "--out", str(out),
+                             "--until", "contacts", "--force"], capture_output=True, text=True, env=env, timeout=600)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert case.expect in lines[0] and case.file in lines[0]
+    assert {k: v for k, v in _snapshot(out).items() if k != "report.html"} == good_snapshot

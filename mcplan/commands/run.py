@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from mcplan.commands.common import add_run_options
 
 
@@ -14,26 +16,27 @@ def configure(parser) -> None:
 
 def run(args) -> int:
     from flows.pipeline import demo_flow  # imports Prefect: only when running
-    from mcplan.errors import ConfigError
-    from stages.runner import available_stages
+    from mcplan.errors import ConfigError, McplanError
+    from mcplan.report import write_report
+    from stages.runner import available_stages, default_out_root
 
     stages = available_stages()
     if args.until:
         if args.until not in stages:
             raise ConfigError(f"--until: no stage '{args.until}' (stages: {', '.join(stages)})")
         stages = stages[: stages.index(args.until) + 1]
-    results = demo_flow(demo_dir=args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
-                        obstacle_height=args.obstacle_height, stages=stages, force=args.force)
+    out_root = Path(args.out) if args.out else default_out_root(Path(args.demo_dir))
+    try:
+        results = demo_flow(demo_dir=args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
+                            obstacle_height=args.obstacle_height, stages=stages, force=args.force)
+    except McplanError:
+        if any(out_root.rglob("manifest.json")):  # the user still gets the report of what was made
+            print(f"report of the stages that ran: {write_report(out_root)}")
+        raise
     print(f"{'stage':<12} {'status':<7} {'wall s':>8}  folder")
     for r in results:
         wall = "" if r["status"] == "cached" else f"{r['wall_s']:.2f}"
         print(f"{r['name']:<12} {r['status']:<7} {wall:>8}  {r['dir']}")
-    from pathlib import Path
-
-    from mcplan.report import write_report
-    from stages.runner import default_out_root
-
-    out_root = Path(args.out) if args.out else default_out_root(Path(args.demo_dir))
     print(f"report: {write_report(out_root)}")
     verdict = next((r["summary"].get("verdict") for r in results if r["name"] == "validate"), None)
     if verdict:
