@@ -15,6 +15,7 @@ model:
   obstacle_size: [0.8, 1.2, 0.25]  # default MuJoCo obstacle: depth x, width y, height z (m)
 
 ingest:
+  max_abs_position_m: 1000.0       # m, a position beyond this in any axis is corrupt data (an error naming its frame)
   max_gap_fill_s: 0.1              # s, longest marker gap interpolated (flagged filled); longer gaps stay missing
   gap_fill_method: cubic           # cubic (spline through the valid samples) or linear
   clock_grid_s: 0.005              # s, resampling step of the speed signals correlated for the clock offset
