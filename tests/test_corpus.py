@@ -8,7 +8,10 @@ the earlier good run byte-identical, with no temporary folder behind.
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -38,6 +41,16 @@ def baseline(tmp_path_factory):
     return demo, out, _snapshot(out)
 
 
+def _damaged_copy(baseline, case, tmp_path) -> tuple[Path, Path]:
+    """A copy of the good demo with the case's damage, and a copy of the good artifacts beside it."""
+    demo, good_out, _ = baseline
+    bad_demo, out = tmp_path / "demo", tmp_path / "out"
+    shutil.copytree(demo, bad_demo)
+    shutil.copytree(good_out, out)
+    case.damage(bad_demo)
+    return bad_demo, out
+
+
 def test_corpus_is_large_and_distinct():
     assert len(CASES) >= 30
     assert len({c.name for c in CASES}) == len(CASES)
@@ -46,13 +59,8 @@ def test_corpus_is_large_and_distinct():
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_bad_input_is_one_clear_error_and_leaves_artifacts_intact(baseline, case, tmp_path, capsys):
-    demo, good_out, good_snapshot = baseline
-    bad_demo = tmp_path / "demo"
-    shutil.copytree(demo, bad_demo)
-    out = tmp_path / "out"
-    shutil.copytree(good_out, out)
-    case.damage(bad_demo)
-
+    good_snapshot = baseline[2]
+    bad_demo, out = _damaged_copy(baseline, case, tmp_path)
     status = mcplan_main(["stage", case.stage, str(bad_demo), "--out", str(out), "--force"])
     err = capsys.readouterr().err
     if case.expect is None:  # a documented recovery: the stage runs and its summary records it
@@ -75,17 +83,9 @@ def test_bad_input_is_one_clear_error_and_leaves_artifacts_intact(baseline, case
 @pytest.mark.parametrize("name", ["csv unknown unit", "mvnx NaN"])
 def test_bad_input_through_mcplan_run_is_one_line_without_prefect_tracebacks(baseline, name, tmp_path):
     """The Prefect flow reports a user's error once, as the CLI's one line (its own copies are filtered)."""
-    import os
-    import subprocess
-    import sys
-
     case = next(c for c in CASES if c.name == name)
-    demo, good_out, good_snapshot = baseline
-    bad_demo = tmp_path / "demo"
-    shutil.copytree(demo, bad_demo)
-    out = tmp_path / "out"
-    shutil.copytree(good_out, out)
-    case.damage(bad_demo)
+    good_snapshot = baseline[2]
+    bad_demo, out = _damaged_copy(baseline, case, tmp_path)
     env = {**os.environ, "CI": "true"}
     result = subprocess.run([sys.executable, "-m", "mcplan.cli", "run", str(bad_demo), "--out", str(out),
                              "--until", "contacts", "--force"], capture_output=True, text=True, env=env, timeout=600)
