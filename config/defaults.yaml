@@ -130,10 +130,16 @@ postures:
   stage_max_step: 0.02             # rad or m: longest move of any coordinate in one IK iteration (trust region)
   stage_approach_height_m: 0.06    # m, a new contact first goes to a point this far off its surface (along the normal)
   stage_com_weight: 10.0           # weight of the level-3 CoM-over-contacts task beside the posture task (1/m^2 vs 1/rad^2)
-  stage_release_weight: 0.1        # weight of the level-2 task lifting a just released link off its surface (1/m^2)
+  stage_release_weight: 100.0      # weight of the level-2 task lifting a just released link off its surface (1/m^2;
+                                   # above stage_com_weight: the lift wins when the CoM task joins level 2)
+  stage_release_lift_m: 0.04       # m, how far that task lifts it, straight along the surface normal (a sole stays level)
   stage_orientation_tolerance_rad: 0.01  # rad, a held sole may turn at most this
   stage_clearance_slack_m: 0.001   # m, distances may fall this short of delta_s (and contacts sink this deeper) at convergence
   stage_adjacent_safety_distance_m: 0.002  # m, delta_s of shapes on a touching shape's body or its parent (upper arm over a table elbow)
+  stage_release_margin_n: 3.0      # N, a stage whose next transition releases a contact needs this margin on the supports it keeps
+  stage_release_com_weight: 1000.0 # weight of the CoM task towards the kept supports beside the posture task (1/m^2 vs 1/rad^2)
+  stage_release_inset_m: 0.03      # m, the first CoM target for that: the point this far inside the kept supports' hull nearest the CoM
+  stage_release_com_blends: [0.5, 1.0]  # further CoM targets: fractions of the way from there to the kept supports' middle (-)
   placement_region_m: 0.05         # m, a contact target stays within this of its scaled reference
   placement_edge_margin_m: 0.03    # m, ... and this far inside the edges of its face
   placement_knee_edge_margin_m: 0.01  # m, a knee may land this close to an edge (shin over the near face)
@@ -143,6 +149,7 @@ postures:
   placement_min_gain_n: 0.5        # N, a move is accepted only when it raises the stability margin by more than this
   placement_max_iterations: 60     # IK iterations of one warm-started placement trial (-)
   placement_foot_step_m: 0.02      # m, look-ahead: C0 feet move this much closer to the obstacle per retry
+  placement_foot_max_advance_m: 0.12  # m, look-ahead: C0 feet move at most this far (the toe clearance below binds first)
   placement_foot_clearance_m: 0.03 # m, C0 toes stay at least this far in front of the near face
   mcap_force_scale_m_per_n: 0.002  # m/N, length of a contact-force arrow in postures.mcap
 
@@ -150,7 +157,7 @@ transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---
   hold_s: 1.0                      # s, every stage posture is held this long (validate judges the stage there)
   clearance_m: 0.03                # m, the moving limb keeps this far from obstacle and floor during "move"
-  clearance_buffer_m: 0.006        # m, its dampers aim this much beyond clearance_m (discretisation headroom)
+  clearance_buffer_m: 0.008        # m, its dampers aim this much beyond clearance_m (discretisation headroom)
   damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)
   self_buffer_m: 0.003             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom)

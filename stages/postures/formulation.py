@@ -129,6 +129,8 @@ class StageProblem:
     q_hint: np.ndarray
     extra_level2: list[Task] = field(default_factory=list)   # e.g. C0's pelvis placement
     com_level: int = 3                   # 2: the CoM task beside the new contacts (a posture lacking equilibrium)
+    com_target: np.ndarray | None = None # horizontal CoM target (x, y); None: the middle of the stage's contacts
+                                         # (set: weighted `stage_release_com_weight` beside the posture)
 
     @property
     def targets(self) -> dict[str, Target]:
@@ -136,11 +138,18 @@ class StageProblem:
 
     def with_new(self, new: dict[str, Target]) -> "StageProblem":
         return StageProblem(self.stage, self.reference, self.supports, new, self.weights, self.q_hint,
-                            self.extra_level2, self.com_level)
+                            self.extra_level2, self.com_level, self.com_target)
 
     def with_com_level(self, level: int) -> "StageProblem":
         return StageProblem(self.stage, self.reference, self.supports, self.new, self.weights, self.q_hint,
-                            self.extra_level2, level)
+                            self.extra_level2, level, self.com_target)
+
+    def with_com_target(self, target) -> "StageProblem":
+        """The same stage with the CoM task pulling towards a given horizontal point, beside the posture with
+        the weight `stage_release_com_weight`: the contacts stay exact, the posture keeps the free limbs
+        near the hint (a CoM level of its own swings a hanging foot to move the CoM)."""
+        return StageProblem(self.stage, self.reference, self.supports, self.new, self.weights, self.q_hint,
+                            self.extra_level2, self.com_level, np.asarray(target, float)[:2].copy())
 
 
 def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Task]]:
@@ -158,6 +167,8 @@ def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Tas
                    for l, t in problem.new.items()]
     posture = PostureTask("posture", float(ik_params["posture_gain"]), 1.0, q_hint=problem.q_hint)
     com = com_task(problem, ik_params)
+    if problem.com_target is not None:
+        return [level1, level2, [posture, com]]
     if problem.com_level == 2:
         return [level1, level2 + [com], [posture]]
     return [level1, level2, [posture, com]]
@@ -166,9 +177,13 @@ def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Tas
 def com_task(problem: StageProblem, ik_params: dict) -> ComTask:
     """Level 3 beside the posture: the CoM over the middle of the stage's contacts (horizontal rows only),
     so that a stage whose hint leans away from its supports still finds a static equilibrium."""
-    points = np.array([t.position for t in problem.targets.values()])
-    target = np.array([*points[:, :2].mean(axis=0), 0.0])
-    weight = float(ik_params["stage_com_weight"]) * np.array([1.0, 1.0, 0.0])
+    if problem.com_target is not None:
+        target = np.array([*problem.com_target, 0.0])
+    else:
+        points = np.array([t.position for t in problem.targets.values()])
+        target = np.array([*points[:, :2].mean(axis=0), 0.0])
+    scale = ik_params["stage_com_weight"] if problem.com_target is None else ik_params["stage_release_com_weight"]
+    weight = float(scale) * np.array([1.0, 1.0, 0.0])
     return ComTask("com", float(ik_params["posture_gain"]), weight, target=target)
 
 
@@ -239,9 +254,10 @@ def solve_levels(robot, collision, problem: StageProblem, q_start: np.ndarray, p
     """Iterate the cascade from q_start until the contacts are reached and the step is small."""
     ik_params = params["ik"]
     model = robot.model
-    levels = build_levels(robot, problem, dict(ik_params, stage_com_weight=params["stage_com_weight"]))
+    levels = build_levels(robot, problem, dict(ik_params, stage_com_weight=params["stage_com_weight"],
+                                               stage_release_com_weight=params["stage_release_com_weight"]))
     if not with_posture:
-        levels[2] = []
+        levels[-1] = []
     bounds = JointBounds(model, base_velocity_limit=float(ik_params["base_velocity_limit"]))
     damper = make_damper(robot, collision, problem, params["collision"],
                          float(params["stage_adjacent_safety_distance_m"]))

@@ -31,8 +31,9 @@ reference (the sample's feet are all placed at C0, see sequence.py).
 
 A move is only ever accepted when it is feasible and improves the margin, so
 the placed margin is never below the reference's.  When the reference itself
-cannot be solved, a move is accepted when it is feasible or misses its
-binding check by less (a knee too far from the edge walks towards it).
+cannot be solved, a move is accepted when it is feasible, fails a later
+check of the judge, or misses the same binding check by less (a knee too
+far from the edge walks towards it).
 """
 
 from __future__ import annotations
@@ -127,9 +128,17 @@ def make_region(robot, params: dict, link: str, surface: Surface, reference: np.
     return region
 
 
+CHECK_ORDER = ("joint_limit", "support", "reach", "self_collision", "collision", "stability", "torque")
+
+
 def _score(report) -> tuple:
-    """Feasible postures by their margin (N), infeasible ones by how little they miss their binding check."""
-    return (1, report.stability.margin_n) if report.ok else (0, -report.excess)
+    """Feasible postures by their margin (N); infeasible ones by how far down the judge's checks they get
+    (a posture failing only on stability passed every geometric check: the excesses of different checks
+    are in different units), then by how little they miss their binding check."""
+    if report.ok:
+        return (1, 0, report.stability.margin_n)
+    rank = CHECK_ORDER.index(report.binding) if report.binding in CHECK_ORDER else 0
+    return (0, rank, -report.excess)
 
 
 @dataclass
@@ -178,7 +187,7 @@ def place_contacts(params: dict, problem: StageProblem, regions: dict[str, Regio
                 solves += n
                 score = _score(rep)
                 gain = min_gain if best[2].ok else 1e-4
-                if score[0] > best[3][0] or (score[0] == best[3][0] and score[1] > best[3][1] + gain):
+                if score[:2] > best[3][:2] or (score[:2] == best[3][:2] and score[2] > best[3][2] + gain):
                     best, improved, moves = (trial, sol, rep, score), True, moves + 1
                     break
         if not improved:

@@ -9,10 +9,11 @@ Rules carried through the sequence:
   exactly the targets the stage before placed its contacts on.
 - A new contact's target comes from contact placement (placement.py), which
   starts from the scaled demonstrated reference.
-- A link released at stage k (in Ck-1, not in Ck) gets a weak level-2 task
-  lifting it `stage_approach_height_m` off the surface it left: left to the
-  posture task alone, a free foot swings into the near face as the body
-  leans onto the obstacle.
+- A link released at stage k (in Ck-1, not in Ck) gets a level-2 task
+  lifting it `stage_release_lift_m` straight off the surface it left (a
+  sole kept level): left to the posture task alone, a free foot swings into
+  the near face as the body leans onto the obstacle, or far up and round,
+  which leaves the transition a lift it cannot plan.
 - A new contact that starts on the wrong side of its surface would have to
   pass through the obstacle; each new contact is first sent to an approach
   point `stage_approach_height_m` above its target (off the surface along its
@@ -22,8 +23,15 @@ Rules carried through the sequence:
   on the floor) only reach with the feet close to the near face.  When a
   later stage fails, the whole sequence is solved again with both C0 feet
   moved `placement_foot_step_m` closer to the obstacle, up to
-  `placement_region_m` from their references (and never closer than
-  `placement_foot_clearance_m` of toe to the near face).
+  `placement_foot_max_advance_m` from their references (and never closer
+  than `placement_foot_clearance_m` of toe to the near face).
+- Shift the weight before releasing: a stage whose next transition releases
+  a contact (C4 -> C5 the left sole, C6 -> C7 the right one) must already
+  be statically stable on the supports that transition keeps
+  (`stage_release_margin_n`), so the transition's shift starts from a
+  posture it can release from.  Failing that counts as the stage failing
+  (shift_weight), and the look-ahead moves the feet; placement at such a
+  stage searches for the targets that let the weight shift.
 - Placement is greedy stage by stage: a target that helps stage k can leave
   a later stage j out of reach.  Then the sequence is solved again with the
   stages before j at their references and placement from j on (placement at
@@ -38,13 +46,17 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+import pinocchio as pin
+from scipy.spatial import ConvexHull, QhullError
 
 from mcplan.errors import StageError
-from stages.ik import PointTask
+from stages.ik import FrameTask, PointTask
 from stages.postures.evaluate import PostureJudge, PostureReport
 from stages.postures.formulation import LevelSolution, StageProblem, Target, solve_levels
-from stages.postures.geometry import FEET, collision_model, lookup_surface, sole_corners, surfaces
+from stages.postures.geometry import (FEET, collision_model, lookup_surface, sole_corners, stability_contacts,
+                                      surfaces)
 from stages.stability import StabilityEvaluator
+from stages.stability.measure import GRAVITY
 
 
 @dataclass
@@ -217,15 +229,25 @@ class StageFailure(Exception):
 
 
 def release_tasks(scene: PostureScene, plan: StagePlan, held: dict[str, Target]) -> list:
-    """Level 2 for a link released at this stage: its contact frame lifted `stage_approach_height_m` off the
-    surface it left, weight `stage_release_weight`, so the free limb does not swing into the obstacle while
-    the body leans onto the remaining contacts."""
-    lift = float(scene.params["stage_approach_height_m"])
+    """Level 2 for a link released at this stage: lifted `stage_release_lift_m` straight off the surface it
+    left, weight `stage_release_weight`; a released sole also stays level (its full pose is the task).  The
+    free limb thus neither swings into the obstacle while the body leans onto the remaining contacts nor
+    leaves the transition a long way to plan: the lift is the transition's own first move."""
+    lift = float(scene.params["stage_release_lift_m"])
     weight = float(scene.params["stage_release_weight"])
     gain = float(scene.params["ik"]["task_gain"])
-    return [PointTask(f"release {link}", gain, weight, frame_id=scene.robot.contact_links[link].frame_id,
-                      target=target.position + lift * target.surface.normal)
-            for link, target in held.items() if link not in plan.contacts]
+    tasks = []
+    for link, target in held.items():
+        if link in plan.contacts:
+            continue
+        frame = scene.robot.contact_links[link].frame_id
+        point = target.position + lift * target.surface.normal
+        if target.rotation is not None:
+            pose = pin.SE3(target.rotation, np.asarray(point, float))
+            tasks.append(FrameTask(f"release {link}", gain, weight, frame_id=frame, target=pose))
+        else:
+            tasks.append(PointTask(f"release {link}", gain, weight, frame_id=frame, target=point))
+    return tasks
 
 
 def stage_problem(scene: PostureScene, plan: StagePlan, held: dict[str, Target]) -> StageProblem:
@@ -235,8 +257,10 @@ def stage_problem(scene: PostureScene, plan: StagePlan, held: dict[str, Target])
 
 
 def solve_stage(scene: PostureScene, plan: StagePlan, held: dict[str, Target], q_start: np.ndarray,
-                place: bool = True) -> StageResult:
-    """One stage k > 0: supports held, new contacts placed (pattern search), posture towards the hint."""
+                place: bool = True, keep: list[str] | None = None) -> StageResult:
+    """One stage k > 0: supports held, new contacts placed (pattern search), posture towards the hint.
+    With `keep` (the next transition releases a contact) every trial posture also shifts its weight onto
+    the kept supports (shift_weight), and placement searches for the targets that let it."""
     from stages.postures.placement import make_region, place_contacts
 
     problem = stage_problem(scene, plan, held)
@@ -247,21 +271,139 @@ def solve_stage(scene: PostureScene, plan: StagePlan, held: dict[str, Target], q
     regions = {link: make_region(scene.robot, scene.params, link,
                                  lookup_surface(scene.surfaces, plan.surface_names[link], plan.stage, link),
                                  plan.refs[link], problem.supports) for link in plan.added}
-    placed = place_contacts(scene.params, problem, regions, q_start,
-                            lambda prob, q, approach, short=False: solve_stage_problem(
-                                scene, prob, q, approach,
-                                int(scene.params["placement_max_iterations"]) if short else None),
-                            rounds=None if place else 0)
-    return StageResult(plan, placed.problem, placed.solution, placed.report, placed.reference_report,
-                       placed.reference_targets, placed.solves, placed.moves)
+    def solve(prob, q, approach, short=False):
+        cap = int(scene.params["placement_max_iterations"]) if short else None
+        solution, report, solves = solve_stage_problem(scene, prob, q, approach, cap)
+        if keep is None:
+            return solution, report, solves
+        solution, report, shifts = shift_weight(scene, prob, solution, report, keep, cap)
+        return solution, report, solves + shifts
+
+    placed = place_contacts(scene.params, problem, regions, q_start, solve, rounds=None if place else 0)
+    result = StageResult(plan, placed.problem, placed.solution, placed.report, placed.reference_report,
+                         placed.reference_targets, placed.solves, placed.moves)
+    if keep is not None and not result.report.ok and result.report.binding == "stability":
+        # the placed targets' posture misses the release margin: further CoM targets, towards the middle
+        solution, report, shifts = shift_weight(scene, result.problem, result.solution,
+                                                scene.judge.evaluate(result.solution.q, result.problem), keep,
+                                                fractions=scene.params["stage_release_com_blends"])
+        result.solution, result.report, result.solves = solution, report, result.solves + shifts
+    return result
 
 
-def solve_start(scene: PostureScene, plan: StagePlan, foot_advance: float) -> StageResult:
+def solve_start(scene: PostureScene, plan: StagePlan, foot_advance: float,
+                keep: list[str] | None = None) -> StageResult:
     targets = start_targets(scene, plan, foot_advance)
     problem = StageProblem(plan.stage, plan.reference, targets, {}, plan.weights, plan.q_hint,
                            extra_level2=[pelvis_task(scene)])
     solution, report, solves = solve_stage_problem(scene, problem, initial_configuration(scene, plan), False)
+    if keep is not None:
+        solution, report, shifts = shift_weight(scene, problem, solution, report, keep,
+                                                fractions=scene.params["stage_release_com_blends"])
+        solves += shifts
     return StageResult(plan, problem, solution, report, report if report.ok else None, {}, solves)
+
+
+def kept_supports(plans: list[StagePlan], index: int) -> list[str] | None:
+    """Csup of the transition out of stage `index` when that transition releases a contact, else None."""
+    if index + 1 >= len(plans):
+        return None
+    here, after = plans[index], plans[index + 1]
+    released = set(here.contacts) - set(after.contacts)
+    return [l for l in here.contacts if l in after.contacts] if released else None
+
+
+def kept_contacts(scene: PostureScene, q: np.ndarray, problem: StageProblem, links: list[str]):
+    data = scene.robot.forward(q)
+    links_on = {l: problem.targets[l].surface for l in links}
+    return stability_contacts(scene.robot, data, links_on, scene.corners)
+
+
+def hull_entry(points: np.ndarray, p: np.ndarray, depth: float) -> np.ndarray:
+    """The point `depth` inside the points' horizontal convex hull nearest to p, reached by stepping in
+    along the inward normal of the most violated edge (for contacts on horizontal surfaces that hull is
+    where the CoM balances); the centre when the hull is degenerate."""
+    centre = points.mean(axis=0)
+    try:
+        hull = ConvexHull(points)
+    except (QhullError, ValueError):
+        return centre
+    normals, offsets = hull.equations[:, :2], hull.equations[:, 2]   # n.x + b <= 0 inside, n outward unit
+    target = np.asarray(p, float).copy()
+    for _ in range(4 * len(normals)):
+        excess = normals @ target + offsets + depth
+        worst = int(np.argmax(excess))
+        if excess[worst] <= 1e-9:
+            return target
+        target = target - excess[worst] * normals[worst]
+    return centre
+
+
+def hull_outside(points: np.ndarray, p: np.ndarray) -> float:
+    """How far p lies outside the points' horizontal convex hull (m, 0 inside or degenerate)."""
+    try:
+        hull = ConvexHull(points)
+    except (QhullError, ValueError):
+        return 0.0
+    return float(max(0.0, np.max(hull.equations[:, :2] @ p + hull.equations[:, 2])))
+
+
+def release_shortfall(scene: PostureScene, q: np.ndarray, problem: StageProblem, keep: list[str]) -> float:
+    """N by which posture q misses `stage_release_margin_n` on the kept supports (<= 0: it has it).
+
+    Without any equilibrium there the shortfall grows with the CoM's distance d outside the kept contacts'
+    hull as the push that would tip a point mass that far, W d / h (h the CoM's height above the contacts),
+    so that the placement search can walk a contact towards a posture that balances."""
+    required = float(scene.params["stage_release_margin_n"])
+    contacts = kept_contacts(scene, q, problem, keep)
+    result = scene.evaluator.evaluate(q, contacts)
+    if result.feasible:
+        return required - float(result.margin_n)
+    com = scene.judge.kin.update(q).com()
+    points = np.array([c.position for c in contacts])
+    height = max(float(com[2] - points[:, 2].mean()), 0.05)
+    weight = float(scene.robot.mass) * GRAVITY
+    return required + weight * hull_outside(points[:, :2], com[:2]) / height
+
+
+def with_release_verdict(report: PostureReport, shortfall: float, keep: list[str], required: float):
+    """The report of an otherwise accepted posture, failed on stability when it misses the release margin."""
+    if not report.ok or shortfall <= 0.0:
+        return report
+    detail = (f"N: stability margin on {', '.join(keep)} (the supports the next transition keeps) "
+              f"{required - shortfall:.1f} N, {required:g} N needed")
+    return PostureReport(**{**report.__dict__, "checks": dict(report.checks, stability=False),
+                            "binding": "stability", "excess": float(shortfall), "detail": detail})
+
+
+def shift_weight(scene: PostureScene, problem: StageProblem, solution: LevelSolution, report: PostureReport,
+                 keep: list[str], max_iterations: int | None = None, fractions=()):
+    """Shift the weight before releasing: from an accepted posture lacking the release margin on the kept
+    supports, solve the stage again with the CoM task beside the posture (weight `stage_release_com_weight`), pulled to the
+    point `stage_release_inset_m` inside the kept supports' hull nearest the CoM (then the `fractions` of
+    the way from there to their middle).  Returns (solution, report, solves): the first target whose
+    posture passes every check with the margin, else the one missing it least (failed on stability)."""
+    required = float(scene.params["stage_release_margin_n"])
+    shortfall = release_shortfall(scene, solution.q, problem, keep)
+    if not report.ok or shortfall <= 0.0:
+        return solution, with_release_verdict(report, shortfall, keep, required), 0
+    q = solution.q
+    points = np.array([c.position[:2] for c in kept_contacts(scene, q, problem, keep)])
+    entry = hull_entry(points, scene.judge.kin.update(q).com()[:2], float(scene.params["stage_release_inset_m"]))
+    targets = [entry] + [entry + float(f) * (points.mean(axis=0) - entry) for f in fractions]
+    best = (shortfall, solution, with_release_verdict(report, shortfall, keep, required))
+    for target in targets:
+        shifted = solve_levels(scene.robot, scene.collision, problem.with_com_target(target), q, scene.params,
+                               max_iterations)
+        shifted_report = scene.judge.evaluate(shifted.q, problem)
+        if not shifted_report.ok:
+            continue
+        missing = release_shortfall(scene, shifted.q, problem, keep)
+        if missing < best[0]:
+            best = (missing, shifted, with_release_verdict(shifted_report, missing, keep, required))
+        if missing <= 0.0:
+            break
+    return best[1], best[2], len(targets)
 
 
 def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float = 0.0,
@@ -270,12 +412,13 @@ def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float =
     results = []
     held: dict[str, Target] = {}
     q = None
-    for plan in plans:
+    for index, plan in enumerate(plans):
         started = time.perf_counter()
+        keep = kept_supports(plans, index)
         if not results:
-            result = solve_start(scene, plan, foot_advance)
+            result = solve_start(scene, plan, foot_advance, keep)
         else:
-            result = solve_stage(scene, plan, held, q, plan.stage >= place_from)
+            result = solve_stage(scene, plan, held, q, plan.stage >= place_from, keep)
         result.wall_s = time.perf_counter() - started
         if not result.report.ok:
             raise StageFailure(plan.stage, result.report, results=results)
@@ -286,8 +429,8 @@ def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float =
 
 
 def foot_advances(params: dict) -> list[float]:
-    step, region = float(params["placement_foot_step_m"]), float(params["placement_region_m"])
-    count = int(np.floor(region / step + 1e-9)) if step > 0 else 0
+    step, furthest = float(params["placement_foot_step_m"]), float(params["placement_foot_max_advance_m"])
+    count = int(np.floor(furthest / step + 1e-9)) if step > 0 else 0
     return [k * step for k in range(count + 1)]
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from mcplan.errors import StageError
 
 from stages.stability import StabilityEvaluator
-from stages.transitions.checks import Metrics, check, measure
+from stages.transitions.checks import Metrics, check, first_failure, measure
 from stages.transitions.geometry import World
 from stages.transitions.phases import Segment, TransitionPlanner
 from stages.transitions.timing import time_phase
@@ -76,8 +76,9 @@ def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict
                 partial: bool = False) -> Motion:
     """The checked motion through every stage (a StageError names the failing transition and phase).
 
-    With ``partial``, a failing transition ends the motion instead: the stages before it are returned
-    (checked) with the error in Motion.error (for tests and diagnosis; the stage never writes a partial plan).
+    With ``partial``, a failing transition (one that cannot be planned, or whose samples fail a check) ends
+    the motion instead: the stages before it are returned (checked) with the error in Motion.error (for tests
+    and diagnosis; the stage never writes a partial plan).
     """
     world = World(robot, tuple(float(v) for v in obstacle_size))
     tracker = Tracker(world, params, postures_params)
@@ -108,5 +109,24 @@ def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict
     motion.metrics = measure(world, evaluator, motion.q, motion.contacts, motion.phase, motion.moving_link,
                              motion.moving_surface)
     motion.error = error
-    check(motion.metrics, params, tracker.self_safety, motion.transition, motion.phase, motion.time_s)
+    try:
+        check(motion.metrics, params, tracker.self_safety, motion.transition, motion.phase, motion.time_s)
+    except StageError as exc:
+        if not partial:
+            raise
+        motion = before_transition(motion, motion.transition[first_failure(
+            motion.metrics, params, tracker.self_safety)[0]])
+        motion.error = exc
     return motion
+
+
+def before_transition(motion: Motion, transition: str) -> Motion:
+    """The motion up to (without) the first sample of ``transition``: with partial=True a sample that fails a
+    check ends the motion before the transition it belongs to, like a transition that cannot be planned."""
+    end = motion.transition.index(transition) if transition else 0
+    cut = slice(0, end)
+    metrics = Metrics(**{name: values[cut] for name, values in vars(motion.metrics).items()})
+    return Motion(time_s=motion.time_s[cut], stage=motion.stage[cut], phase=motion.phase[cut],
+                  contacts=motion.contacts[cut], moving_link=motion.moving_link[cut],
+                  transition=motion.transition[cut], moving_surface=motion.moving_surface[cut], q=motion.q[cut],
+                  metrics=metrics)
