@@ -27,8 +27,9 @@ system:
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
 	  else echo "chromium not found and cannot be installed here: the browser test of the report is skipped"; fi; }
 
+# Stops after postures until the transitions stage completes the sample climb (README, Quick start).
 demo: setup
-	$(BIN)/mcplan run data/raw/table_climb
+	$(BIN)/mcplan run data/raw/table_climb --until postures
 
 test: setup system
 	$(BIN)/python -m pytest -q
