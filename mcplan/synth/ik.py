@@ -113,15 +113,19 @@ class BodyIK:
             H = np.eye(nv) * p["ik_damping"]
             f = np.zeros(nv)
             err = 0.0
-            for task in points:
-                J = self.point_jacobian(task.segment, task.local)
-                e = task.target - self.point_world(task.segment, task.local)
+
+            def add(task, J, e):
+                nonlocal H, f, err
                 if not task.weight:   # a contact: weighted far above everything else
                     err = max(err, float(np.linalg.norm(e)))
                     e = self._limited(e)
                 w = task.weight or p["ik_contact_weight"]
                 H += w * J.T @ J
                 f -= w * J.T @ e
+
+            for task in points:
+                add(task, self.point_jacobian(task.segment, task.local),
+                    task.target - self.point_world(task.segment, task.local))
             for task in rotations:
                 M = self.placement(task.segment)
                 e = pin.log3(task.target @ M.rotation.T)      # world-frame rotation error
@@ -129,12 +133,7 @@ class BodyIK:
                 if task.free_axis is not None:
                     P = np.eye(3) - np.outer(task.free_axis, task.free_axis)
                     e, J = P @ e, P @ J
-                if not task.weight:   # a contact: weighted far above everything else
-                    err = max(err, float(np.linalg.norm(e)))
-                    e = self._limited(e)
-                w = task.weight or p["ik_contact_weight"]
-                H += w * J.T @ J
-                f -= w * J.T @ e
+                add(task, J, e)
             if q_ref is not None:
                 e = pin.difference(self.model, q, q_ref)
                 H += np.diag(posture_weights)
