@@ -11,14 +11,9 @@ from mcplan.artifacts import parquet_metadata, read_manifest, sha256_file
 from mcplan.config import load_config
 from mcplan.errors import InputError, UpstreamMissing
 from stages import runner
+from scenes import MINIMAL_SCENE
 
-SCENE = """\
-human:
-  body_height: 1.75
-  obstacle: {size: [0.8, 3.8, 0.65]}
-robot:
-  obstacle: {size: [0.8, 1.2, 0.25]}
-"""
+SCENE = MINIMAL_SCENE
 
 
 def _fake_stages(calls):

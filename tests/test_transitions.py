@@ -32,14 +32,9 @@ from stages.stability import ContactPoint, StabilityEvaluator, rectangle_corners
 from stages.transitions import plan_motion
 from stages.transitions.inputs import StageSpec
 from stages.validate.plan import load_plan
+from scenes import MINIMAL_SCENE
 
-SCENE = """\
-human:
-  body_height: 1.75
-  obstacle: {size: [0.8, 3.8, 0.65]}
-robot:
-  obstacle: {size: [0.8, 1.2, 0.25]}
-"""
+SCENE = MINIMAL_SCENE
 BOX = (0.8, 1.2, 0.25)
 HAND_TARGET = np.array([0.06, 0.15, 0.25])   # on the box top, 6 cm behind the near edge
 # FCL's capsule-box distances (GJK) and the stage's own closed forms agree to about 1e-5 m: a shape resting

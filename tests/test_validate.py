@@ -25,14 +25,9 @@ from schemas.validate import (CRITERIA, FORCE_COLUMNS, SIM_METRICS, TOPIC_CONTAC
 from stages.runner import run_stage
 from stages.validate import handmade
 from stages.validate.plan import load_plan
+from scenes import MINIMAL_SCENE
 
-SCENE = """\
-human:
-  body_height: 1.75
-  obstacle: {size: [0.8, 3.8, 0.65]}
-robot:
-  obstacle: {size: [0.8, 1.2, 0.25]}
-"""
+SCENE = MINIMAL_SCENE
 COMAN_WEIGHT_N = 28.893 * 9.81
 
 
