@@ -16,9 +16,14 @@ from mcap.writer import CompressionType, Writer
 from schemas.foxglove import SCHEMAS, schema_bytes
 
 
+def nanoseconds(t: float) -> int:
+    """MCAP log time from seconds on the data's own axis (negative times clamp to 0)."""
+    return int(round(max(float(t), 0.0) * 1e9))
+
+
 def stamp(t: float) -> dict:
     """Foxglove time from seconds (≥ 0)."""
-    ns = int(round(max(float(t), 0.0) * 1e9))
+    ns = nanoseconds(t)
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
@@ -79,7 +84,7 @@ class FoxgloveMcapWriter:
     def write_json_text(self, topic: str, schema_name: str, t: float, text: str) -> None:
         """A message already formatted as JSON text (fast path for long per-frame streams)."""
         channel = self._channel(topic, schema_name)
-        ns = int(round(max(float(t), 0.0) * 1e9))
+        ns = nanoseconds(t)
         self._writer.add_message(channel_id=channel, log_time=ns, publish_time=ns, data=text.encode(),
                                  sequence=self._sequence)
         self._sequence += 1

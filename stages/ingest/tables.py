@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from mcplan.mcap_io import FoxgloveMcapWriter, color, pose, stamp, vec3
+from mcplan.mcap_io import FoxgloveMcapWriter, color, nanoseconds, pose, stamp, vec3
 from schemas import ingest as S
 from stages.ingest.frames import fill_gaps, rotate_quaternions, transform_points
 
@@ -88,7 +88,7 @@ def rigid_bodies_table(take, R, t, time_s) -> pa.Table | None:
 
 
 def _stamp_json(t: float) -> str:
-    ns = int(round(max(float(t), 0.0) * 1e9))
+    ns = nanoseconds(t)
     return f'{{"sec":{ns // 1_000_000_000},"nsec":{ns % 1_000_000_000}}}'
 
 
