@@ -161,6 +161,8 @@ transitions:
   damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)
   self_buffer_m: 0.003             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom)
+  relax_headroom_m: 0.0005         # m, a damper never settles for less than this beyond what the checks demand
+                                   # (a start posture closer is pushed out by it)
   lift_m: 0.05                     # m, a released link first rises this far along its surface normal
   approach_m: 0.06                 # m, a new contact is approached along its surface normal from this far
   over_edge_m: 0.08                # m, a link crossing onto the obstacle top passes this high above it
@@ -169,6 +171,11 @@ transitions:
   posture_step_rad: 0.02           # rad, spacing of the tracking nodes towards a stage posture (settle)
   node_iterations: 4               # IK iterations per tracking node (-)
   final_iterations: 150            # IK iterations to converge at the end of a phase (-)
+  node_spacing_rad: 0.05           # rad, a node is kept whenever a joint has moved this far since the last one
+  linearisation_tolerance_m: 0.001 # m, an IK step bringing a damped pair closer than its rows allow by more than
+                                   # this is halved (the dampers are first order; a long step can cut a corner)
+  step_halvings: 4                 # most halvings of one IK step (-)
+  support_gain: 1.0                # fraction of a held support's error removed per IK step (-)
   ik_joint_speed_rps: 1.0          # rad/s, joint velocity bound of the tracking IK (small steps keep supports exact)
   ik_base_speed: 0.5               # m/s and rad/s, free-flyer velocity bound of the tracking IK
   limit_margin_rad: 0.003          # rad, the tracking IK keeps joints this far inside their limits

@@ -148,6 +148,41 @@ def test_segment_distance_is_the_true_minimum():
         assert sampled - 1e-2 < closest <= sampled + 1e-12
 
 
+def test_support_points_against_the_obstacle_box(robot, collision):
+    """Capsules and soles against the obstacle box: FCL's nearest pair plus one closed-form row per support
+    point (capsule end sphere, box corner).  Every row is the exact distance of its point (FCL on a sphere
+    there agrees), and the nearest row is the shape's distance: a sole turned about FCL's witness point
+    cannot sink its far corner unseen."""
+    import fcl
+    from stages.ik.collision import _REQUEST
+    kin = Kinematics(robot.model)
+    box = collision.obstacles["box"]
+    pairs = [(s.name, "box") for s in robot.shapes]
+    checked = 0
+    for seed in range(6):
+        q = random_q(robot, seed) + np.r_[0.25, 0, 0.4, np.zeros(27)]
+        collision.place(kin.update(q))
+        rows = collision.plan(pairs).evaluate()
+        reference = collision.fcl_distances(pairs)
+        for pair in pairs:
+            mine = [k for k, p in enumerate(rows.pairs) if p == pair]
+            fcl_row = reference.distance[reference.pairs.index(pair)]
+            assert len(mine) == 1 + len(collision._support[collision.index[pair[0]]])
+            if fcl_row > 0:
+                # FCL's GJK is precise to about 1e-4 m for capsules and boxes against a box
+                assert min(rows.distance[mine]) == pytest.approx(fcl_row, abs=2e-4)
+            radius = collision._radii[collision.index[pair[0]]]
+            for k in mine[1:]:
+                centre = rows.point_first[k] + radius * rows.normal[k]
+                sphere = fcl.CollisionObject(fcl.Sphere(max(radius, 1e-6)), fcl.Transform(centre))
+                exact = fcl.distance(sphere, box.fcl_object, _REQUEST, fcl.DistanceResult())
+                if exact > 0:  # FCL's GJK: tens of micrometres, relative 3e-4 at large distances
+                    assert rows.distance[k] == pytest.approx(exact + max(radius, 1e-6) - radius,
+                                                             abs=2e-5 + 3e-4 * exact)
+                    checked += 1
+    assert checked > 100
+
+
 def test_collision_distance_gradient(robot, collision):
     """n . (J_p1 - J_p2) is the derivative of the signed distance: capsule pairs (closed form), box pairs
     (FCL) and robot-obstacle pairs (floor closed form, obstacle box through FCL)."""
@@ -342,8 +377,10 @@ def test_backends_agree_on_a_coman_cascade(robot, collision):
         damper = Damper(collision, settings, settings,
                         contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
         steps[backend] = HierarchicalIK(model, levels, JointBounds(model), damper=damper, backend=backend).step(q0)
-    # Clarabel's interior point stops at a relative accuracy of about 1e-6 on this 3-level stack
-    assert np.abs(steps["daqp"].v - steps["clarabel"].v).max() < 1e-5 * np.abs(steps["daqp"].v).max()
+    # Clarabel's interior point stops at a relative accuracy of about 1.5e-5 on this 3-level stack (the
+    # shapes near the obstacle box give nearly parallel rows: FCL's nearest pair and their support points)
+    assert np.abs(steps["daqp"].v - steps["clarabel"].v).max() < 5e-5 * np.abs(steps["daqp"].v).max()
+    assert np.allclose(steps["daqp"].level_residuals, steps["clarabel"].level_residuals, rtol=1e-6, atol=1e-8)
 
 
 def stance_levels(robot, kin, q_hint):

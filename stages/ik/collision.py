@@ -14,7 +14,13 @@ with the two nearest points in world coordinates:
   Python round trip to FCL per pair costs more than the whole QP;
 - capsules and boxes against a half-space (the floor) in closed form, one row
   per support point (capsule segment ends, box corners): a flat sole is then
-  constrained at all four corners, not only at whichever is lowest.
+  constrained at all four corners, not only at whichever is lowest;
+- capsules and boxes against a box obstacle: FCL's nearest pair, plus one row
+  per support point against the box in closed form.  FCL gives one witness
+  pair; a sole lying parallel to the obstacle's top, or a shin along its edge,
+  can turn about that point and sink its other end in while the single row
+  sees no approach.  Each extra row is the exact distance of a part of the
+  shape, so the smallest row is still the shape's distance.
 
 Obstacle pairs are first culled with a bounding sphere per shape: FCL is only
 asked about pairs that may be closer than the caller's influence distance.
@@ -327,6 +333,18 @@ class PairPlan:
                                 np.array([model._support[i] for i in idx])))
         self.other_k = np.array(others, int)
         self.other_a, self.other_b = shape_index[self.other_k], second_index[self.other_k]
+        # support points of shapes against box obstacles (besides FCL's nearest pair), grouped like planes
+        boxes = {}
+        for k in others:
+            a, b = self.names[k]
+            if (closed_forms and b in model.obstacles and isinstance(model.obstacles[b].geometry, fcl.Box)
+                    and model._has_support[model.index[a]]):
+                boxes.setdefault((b, len(model._support[model.index[a]])), []).append(k)
+        self.boxes = []
+        for (b, _), ks in boxes.items():
+            idx = shape_index[np.array(ks, int)]
+            self.boxes.append((model.obstacles[b], np.array(ks, int), idx,
+                               np.array([model._support[i] for i in idx])))
         self.other_objects = [(a, b) for a, b in (self.names[k] for k in others)]
         self.other_fixed = [model.obstacles[b].fcl_object if b in model.obstacles else None
                             for _, b in self.other_objects]
@@ -365,6 +383,10 @@ class PairPlan:
             d, p1, p2 = _plane_distances(m, normal, offset, idx, support)
             ks.append(np.repeat(k, support.shape[1]))
             ds.append(d); p1s.append(p1); p2s.append(p2); ns.append(np.broadcast_to(normal, p1.shape))
+        for obstacle, k, idx, support in self.boxes:
+            d, p1, p2, n = _box_distances(m, obstacle, idx, support)
+            ks.append(np.repeat(k, support.shape[1]))
+            ds.append(d); p1s.append(p1); p2s.append(p2); ns.append(n)
         if len(self.other_k):
             keep = np.arange(len(self.other_k))
             limit = np.broadcast_to(within, (len(self.names),))[self.other_k]
@@ -415,3 +437,31 @@ def _plane_distances(m: CollisionModel, normal: np.ndarray, offset: float, idx: 
     distance = heights.ravel()
     p1 = nearest.reshape(-1, 3)
     return distance, p1, p1 - distance[:, None] * normal
+
+
+def _box_distances(m: CollisionModel, obstacle: Obstacle, idx: np.ndarray, support: np.ndarray):
+    """Every support point of every shape against a box obstacle (signed point-box distance less the
+    capsule radius): one row per point, each the exact distance of that corner or end sphere."""
+    points = (m.positions[idx][:, None, :] + support @ m.rotations[idx].transpose(0, 2, 1)).reshape(-1, 3)
+    radii = np.repeat(m._radii[idx], support.shape[1])
+    rotation, centre = obstacle.pose.rotation, obstacle.pose.translation
+    half = 0.5 * np.asarray(obstacle.geometry.side, float)
+    local = (points - centre) @ rotation
+    excess = np.abs(local) - half
+    outside = excess.max(axis=1) > 0.0
+    clamped = np.clip(local, -half, half)
+    # inside: the nearest face is the one of largest (least negative) excess
+    axis = np.argmax(excess, axis=1)
+    face = local.copy()
+    rows = np.arange(len(local))
+    face[rows, axis] = np.sign(local[rows, axis]) * half[axis]
+    nearest_local = np.where(outside[:, None], clamped, face)
+    gap = local - nearest_local
+    length = np.linalg.norm(gap, axis=1)
+    outward = np.zeros_like(local)
+    outward[rows, axis] = np.where(local[rows, axis] >= 0.0, 1.0, -1.0)
+    normal_local = np.where(outside[:, None], gap / np.maximum(length, 1e-12)[:, None], outward)
+    normal = normal_local @ rotation.T
+    distance = np.where(outside, length, excess[rows, axis]) - radii
+    nearest = nearest_local @ rotation.T + centre
+    return distance, points - radii[:, None] * normal, nearest, normal

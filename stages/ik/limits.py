@@ -126,6 +126,18 @@ class Damper:
         self.collision.place(kin)
         return self._plan.evaluate(self._influence if cull else np.inf)
 
+    def pair_minimum(self, kin: Kinematics) -> np.ndarray:
+        """Every pair's smallest distance (over its rows), in the order of the pair list; inf without rows."""
+        every = self.measure(kin, cull=False)
+        nearest = np.full(len(self._plan.names), np.inf)
+        np.minimum.at(nearest, every.index, every.distance)
+        return nearest
+
+    def guaranteed(self, before: np.ndarray) -> np.ndarray:
+        """Per pair, the distance a step that obeys the rows keeps to first order: its distance before the
+        step, or its safety distance when farther than that (the rows let it approach down to it)."""
+        return np.minimum(before, self._safety)
+
     def groups(self, kin: Kinematics) -> dict[str, Distances]:
         """Every pair's distance (no culling), split into self / obstacle / contact pairs."""
         every = self.measure(kin, cull=False)

@@ -130,7 +130,7 @@ def first_failure(metrics: Metrics, params: dict, self_safety: float) -> tuple[i
         (metrics.contact_other_m < -NUMERICAL_ZERO_M, "a contact shape penetrates the other obstacle",
          metrics.contact_other_m,
          "m"),
-        (metrics.self_distance_m < self_safety, f"self-collision distance below {self_safety} m",
+        (metrics.self_distance_m < self_safety - NUMERICAL_ZERO_M, f"self-collision distance below {self_safety} m",
          metrics.self_distance_m, "m"),
         (metrics.drift_m > float(params["support_drift_m"]), "a support contact drifts", metrics.drift_m, "m"),
         (metrics.limit_excess_rad > 1e-9, "a joint leaves its limits", metrics.limit_excess_rad, "rad"),

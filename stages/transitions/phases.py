@@ -391,10 +391,13 @@ class TransitionPlanner:
         move = self.follow("move", name, after, q, supports, support, parked, link, approach, across, com_target,
                            touching_link=False, margin=True, posture=pre_place)
         segments.append(move)
-        # place: the body settles into the pre-place posture above the target, then the link goes down
+        # place: the body settles into the pre-place posture above the target, then the link goes down; two
+        # timed pieces, so that the path's corner at the pre-place posture is passed at rest (a spline
+        # through it would round it off, cutting into the distances the IK kept at the nodes)
         approach_nodes = self.converge(name, "place", move.nodes[-1], pre_place, supports, support)
-        segments.append(Segment("place", after.stage, dict(support), link,
-                                [move.nodes[-1]] + approach_nodes + place_back[::-1][1:], name, surface))
+        segments.append(Segment("place", after.stage, dict(support), link, [move.nodes[-1]] + approach_nodes,
+                                name, surface))
+        segments.append(Segment("place", after.stage, dict(support), link, place_back[::-1], name, surface))
         segments.append(Segment("settle", after.stage, dict(after.surfaces), "", settle_back[::-1], name))
         return segments
 

@@ -62,6 +62,12 @@ class CompositeDamper:
         parts = [d.rows(kin, dt) for d in self.dampers]
         return np.vstack([G for G, _ in parts]), np.concatenate([h for _, h in parts])
 
+    def pair_minimum(self, kin) -> list[np.ndarray]:
+        return [d.pair_minimum(kin) for d in self.dampers]
+
+    def guaranteed(self, before: list[np.ndarray]) -> list[np.ndarray]:
+        return [d.guaranteed(b) for d, b in zip(self.dampers, before)]
+
     def groups(self, kin):
         from stages.ik import Distances
         merged = {}
@@ -92,18 +98,21 @@ class FallbackQP:
         return self.second.solve(H, f, lb, ub, G, h, A, b)
 
 
-def relax_to_start(composite: CompositeDamper, kin) -> None:
+def relax_to_start(composite: CompositeDamper, kin, floors: dict[str, float]) -> None:
     """Lower the safety distance of every avoidance pair already closer than it at the phase's start to that
-    distance.  A stage posture may sit inside a damper's safety distance (the postures stage
-    checks with its own slack); a damper demanding more would push the held supports off their contacts.
-    Reads the Damper's per-pair arrays (stages.ik keeps them private)."""
+    distance, but not below ``floors[group]`` (the checked distance of the pair's group plus a small
+    headroom).  A stage posture may sit inside a damper's safety distance (the postures stage checks with
+    its own slack); a damper demanding all of it would push the held supports off their contacts, while one
+    holding a pair exactly at its checked distance lets the pair dip below it as the motion slides along
+    it (the rows are first order).  Reads the Damper's per-pair arrays (stages.ik keeps them private)."""
     for damper in composite.dampers:
-        every = damper.measure(kin, cull=False)
-        nearest = np.full(len(damper._plan.names), np.inf)
-        np.minimum.at(nearest, every.index, every.distance)
-        avoid = np.array([damper._group_of[p] != "contact" for p in damper._plan.names], bool)
+        nearest = damper.pair_minimum(kin)
+        group = [damper._group_of[p] for p in damper._plan.names]
+        floor = np.array([floors.get(g, -np.inf) for g in group])
+        avoid = np.array([g != "contact" for g in group], bool)
         closer = avoid & (nearest < damper._safety)
-        damper._safety[closer] = nearest[closer] - 1e-7
+        damper._safety[closer] = np.minimum(np.maximum(nearest[closer] - 1e-7, floor[closer]),
+                                            damper._safety[closer])
 
 
 @dataclass
@@ -220,9 +229,12 @@ class Tracker:
 
     def support_task(self, link: str, pose: pin.SE3):
         contact = self.robot.contact_links[link]
+        # the support gain removes the whole error each step: what a long step leaves (second order in the
+        # step) is corrected at once instead of piling up to twice its size at gain 0.5
+        gain = float(self.params["support_gain"])
         if self.is_sole(link):  # a sole: flat on its surface
-            return FrameTask(f"support {link}", gain=self.task_gain, frame_id=contact.frame_id, target=pose.copy())
-        return PointTask(f"support {link}", gain=self.task_gain, frame_id=contact.frame_id,
+            return FrameTask(f"support {link}", gain=gain, frame_id=contact.frame_id, target=pose.copy())
+        return PointTask(f"support {link}", gain=gain, frame_id=contact.frame_id,
                          target=pose.translation.copy())
 
     def moving_task(self, link: str, pose: pin.SE3) -> FrameTask:
@@ -264,7 +276,9 @@ class Tracker:
         levels.append(lowest)
         damper = self.damper(spec)
         if q_start is not None:
-            relax_to_start(damper, Kinematics(self.model).update(q_start))
+            headroom = float(self.params["relax_headroom_m"])
+            relax_to_start(damper, Kinematics(self.model).update(q_start),
+                           {"self": self.self_safety + headroom, "obstacle": headroom})
         ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.phase_bounds(q_start),
                             damper=damper,
                             dt=self.dt, damping=float(self.ik_params["damping"]), backend=self.backend)
@@ -272,12 +286,27 @@ class Tracker:
 
     # -- running -----------------------------------------------------------------------------
     def step(self, ik: HierarchicalIK, q: np.ndarray, spec: PhaseSpec) -> tuple[np.ndarray, float]:
+        """One IK step, shortened (halved, at most `step_halvings` times) while it brings a damped pair more
+        than `linearisation_tolerance_m` closer than its rows allow: the rows are first order, and a
+        long step that turns a box about its nearest point, or crosses an obstacle edge where the nearest
+        feature changes, can otherwise sink a shape into the obstacle within one step."""
         result = ik.step(q)
         if result.failed_level == 0:
             raise StageError(f"transition {spec.transition}, phase {spec.name}: the supports cannot be held "
                              f"under the collision constraints ({result.status})", stage="transitions")
         v = result.v
-        return ik.bounds.clip(pin.integrate(self.model, q, v * self.dt)), float(np.max(np.abs(v)) * self.dt)
+        damper = ik.damper
+        floors = damper.guaranteed(damper.pair_minimum(ik.kin.update(q)))
+        tolerance = float(self.params["linearisation_tolerance_m"])
+        kin = Kinematics(self.model)
+        for _ in range(int(self.params["step_halvings"])):
+            q_next = ik.bounds.clip(pin.integrate(self.model, q, v * self.dt))
+            after = damper.pair_minimum(kin.update(q_next))
+            if all(np.all(a >= f - tolerance) for a, f in zip(after, floors)):
+                break
+            v = 0.5 * v
+        q_next = ik.bounds.clip(pin.integrate(self.model, q, v * self.dt))
+        return q_next, float(np.max(np.abs(v)) * self.dt)
 
     def track(self, spec: PhaseSpec, q: np.ndarray, n_nodes: int, update) -> tuple[list[np.ndarray], dict]:
         """Run the phase: ``update(tasks, s)`` moves the targets to path parameter s in (0, 1].
@@ -287,13 +316,22 @@ class Tracker:
         ik, tasks = self.build(spec, q)
         nodes = [q.copy()]
         iterations = int(self.params["node_iterations"])
+        spacing = float(self.params["node_spacing_rad"])
+
+        def keep_if_far(q):
+            # a fast stretch keeps a node every node_spacing_rad: the spline between nodes leaves the IK's
+            # (support-holding, collision-free) configurations by about the square of the spacing
+            if np.max(np.abs(pin.difference(self.model, nodes[-1], q))) > spacing:
+                nodes.append(q.copy())
+
         for k in range(1, n_nodes + 1):
             update(tasks, k / n_nodes)
-            for _ in range(iterations):
+            for i in range(iterations):
                 q, _ = self.step(ik, q, spec)
+                if i < iterations - 1:
+                    keep_if_far(q)
             nodes.append(q.copy())
-        # converge on the final targets; the path keeps a node every `iterations` steps so that the
-        # spline between nodes stays close to the IK's (support-holding) configurations
+        # converge on the final targets, keeping a node every `iterations` steps (or sooner, as above)
         tolerance = float(self.ik_params["step_tolerance"])
         for count in range(1, int(self.params["final_iterations"]) + 1):
             q, step = self.step(ik, q, spec)
@@ -301,5 +339,7 @@ class Tracker:
                 break
             if count % iterations == 0:
                 nodes.append(q.copy())
+            else:
+                keep_if_far(q)
         nodes.append(q.copy())
         return nodes, tasks
