@@ -199,6 +199,8 @@ transitions:
   rate_hz: 100.0                   # Hz, sample rate of trajectory.parquet
   joint_speed_cap_rps: 1.0         # rad/s, quasi-static cap on every joint speed
   joint_acceleration_cap_rps2: 30.0  # rad/s^2, bound on every joint acceleration of the timing spline (-> phase length)
+  com_acceleration_cap_mps2: 0.1    # m/s^2, bound on the horizontal CoM acceleration (centre of pressure within
+                                   # CoM height / g x this of the CoM: 6 mm for COMAN)
   base_speed_cap_mps: 0.3          # m/s, cap on the floating base's linear speed (per axis)
   base_rotation_cap_rps: 0.5       # rad/s, cap on the floating base's angular speed (per axis)
   min_phase_s: 0.3                 # s, shortest phase (a phase with no motion is skipped)

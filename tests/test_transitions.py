@@ -161,14 +161,15 @@ def verify_trajectory(robot, trajectory: pd.DataFrame, stage_contacts: pd.DataFr
     return worst
 
 
-def verify_timing(trajectory: pd.DataFrame, joint_names, config: dict) -> dict:
-    """100 Hz, speeds under the cap, velocity and acceleration without jumps."""
+def verify_timing(trajectory: pd.DataFrame, robot, config: dict) -> dict:
+    """100 Hz, speeds under the cap, velocity and acceleration without jumps, the horizontal CoM
+    accelerating by at most its cap (finite differences of the CoM of every sample)."""
     params = config["transitions"]
     rate = float(params["rate_hz"])
     time_s = trajectory["time_s"].to_numpy()
     assert time_s[0] == 0.0
     assert np.allclose(np.diff(time_s), 1.0 / rate, atol=1e-9)
-    q = trajectory[list(joint_names)].to_numpy()
+    q = trajectory[list(robot.joint_names)].to_numpy()
     velocity = np.diff(q, axis=0) * rate
     acceleration = np.diff(velocity, axis=0) * rate
     jerk = np.diff(acceleration, axis=0) * rate
@@ -176,7 +177,14 @@ def verify_timing(trajectory: pd.DataFrame, joint_names, config: dict) -> dict:
     assert speed <= float(params["joint_speed_cap_rps"]) + 1e-6
     base = trajectory[["base_x", "base_y", "base_z"]].to_numpy()
     assert np.abs(np.diff(base, axis=0) * rate).max() <= float(params["base_speed_cap_mps"]) + 1e-6
-    return {"speed": speed, "acceleration": float(np.abs(acceleration).max()), "jerk": float(np.abs(jerk).max())}
+    data = robot.model.createData()
+    orientation = trajectory[list(BASE_COLUMNS[3:])].to_numpy(float)
+    com = np.array([pin.centerOfMass(robot.model, data, robot.q_from_joints(b, o, j), False)[:2]
+                    for b, o, j in zip(base, orientation, q)])
+    com_acceleration = float(np.linalg.norm(np.diff(com, 2, axis=0), axis=1).max() * rate ** 2)
+    assert com_acceleration <= float(params["com_acceleration_cap_mps2"]) * 1.05, com_acceleration
+    return {"speed": speed, "acceleration": float(np.abs(acceleration).max()), "jerk": float(np.abs(jerk).max()),
+            "com_acceleration": com_acceleration}
 
 
 # ----------------------------------------------------------------------------- the hand-made plan
@@ -302,11 +310,13 @@ def test_every_sample_is_collision_free_stable_and_within_limits(outcome, trajec
 
 
 def test_timing_is_smooth_capped_and_chosen_from_the_path(trajectory, robot, config):
-    timing = verify_timing(trajectory, robot.joint_names, config)
+    timing = verify_timing(trajectory, robot, config)
     assert timing["speed"] > 0.3          # phases are as short as the cap allows, not padded
     assert timing["acceleration"] <= 30.0 + 1.0  # rad/s^2, the timing bound (+ finite-difference error)
+    # the settle shifts the CoM from the feet towards the hand: its duration comes from the CoM's cap
+    assert timing["com_acceleration"] > 0.5 * float(config["transitions"]["com_acceleration_cap_mps2"])
     durations = trajectory[trajectory["phase"] != "hold"].groupby("phase").size() / 100.0
-    assert durations.min() >= 0.3 and durations["move"] > durations["settle"]
+    assert durations.min() >= 0.3
 
 
 def test_artifacts_summary_and_recording(outcome, trajectory, robot):

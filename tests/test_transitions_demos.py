@@ -67,7 +67,7 @@ def test_a_continuous_trajectory_through_all_stages_or_a_clear_failure(planned, 
     stage_contacts = stage_contacts_table(robot, [s for s in specs if s.stage in reached]).to_pandas()
     holds = trajectory[trajectory["phase"] == "hold"].groupby("stage").size()
     assert (holds >= 100).all() and list(holds.index) == reached == list(range(len(reached)))
-    verify_timing(trajectory, robot.joint_names, config)
+    verify_timing(trajectory, robot, config)
     worst = verify_trajectory(robot, trajectory, stage_contacts, (0.8, 1.2, HEIGHT), config, step=4,
                               stability_step=8)
     assert worst["drift"] <= 0.002

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from mcplan.errors import StageError
 
@@ -36,8 +37,10 @@ class Motion:
 
 
 class MotionBuilder:
-    def __init__(self, params: dict):
+    def __init__(self, params: dict, model: pin.Model):
         self.params = params
+        self.model = model
+        self.data = model.createData()
         self.rate = float(params["rate_hz"])
         self.rows = {k: [] for k in ("stage", "phase", "contacts", "moving_link", "transition", "moving_surface", "q")}
 
@@ -51,13 +54,16 @@ class MotionBuilder:
             self.rows["transition"].append(transition)
             self.rows["moving_surface"].append(moving_surface)
 
+    def com_path(self, nodes) -> np.ndarray:
+        return np.array([pin.centerOfMass(self.model, self.data, q, False)[:2] for q in nodes])
+
     def hold(self, spec, transition: str, include_first: bool):
         n = int(round(float(self.params["hold_s"]) * self.rate))
         samples = [spec.q.copy()] * (n + (1 if include_first else 0))
         self.add(samples, spec.stage, "hold", spec.surfaces, "", transition)
 
     def segment(self, segment: Segment, lower, upper):
-        samples = time_phase(segment.nodes, self.params, lower, upper)
+        samples = time_phase(segment.nodes, self.params, lower, upper, com=self.com_path(segment.nodes))
         if samples is not None:
             self.add(samples, segment.stage, segment.phase, segment.contacts, segment.moving_link,
                      segment.transition, segment.moving_surface)
@@ -85,7 +91,7 @@ def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict
     evaluator = StabilityEvaluator(robot.model, postures_params["stability"], friction=float(model_params["friction"]),
                                    effort_limit=robot.effort_limit)
     planner = TransitionPlanner(world, tracker, evaluator, params)
-    builder = MotionBuilder(params)
+    builder = MotionBuilder(params, robot.model)
     builder.hold(specs[0], "", include_first=True)
     anchors = {link: planner.frame_pose(specs[0].q, link) for link in specs[0].contacts}
     q = specs[0].q.copy()

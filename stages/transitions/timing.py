@@ -13,8 +13,10 @@ Since max ds/dtau = 15/8, choosing
 keeps every coordinate within its speed cap (joints: joint_speed_cap_rps,
 base: base_speed_cap_mps and base_rotation_cap_rps); T is lengthened where the
 path bends so that joint accelerations stay below joint_acceleration_cap_rps2
-(bound below).  T is rounded up to whole samples and to at least min_phase_s:
-durations follow from the path.
+(bound below), and so that the horizontal centre of mass accelerates by at most
+com_acceleration_cap_mps2 (the CoM at the nodes splined alike, its acceleration under the profile
+evaluated exactly).
+T is rounded up to whole samples and to at least min_phase_s: durations follow from the path.
 """
 
 from __future__ import annotations
@@ -60,9 +62,9 @@ def caps(params: dict) -> np.ndarray:
                            np.full(23, float(params["joint_speed_cap_rps"]))])
 
 
-def thin(x: np.ndarray, cap: np.ndarray, spacing: float) -> np.ndarray:
-    """Nodes at least ``spacing`` apart (in seconds at the speed caps), first and last kept: nodes crowded
-    where the IK converges would make the spline through them bend sharply."""
+def thin(x: np.ndarray, cap: np.ndarray, spacing: float) -> list[int]:
+    """Indices of nodes at least ``spacing`` apart (in seconds at the speed caps), first and last kept: nodes
+    crowded where the IK converges would make the spline through them bend sharply."""
     kept = [0]
     for k in range(1, len(x) - 1):
         if np.max(np.abs(x[k] - x[kept[-1]]) / cap) >= spacing:
@@ -73,34 +75,62 @@ def thin(x: np.ndarray, cap: np.ndarray, spacing: float) -> np.ndarray:
             kept[-1] = last   # the end node replaces a node crowding it
         else:
             kept.append(last)
-    return x[kept]
+    return kept
 
 
-def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None) -> np.ndarray | None:
+def spline_bounds(u: np.ndarray, x: np.ndarray, fine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest |dx/du| and |d2x/du2| per coordinate of the spline through (u, x) (a line for two nodes)."""
+    if len(x) < 3:
+        return np.abs(x[1] - x[0]), np.zeros(x.shape[1])
+    spline = CubicSpline(u, x, bc_type="natural")
+    return np.abs(spline(fine, 1)).max(axis=0), np.abs(spline(fine, 2)).max(axis=0)
+
+
+def com_duration(u: np.ndarray, com: np.ndarray, cap: float) -> float:
+    """The shortest T at which the horizontal CoM, splined over u and played as u = s(t / T), accelerates by
+    at most ``cap``: |c''(s) s'^2 + c'(s) s''| / T^2 with s' and s'' the profile's derivatives in tau."""
+    tau = np.linspace(0.0, 1.0, 2001)
+    s = min_jerk(tau)
+    speed = 30.0 * tau ** 2 * (1.0 - tau) ** 2
+    turn = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    if len(com) < 3:
+        first, second = np.broadcast_to(com[1] - com[0], (len(tau), com.shape[1])), np.zeros((len(tau), com.shape[1]))
+    else:
+        spline = CubicSpline(u, com, bc_type="natural")
+        first, second = spline(s, 1), spline(s, 2)
+    peak = np.linalg.norm(second * speed[:, None] ** 2 + first * turn[:, None], axis=1).max()
+    return float(np.sqrt(peak / cap))
+
+
+def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
+               com: np.ndarray | None = None) -> np.ndarray | None:
     """Samples (n, nq) of one phase at the stage's rate, without its first instant (the previous sample).
 
+    ``com``: the horizontal centre of mass at the nodes (n, 2); its acceleration along the path is kept
+    below com_acceleration_cap_mps2, so that the centre of pressure stays within (CoM height / g) x cap
+    of the CoM (the quasi-static assumption: a fast shift towards a support edge tips the robot over).
     None when the phase does not move.
     """
     reference = pin.Quaternion(nodes[0][6], nodes[0][3], nodes[0][4], nodes[0][5]).toRotationMatrix()
     x = to_vector(nodes, reference)
     cap = caps(params)
-    x = thin(x, cap, float(params["node_spacing_s"]))
+    kept = thin(x, cap, float(params["node_spacing_s"]))
+    x = x[kept]
     chord = np.r_[0.0, np.cumsum(np.max(np.abs(np.diff(x, axis=0)) / cap, axis=1))]
     if len(x) < 2 or chord[-1] < 1e-9:
         return None
     u = chord / chord[-1]
-    spline = CubicSpline(u, x, bc_type="natural") if len(x) > 2 else None
     fine = np.linspace(0.0, 1.0, 2001)
-    if spline is None:
-        slope, bend = np.abs(x[1] - x[0]), np.zeros(x.shape[1])
-    else:
-        slope, bend = np.abs(spline(fine, 1)).max(axis=0), np.abs(spline(fine, 2)).max(axis=0)
-    rate = float(params["rate_hz"])
+    slope, bend = spline_bounds(u, x, fine)
     # |d2x/dt2| <= |x''| (s')^2 + |x'| |s''| <= (|x''| PEAK_SPEED^2 + |x'| PEAK_ACCELERATION) / T^2
     acceleration_cap = float(params["joint_acceleration_cap_rps2"])
     by_acceleration = np.sqrt(np.max((bend[6:] * PEAK_SPEED ** 2 + slope[6:] * PEAK_ACCELERATION) / acceleration_cap))
-    duration = max(PEAK_SPEED * float(np.max(slope / cap)), float(by_acceleration), float(params["min_phase_s"]))
-    n = int(np.ceil(duration * rate - 1e-9))
+    by_com = 0.0 if com is None else com_duration(u, np.asarray(com, float)[kept],
+                                                  float(params["com_acceleration_cap_mps2"]))
+    duration = max(PEAK_SPEED * float(np.max(slope / cap)), float(by_acceleration), float(by_com),
+                   float(params["min_phase_s"]))
+    spline = CubicSpline(u, x, bc_type="natural") if len(x) > 2 else None
+    n = int(np.ceil(duration * float(params["rate_hz"]) - 1e-9))
     s = min_jerk(np.arange(1, n + 1) / n)
     values = spline(s) if spline is not None else x[0] + np.outer(s, x[1] - x[0])
     values[-1] = x[-1]
