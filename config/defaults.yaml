@@ -12,6 +12,7 @@ model:
   servo_kd: 6.0            # MuJoCo position-servo damping, every joint (Nm s/rad)
   armature: 0.01           # rotor inertia added to every joint in MuJoCo (kg m^2)
   timestep: 0.002          # MuJoCo step (s)
+  impratio: 10.0           # MuJoCo friction-to-normal impedance ratio, elliptic cones (a ratio of 1 lets contacts creep)
   obstacle_size: [0.8, 1.2, 0.25]  # default MuJoCo obstacle: depth x, width y, height z (m)
 
 ingest:
@@ -175,6 +176,8 @@ transitions:
   linearisation_tolerance_m: 0.001 # m, an IK step bringing a damped pair closer than its rows allow by more than
                                    # this is halved (the dampers are first order; a long step can cut a corner)
   step_halvings: 4                 # most halvings of one IK step (-)
+  ik_damping: 1.0e-3               # Tikhonov weight of the tracking IK's levels (1/s^2): with less, a level whose
+                                   # target is out of reach makes the step flip between its speed bounds every step
   support_gain: 1.0                # fraction of a held support's error removed per IK step (-)
   ik_joint_speed_rps: 1.0          # rad/s, joint velocity bound of the tracking IK (small steps keep supports exact)
   ik_base_speed: 0.5               # m/s and rad/s, free-flyer velocity bound of the tracking IK

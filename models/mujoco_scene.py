@@ -169,6 +169,12 @@ def build_mujoco_scene(obstacle_size="default", friction=None, kp=None, kd=None,
     spec.modelname = "coman_scene"
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # MuJoCo's friction is a soft constraint: at the default impedance ratio of 1 a contact loaded below its
+    # friction limit still creeps, and a robot held by four servo-stiff contacts slides away over seconds.
+    # Elliptic cones with a high impedance ratio make friction as stiff as the normal direction (the
+    # friction limit itself, mu, is unchanged).
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = float(params["impratio"])
     spec.body(robot.joint_links[ROOT_JOINT]).add_freejoint(name=FREE_JOINT)
     _add_contact_sites(spec, robot)
     _add_servos(spec, robot, kp, kd, armature)

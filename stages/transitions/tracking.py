@@ -281,7 +281,7 @@ class Tracker:
                            {"self": self.self_safety + headroom, "obstacle": headroom})
         ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.phase_bounds(q_start),
                             damper=damper,
-                            dt=self.dt, damping=float(self.ik_params["damping"]), backend=self.backend)
+                            dt=self.dt, damping=float(self.params["ik_damping"]), backend=self.backend)
         return ik, tasks
 
     # -- running -----------------------------------------------------------------------------
