@@ -27,9 +27,11 @@ system:
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
 	  else echo "chromium not found and cannot be installed here: the browser test of the report is skipped"; fi; }
 
-# Stops after postures until the transitions stage completes the sample climb (README, Quick start).
+# The whole flow on the sample demo, ending with the validation verdict and the report path.  Exit status 1
+# is a plan that ran and was judged "fail" in physics (the verdict names the failed criteria): that is the
+# demo's result, not a broken demo; an error (exit 2) fails make.
 demo: setup
-	$(BIN)/mcplan run data/raw/table_climb --until postures
+	$(BIN)/mcplan run data/raw/table_climb || [ $$? -eq 1 ]
 
 test: setup system
 	$(BIN)/python -m pytest -q

@@ -2,9 +2,8 @@
 demo through the runner): a continuous trajectory through all 9 stages, every check redone from the
 trajectory table (FCL, forward kinematics, the stability measure; every 4th sample and every phase
 boundary, stability every 8th).  A transition that cannot be made collision-free or stable must fail with
-an error naming the transition and the phase; the motion up to it is still verified sample by sample,
-and the test is then an expected failure carrying that error (the runner path of the stage is tested on
-the hand-made plan in test_transitions.py).
+an error naming the transition and the phase (tested on the hand-made plan in test_transitions.py, with
+the runner path of the stage).
 
 The upstream stages belong to other parts of the pipeline: when one of them fails on a demo, the demo is
 skipped with its error.
@@ -58,22 +57,17 @@ def planned(request, tmp_path_factory):
     return request.param, specs, out
 
 
-def test_a_continuous_trajectory_through_all_stages_or_a_clear_failure(planned, robot, config):
+def test_a_continuous_trajectory_through_all_stages(planned, robot, config):
     demo, specs, _ = planned
     motion = plan_motion(robot, specs, (0.8, 1.2, HEIGHT), config["transitions"], config["postures"],
-                         config["model"], partial=True)
+                         config["model"])
     trajectory = trajectory_table(robot, motion).to_pandas()
     reached = sorted(set(trajectory["stage"]))
-    stage_contacts = stage_contacts_table(robot, [s for s in specs if s.stage in reached]).to_pandas()
+    assert reached == list(range(9)), demo
+    stage_contacts = stage_contacts_table(robot, specs).to_pandas()
     holds = trajectory[trajectory["phase"] == "hold"].groupby("stage").size()
-    assert (holds >= 100).all() and list(holds.index) == reached == list(range(len(reached)))
+    assert (holds >= 100).all() and list(holds.index) == reached
     verify_timing(trajectory, robot, config)
     worst = verify_trajectory(robot, trajectory, stage_contacts, (0.8, 1.2, HEIGHT), config, step=4,
                               stability_step=8)
     assert worst["drift"] <= 0.002
-    if motion.error is not None:
-        # a transition that cannot be made collision-free or stable names itself and its phase
-        message = str(motion.error)
-        assert f"transition C{reached[-1]}->C{reached[-1] + 1}, phase " in message
-        pytest.xfail(f"{demo}: stages C0..C{reached[-1]} planned and verified; {message}")
-    assert reached == list(range(9))
