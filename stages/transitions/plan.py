@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from mcplan.errors import StageError
+from mcplan.progress import Progress
 
 from stages.stability import StabilityEvaluator
 from stages.transitions.checks import Metrics, check, first_failure, measure
@@ -97,20 +98,22 @@ def plan_motion(robot, specs, obstacle_size, params: dict, postures_params: dict
     q = specs[0].q.copy()
     lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
     error = None
-    for before, after in zip(specs[:-1], specs[1:]):
-        try:
-            segments, anchors = planner.plan(before, after, q, anchors)
-        except StageError as exc:
-            if not partial:
-                raise
-            error = exc
-            break
-        for segment in segments:
-            builder.segment(segment, lower, upper)
-        builder.hold(after, segments[-1].transition, include_first=False)
-        q = after.q.copy()
-        # the hold is at q*: the next transition holds the contacts where q* has them
-        anchors = {link: planner.frame_pose(q, link) for link in after.contacts}
+    with Progress("transitions", total=len(specs) - 1) as bar:
+        for before, after in zip(specs[:-1], specs[1:]):
+            try:
+                segments, anchors = planner.plan(before, after, q, anchors)
+            except StageError as exc:
+                if not partial:
+                    raise
+                error = exc
+                break
+            for segment in segments:
+                builder.segment(segment, lower, upper)
+            builder.hold(after, segments[-1].transition, include_first=False)
+            q = after.q.copy()
+            # the hold is at q*: the next transition holds the contacts where q* has them
+            anchors = {link: planner.frame_pose(q, link) for link in after.contacts}
+            bar.advance(note=f"C{before.stage}->C{after.stage}")
     motion = builder.motion()
     motion.metrics = measure(world, evaluator, motion.q, motion.contacts, motion.phase, motion.moving_link,
                              motion.moving_surface)
