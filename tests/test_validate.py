@@ -358,3 +358,33 @@ def test_hand_contact_removed_from_the_plan_is_an_unplanned_contact(tmp_path, ro
     assert validation["failed"] == ["unplanned_contact"]
     assert validation["criteria"]["unplanned_contact"]["detail"] == {"stage": 1, "shape": "LForearm"}
     assert 5.0 < _value(validation, "unplanned_contact") < 30.0
+
+
+def test_contact_preload_presses_the_planned_hand_and_keeps_the_soles(tmp_path, robot):
+    """The preload offsets move the planned hand contact 5 mm into the table top and leave both soles where
+    they are (forward kinematics of the offset targets); in physics the pressed hand carries more."""
+    from stages.validate import validate_plan
+    from stages.validate.preload import preload_offsets
+
+    plan = _hand_on_table_plan(robot, tmp_path)
+    times, offsets = preload_offsets(robot, plan, 0.005, 10.0)
+    hold = plan.mid_hold_time(1)
+    k = int(np.argmin(np.abs(times - hold)))
+    q = plan.q_at(robot, float(times[k]))
+    pressed = q.copy()
+    for j, name in enumerate(plan.joint_names):
+        pressed[robot.q_index[name]] += offsets[k, j]
+    before, after = robot.forward(q), robot.forward(pressed)
+    frame = {link: robot.contact_links[link].frame_id for link in ("LHand", "LFoot", "RFoot")}
+    sink = before.oMf[frame["LHand"]].translation[2] - after.oMf[frame["LHand"]].translation[2]
+    assert sink == pytest.approx(0.005, abs=2e-4)
+    for sole in ("LFoot", "RFoot"):
+        assert np.linalg.norm(after.oMf[frame[sole]].translation - before.oMf[frame[sole]].translation) < 2e-4
+    assert not offsets[times < 1.0].any()  # C0's soles alone: nothing to press
+    config = load_config(None, ())
+    forces = {}
+    for preload in (0.0, 0.005):
+        params = {**config["validate"], "contact_preload_m": preload}
+        validation, *_ = validate_plan(plan, params, config["model"], (0.8, 1.2, TABLE_HEIGHT))
+        forces[preload] = next(c["force_n"] for c in validation["stages"][1]["contacts"] if c["link"] == "LHand")
+    assert forces[0.005] > forces[0.0] + 5.0, forces

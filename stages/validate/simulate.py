@@ -5,7 +5,9 @@
    servos hold that posture for ``settle_time_s`` while gravity brings the
    robot onto its supports. The log's time 0 is the end of settling.
 2. Play: at every physics step the servo targets are the plan's joint angles
-   interpolated linearly at that instant.
+   interpolated linearly at that instant, plus the contact preload (preload.py:
+   active hand, elbow and knee contacts pressed validate.contact_preload_m into
+   their surfaces).
 3. Hold: the servos hold the final posture for ``final_hold_s``.
 
 Every ``1 / log_rate_hz`` the log records the base pose, joints, servo
@@ -164,8 +166,9 @@ def settle(scene, q0: np.ndarray, reader: ContactReader, params: dict) -> dict:
             "base_drop_m": round(float(q0[2] - settled_z), 6)}
 
 
-def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
-    """Settle, play and hold the plan; return the log."""
+def simulate(scene, plan: Plan, params: dict, obstacle_size, offsets=None) -> SimLog:
+    """Settle, play and hold the plan; return the log.  ``offsets``: (times, joint offsets (K, J) in
+    plan.joint_names order) added to the servo targets while playing (the contact preload, preload.py)."""
     model, data, robot = scene.model, scene.data, scene.robot
     dt = model.opt.timestep
     per_log = _steps_per(params["log_rate_hz"], dt, "log_rate_hz")
@@ -181,7 +184,12 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     step_times = plan.time_s[0] + np.arange(total + 1) * dt
     actuator_of = [scene.actuator_index[name] for name in plan.joint_names]
     targets = np.empty((total + 1, model.nu))
-    targets[:, actuator_of] = plan.joints_at(np.minimum(step_times, plan.time_s[-1]))
+    clamped = np.minimum(step_times, plan.time_s[-1])
+    targets[:, actuator_of] = plan.joints_at(clamped)
+    if offsets is not None:
+        times, values = offsets
+        targets[:, actuator_of] += np.stack([np.interp(clamped, times, values[:, j])
+                                             for j in range(values.shape[1])], axis=1)
 
     site_ids = [model.site(robot.contact_links[link].frame).id for link in LINKS]
     qpos_of = [scene.qpos_index[name] for name in plan.joint_names]
