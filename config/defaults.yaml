@@ -191,7 +191,8 @@ transitions:
   # --- stability (stages/stability, the postures: stability section) ---
   min_margin_n: 1.0                # N, the stability margin on the active supports must exceed this at every sample
   shift_margin_n: 3.0              # N, margin the transition posture must have on Csup alone
-  shift_inset_m: 0.03              # m, a shift CoM target on the Csup hull's edge is moved this far inside
+  shift_inset_m: 0.05              # m, a shift CoM target on the Csup hull's edge is moved this far inside (3 cm: COMAN
+                                   # tipped over its toes in physics while reaching for the table)
   shift_blends: [0.0, 0.25, 0.5, 0.75, 1.0]  # CoM targets tried for the shift: fractions from the goal posture's
                                    # (then the start posture's) CoM towards the centre of the Csup contacts (-)
   # --- checks of every output sample (stages/transitions/checks.py) ---
