@@ -50,6 +50,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull, QhullError
 
 from mcplan.errors import StageError
+from mcplan.progress import Progress
 from stages.ik import FrameTask, PointTask
 from stages.postures.evaluate import PostureJudge, PostureReport
 from stages.postures.formulation import LevelSolution, StageProblem, Target, solve_levels
@@ -407,8 +408,9 @@ def shift_weight(scene: PostureScene, problem: StageProblem, solution: LevelSolu
 
 
 def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float = 0.0,
-              place_from: int = 1) -> list[StageResult]:
-    """Every stage in order; raises StageFailure at the first stage whose posture fails a check."""
+              place_from: int = 1, progress=None) -> list[StageResult]:
+    """Every stage in order; raises StageFailure at the first stage whose posture fails a check.
+    ``progress`` (mcplan.progress.Progress) shows the furthest stage solved so far."""
     results = []
     held: dict[str, Target] = {}
     q = None
@@ -425,6 +427,8 @@ def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float =
         results.append(result)
         held = result.problem.targets
         q = result.solution.q
+        if progress is not None and len(results) > progress.done:
+            progress.advance(len(results) - progress.done, note=f"C{plan.stage}")
     return results
 
 
@@ -436,12 +440,17 @@ def foot_advances(params: dict) -> list[float]:
 
 def solve_sequence(scene: PostureScene, plans: list[StagePlan], place: bool = True):
     """The look-ahead loop over C0's foot placement; returns (results, foot_advance, attempts)."""
+    with Progress("postures", total=len(plans)) as progress:
+        return _solve_sequence(scene, plans, place, progress)
+
+
+def _solve_sequence(scene: PostureScene, plans: list[StagePlan], place: bool, progress):
     attempts = []
     for advance in foot_advances(scene.params):
         place_from = 1 if place else len(plans)
         while True:
             try:
-                return solve_all(scene, plans, advance, place_from), advance, attempts
+                return solve_all(scene, plans, advance, place_from, progress), advance, attempts
             except StageFailure as failure:
                 failure.tried = f"placing from C{place_from}" if place_from < len(plans) else "unplaced"
                 attempts.append((advance, failure))
