@@ -38,8 +38,10 @@ def run(args) -> int:
         wall = "" if r["status"] == "cached" else f"{r['wall_s']:.2f}"
         print(f"{r['name']:<12} {r['status']:<7} {wall:>8}  {r['dir']}")
     print(f"report: {write_report(out_root)}")
-    verdict = next((r["summary"].get("verdict") for r in results if r["name"] == "validate"), None)
+    summary = next((r["summary"] for r in results if r["name"] == "validate"), None) or {}
+    verdict = summary.get("verdict")
     if verdict:
-        print(f"verdict: {verdict}")
+        failed = summary.get("failed") or []
+        print(f"verdict: {verdict}" + (f" ({', '.join(failed)})" if failed else ""))
         return 0 if verdict == "pass" else 1
     return 0
