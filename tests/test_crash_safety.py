@@ -3,7 +3,8 @@
 A stage killed with SIGKILL at any point leaves its folder either as the old
 complete one or the new complete one — never a half-written artifact — and
 the next run completes with the same digests as an uninterrupted run.  Two
-runs from scratch give byte-identical artifacts (no wall-clock time inside).
+runs from scratch give byte-identical artifacts (no wall-clock time inside): ingest, contacts, retarget and
+postures here, transitions and validate in test_transitions.py.
 """
 
 from __future__ import annotations
@@ -46,12 +47,15 @@ def demo(tmp_path_factory):
 
 
 def test_two_runs_from_scratch_are_byte_identical(demo, tmp_path):
+    """Recording stages and postures (the short demo's two stages); transitions and validate are checked the
+    same way on a hand-made plan in test_transitions.py."""
+    stages = RECORDING + ("postures",)
     digests = []
     for run in ("a", "b"):
         out = tmp_path / run
-        digests.append({name: _outputs(run_stage(name, demo, out_root=out).stage_dir) for name in RECORDING})
+        digests.append({name: _outputs(run_stage(name, demo, out_root=out).stage_dir) for name in stages})
     assert digests[0] == digests[1]
-    assert all(digests[0][name] for name in RECORDING)
+    assert all(digests[0][name] for name in stages)
 
 
 def test_sigkill_at_random_points_never_leaves_a_half_written_stage(demo, tmp_path):

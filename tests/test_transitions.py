@@ -362,3 +362,21 @@ def test_a_transition_that_cannot_be_made_stable_names_transition_and_phase(hand
     with pytest.raises(StageError, match=r"transition C0->C1, phase shift: no transition posture is statically "
                                          r"stable on Csup \['RFoot'\]"):
         plan_motion(robot, specs, BOX, params, config["postures"], config["model"])
+
+
+def test_transitions_and_validate_from_scratch_are_byte_identical(hand_plan, outcome, robot, tmp_path):
+    """Determinism: the same upstream artifacts planned and simulated again in a fresh output folder give
+    byte-identical trajectory, summary, recording, validation and simulation artifacts (times in them come
+    from the plan's own axis; wall-clock timings live only in manifests)."""
+    import shutil
+
+    demo, out, _ = hand_plan
+    fresh = tmp_path / "out"
+    for stage in ("contacts", "robot_h0.250/postures"):
+        shutil.copytree(out / stage, fresh / stage)
+    again = run_stage("transitions", demo, out_root=fresh, obstacle_height=0.25)
+    assert again.status == "ran" and again.manifest["outputs"] == outcome.manifest["outputs"]
+    first = run_stage("validate", demo, out_root=out, obstacle_height=0.25)
+    second = run_stage("validate", demo, out_root=fresh, obstacle_height=0.25)
+    assert first.manifest["outputs"] == second.manifest["outputs"]
+    assert {"validation.json", "sim.parquet", "sim.mcap"} <= set(first.manifest["outputs"])
