@@ -78,12 +78,19 @@ def thin(x: np.ndarray, cap: np.ndarray, spacing: float) -> list[int]:
     return kept
 
 
-def spline_bounds(u: np.ndarray, x: np.ndarray, fine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Largest |dx/du| and |d2x/du2| per coordinate of the spline through (u, x) (a line for two nodes)."""
-    if len(x) < 3:
-        return np.abs(x[1] - x[0]), np.zeros(x.shape[1])
-    spline = CubicSpline(u, x, bc_type="natural")
-    return np.abs(spline(fine, 1)).max(axis=0), np.abs(spline(fine, 2)).max(axis=0)
+def path_function(u: np.ndarray, x: np.ndarray):
+    """The path through the nodes (u, x): a natural cubic spline, a straight line for two nodes, as
+    ``path(s, derivative=0)`` evaluated at the parameters s (an array)."""
+    if len(x) > 2:
+        spline = CubicSpline(u, x, bc_type="natural")
+        return lambda s, derivative=0: spline(s, derivative)
+
+    def line(s, derivative=0):
+        s = np.asarray(s, float)
+        if derivative == 0:
+            return x[0] + np.outer(s, x[1] - x[0])
+        return np.broadcast_to(x[1] - x[0] if derivative == 1 else np.zeros(x.shape[1]), (len(s), x.shape[1]))
+    return line
 
 
 def com_duration(u: np.ndarray, com: np.ndarray, cap: float) -> float:
@@ -93,12 +100,8 @@ def com_duration(u: np.ndarray, com: np.ndarray, cap: float) -> float:
     s = min_jerk(tau)
     speed = 30.0 * tau ** 2 * (1.0 - tau) ** 2
     turn = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
-    if len(com) < 3:
-        first, second = np.broadcast_to(com[1] - com[0], (len(tau), com.shape[1])), np.zeros((len(tau), com.shape[1]))
-    else:
-        spline = CubicSpline(u, com, bc_type="natural")
-        first, second = spline(s, 1), spline(s, 2)
-    peak = np.linalg.norm(second * speed[:, None] ** 2 + first * turn[:, None], axis=1).max()
+    path = path_function(u, com)
+    peak = np.linalg.norm(path(s, 2) * speed[:, None] ** 2 + path(s, 1) * turn[:, None], axis=1).max()
     return float(np.sqrt(peak / cap))
 
 
@@ -121,7 +124,8 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
         return None
     u = chord / chord[-1]
     fine = np.linspace(0.0, 1.0, 2001)
-    slope, bend = spline_bounds(u, x, fine)
+    path = path_function(u, x)
+    slope, bend = np.abs(path(fine, 1)).max(axis=0), np.abs(path(fine, 2)).max(axis=0)
     # |d2x/dt2| <= |x''| (s')^2 + |x'| |s''| <= (|x''| PEAK_SPEED^2 + |x'| PEAK_ACCELERATION) / T^2
     acceleration_cap = float(params["joint_acceleration_cap_rps2"])
     by_acceleration = np.sqrt(np.max((bend[6:] * PEAK_SPEED ** 2 + slope[6:] * PEAK_ACCELERATION) / acceleration_cap))
@@ -129,10 +133,8 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
                                                   float(params["com_acceleration_cap_mps2"]))
     duration = max(PEAK_SPEED * float(np.max(slope / cap)), float(by_acceleration), float(by_com),
                    float(params["min_phase_s"]))
-    spline = CubicSpline(u, x, bc_type="natural") if len(x) > 2 else None
     n = int(np.ceil(duration * float(params["rate_hz"]) - 1e-9))
-    s = min_jerk(np.arange(1, n + 1) / n)
-    values = spline(s) if spline is not None else x[0] + np.outer(s, x[1] - x[0])
+    values = np.array(path(min_jerk(np.arange(1, n + 1) / n)))
     values[-1] = x[-1]
     q = to_configurations(values, reference)
     if lower is not None:
