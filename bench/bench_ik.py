@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bench.summary import row as summary_row  # noqa: E402
 
 from mcplan.config import load_config  # noqa: E402
 from models import load_robot  # noqa: E402
@@ -206,6 +207,10 @@ def main():
                                      if k != "posture"},
           f"min self distance {ours_result.min_self_distance * 1e3:.1f} mm")
     print("pink: hand errors (mm)", {k: round(v * 1e3, 3) for k, v in pink_errors.items()})
+    summary_row("IK iteration (all pairs active), median", f"{np.median(ours_steps) * 1e3:.3f} ms", "<= 0.5 ms")
+    summary_row("IK time per iteration, ours / pink", f"{ratio:.2f}", "<= 0.5")
+    summary_row("stability + torque evaluation (daqp), median", f"{np.median(stability['daqp'][0]) * 1e3:.3f} ms",
+                "<= 0.2 ms")
     s = stability["daqp"][1]
     print(f"stability of the final posture: {s.status}, margin {s.margin_n:.1f} N, CoM margin "
           f"{s.com_margin_m * 1e3:.1f} mm, torque ratio {s.torque_ratio:.3f}")

@@ -27,6 +27,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from bench.summary import row as summary_row  # noqa: E402
 sys.path.insert(0, str(ROOT / "tests"))
 
 from stages.ingest.motive import read_motive_csv  # noqa: E402
@@ -112,6 +113,8 @@ def main() -> int:
         print(f"{r['file']:<44} {r['size_mb']:7.1f} {r['frames']:7d} {r['seconds']:7.2f} {r['cpu_s']:7.2f} "
               f"{r['mb_per_s']:7.1f} {r['mb_per_cpu_s']:9.1f} {r['frames_per_s']:9.0f} {r['peak_mb']:8.1f}")
     print(f"max RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+    for r in rows:
+        summary_row(f"ingest: {r['file']}", f"{r['mb_per_s']:.0f} MB/s, peak {r['peak_mb']:.0f} MB")
     return 0
 
 

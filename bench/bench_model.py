@@ -16,6 +16,7 @@ from pathlib import Path
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bench.summary import row as summary_row  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -92,6 +93,7 @@ def main(argv=None) -> int:
     print(f"{'-' * width}  {'-' * 10}  {'-' * 30}")
     for name, value, unit in rows:
         print(f"{name:{width}s}  {value:>10s}  {unit}")
+        summary_row(name, f"{value} {unit}")
     return 0
 
 

@@ -28,6 +28,7 @@ import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from bench.summary import row as summary_row  # noqa: E402
 
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import StageError  # noqa: E402
@@ -182,6 +183,7 @@ def main() -> None:
     print(f"IK iteration, {t['pairs_active']} damper rows active : {_ms(t['iteration'])}   (target 0.5 ms)")
     print(f"plain stage solve (C1..C8)          : {_ms(t['solve'])}   (target 50 ms)")
     print(f"stability evaluation                : {_ms(t['stability'])}   (target 0.2 ms)")
+    summary_row("postures: plain stage solve (C1..C8)", _ms(t["solve"]), "<= 50 ms")
 
 
 if __name__ == "__main__":

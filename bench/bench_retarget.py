@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bench.summary import row as summary_row  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -121,6 +122,7 @@ def bench_motion(label, joint_map, robot, rotations, time_s, speed, repeat) -> N
     target = n / (t_within + t_clamp)
     print(f"target >= 100,000 frames/s for mapping and clamping: {'met' if target >= 1e5 else 'NOT met'} "
           f"({target:,.0f})")
+    summary_row(f"retarget ({label}): map + refit + clamp", f"{target:,.0f} frames/s", ">= 100,000")
 
 
 if __name__ == "__main__":

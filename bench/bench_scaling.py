@@ -18,6 +18,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from bench.summary import row as summary_row  # noqa: E402
 
 from mcplan.errors import McplanError  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
@@ -52,6 +53,8 @@ def main() -> int:
                     cells.append(f"{'error':>11} {'':>6}")
                     print(f"  {stage} on the {duration:g} s demo: {exc}", file=sys.stderr)
             print(f"{duration:7.0f} {synth_s:8.1f} " + " ".join(cells), flush=True)
+            summary_row(f"demo length {duration:g} s: " + " / ".join(stages),
+                        " / ".join(c.split()[0] + " s" for c in cells), "linear")
     return 0
 
 

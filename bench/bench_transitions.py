@@ -19,6 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from bench.summary import row as summary_row  # noqa: E402
 
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import McplanError  # noqa: E402
@@ -99,6 +100,10 @@ def main(argv=None) -> None:
             continue
         print(f"{row['demo']:20s} {row['stages']:>7s} {row['samples']:8d} {row['motion_s']:9.2f} {row['plan_s']:8.2f} "
               f"{row['check_s']:8.2f} {row['wall_s']:8.2f} {row['cpu_s']:8.2f}")
+    for row in rows:
+        if "samples" in row:
+            summary_row(f"transitions: whole trajectory, {row['demo']}",
+                        f"{row['wall_s']:.1f} s for {row['motion_s']:.0f} s of motion")
     for row in rows:
         if "error" in row and "samples" in row:
             print(f"{row['demo']}: the stage fails: {row['error']}")

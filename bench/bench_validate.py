@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bench.summary import row as summary_row  # noqa: E402
 
 import pyarrow.parquet as pq  # noqa: E402
 
@@ -95,6 +96,8 @@ def main(argv=None) -> int:
                   f"{med['steps_per_s']:>8.0f} {med['simulated_s'] / med['total']:>13.1f} "
                   f"{med['simulated_s'] / med['cpu']:>12.1f} {runs[0]['rows']:>6d} {med['mcap_mb']:>8.2f} "
                   f"{runs[0]['verdict']:>8}")
+            summary_row(f"validate: {name} plan in MuJoCo, logging and MCAP included",
+                        f"{med['simulated_s'] / med['total']:.1f}x real time", ">= 20x")
     return 0
 
 

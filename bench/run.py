@@ -3,13 +3,16 @@
     make bench        (or: .venv/bin/python bench/run.py [--quick])
 
 Each bench/bench_*.py prints its own table; this runner adds the pipeline's
-end-to-end wall time per sample demo, cold (fresh output folder) and cached
-(a second run with nothing changed), through the same runner the flow uses.
+end-to-end wall time and peak memory per stage and sample demo, cold (fresh
+output folder) and cached (a second run with nothing changed), one `mcplan
+stage` process each, and closes with one summary table of the headline
+numbers (the rows the benchmarks mark with bench/summary.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import subprocess
 import sys
@@ -21,42 +24,75 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mcplan.errors import McplanError  # noqa: E402
-from stages.runner import available_stages, run_stage  # noqa: E402
+from bench.summary import parse  # noqa: E402
+from stages.runner import available_stages  # noqa: E402
 
 DEMOS = ("table_climb", "table_climb_small")
 
 
-def run_benchmarks(quick: bool) -> None:
+def run_benchmarks(quick: bool) -> list[tuple[str, str, str]]:
+    """Every bench_*.py, its output echoed; returns the summary rows they print (bench/summary.py)."""
+    rows = []
     for script in sorted((ROOT / "bench").glob("bench_*.py")):
         print(f"\n## {script.stem}\n", flush=True)
         args = [sys.executable, str(script)] + (["--quick"] if quick and "--quick" in script.read_text() else [])
-        result = subprocess.run(args, cwd=ROOT)
-        if result.returncode != 0:
-            print(f"({script.name} exited with status {result.returncode})")
+        process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, text=True)
+        for line in process.stdout:
+            parsed = parse(line)
+            if parsed:
+                rows.append(parsed)
+            else:
+                print(line, end="", flush=True)
+        if process.wait() != 0:
+            print(f"({script.name} exited with status {process.returncode})")
+    return rows
 
 
-def end_to_end() -> None:
+def run_measured(args: list[str]) -> tuple[int, float, float]:
+    """(exit status, wall s, peak resident memory MB) of one child process."""
+    t0 = time.perf_counter()
+    process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(process.pid, 0)
+    wall = time.perf_counter() - t0
+    process.returncode = os.waitstatus_to_exitcode(status)
+    process.stderr.close()
+    return process.returncode, wall, usage.ru_maxrss / 1024.0
+
+
+def end_to_end() -> list[tuple[str, str, str]]:
+    """Every stage on each sample demo as `mcplan stage` (one process each, so the peak memory is the
+    stage's own): cold, then cached."""
     stages = available_stages()
-    print(f"\n## end to end ({' -> '.join(stages)})\n")
-    print(f"{'demo':<20} {'stage':<12} {'cold s':>8} {'cached s':>9}")
+    mcplan = str(Path(sys.executable).parent / "mcplan")
+    rows = []
+    print(f"\n## end to end ({' -> '.join(stages)}), one `mcplan stage` process each\n")
+    print(f"{'demo':<20} {'stage':<12} {'cold s':>8} {'peak MB':>8} {'cached s':>9}")
     for demo in DEMOS:
         demo_dir = ROOT / "data" / "raw" / demo
         with tempfile.TemporaryDirectory() as out:
             totals = [0.0, 0.0]
             for name in stages:
-                times = []
-                try:
-                    for _ in range(2):
-                        t0 = time.perf_counter()
-                        run_stage(name, demo_dir, out_root=out)
-                        times.append(time.perf_counter() - t0)
-                except McplanError as exc:
-                    print(f"{demo:<20} {name:<12} failed: {exc}")
+                command = [mcplan, "stage", name, str(demo_dir), "--out", out]
+                status, cold, peak = run_measured(command)
+                if status not in (0, 1):  # 1: validate's fail verdict, still a complete run
+                    print(f"{demo:<20} {name:<12} failed (exit {status})")
                     break
-                totals = [totals[0] + times[0], totals[1] + times[1]]
-                print(f"{demo:<20} {name:<12} {times[0]:>8.2f} {times[1]:>9.3f}")
-            print(f"{demo:<20} {'total':<12} {totals[0]:>8.2f} {totals[1]:>9.3f}")
+                _, cached, _ = run_measured(command)
+                totals = [totals[0] + cold, totals[1] + cached]
+                print(f"{demo:<20} {name:<12} {cold:>8.2f} {peak:>8.0f} {cached:>9.2f}")
+                rows.append((f"end to end, {demo}: {name} (cold / cached, process start included)",
+                             f"{cold:.1f} / {cached:.1f} s, peak {peak:.0f} MB", ""))
+            print(f"{demo:<20} {'total':<12} {totals[0]:>8.2f} {'':>8} {totals[1]:>9.2f}")
+    return rows
+
+
+def print_summary(rows: list[tuple[str, str, str]]) -> None:
+    print("\n## summary\n")
+    width = max(len(r[0]) for r in rows)
+    print(f"{'what':<{width}}  {'measured':<44}  target")
+    print(f"{'-' * width}  {'-' * 44}  {'-' * 12}")
+    for what, measured, target in rows:
+        print(f"{what:<{width}}  {measured:<44}  {target}")
 
 
 def main() -> int:
@@ -65,8 +101,9 @@ def main() -> int:
     args = parser.parse_args()
     print(f"# mcplan benchmarks — {date.today().isoformat()}, {platform.node()}, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}")
-    run_benchmarks(args.quick)
-    end_to_end()
+    rows = run_benchmarks(args.quick)
+    rows += end_to_end()
+    print_summary(rows)
     return 0
 
 
