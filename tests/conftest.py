@@ -1,9 +1,11 @@
 """Fixtures shared across test modules.
 
-``pipeline`` runs the sample demos through the stages once per test session
-(the stage runner's content-digest cache makes a second request for the same
-stage a cheap check), so every acceptance test reads the same artifacts
-instead of recomputing its upstream.
+``config`` is config/defaults.yaml, ``robot`` the COMAN model it describes
+(models.load_robot caches one per parameter set).  ``pipeline`` runs the sample
+demos through the stages once per test session (the stage runner's
+content-digest cache makes a second request for the same stage a cheap check),
+so every acceptance test reads the same artifacts instead of recomputing its
+upstream.
 """
 
 from __future__ import annotations
@@ -12,10 +14,22 @@ from pathlib import Path
 
 import pytest
 
+from mcplan.config import load_config
+from models import load_robot
 from stages.runner import STAGE_ORDER, run_stage
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "data" / "raw"
+
+
+@pytest.fixture(scope="module")
+def config() -> dict:
+    return load_config(None, ())
+
+
+@pytest.fixture(scope="module")
+def robot(config):
+    return load_robot(config["model"])
 
 
 class Pipeline:

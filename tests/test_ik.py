@@ -6,15 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from models import load_robot
 from stages.ik import (ClarabelQP, CollisionModel, ComTask, Damper, DamperSettings, DaqpQP, FrameTask,
                        HierarchicalIK, JointBounds, Kinematics, NormalAlignmentTask, PointTask, PostureTask,
                        RelativeFrameTask, RelativePointTask, box_obstacle, floor_obstacle, robot_shapes)
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 def random_q(robot, seed):

@@ -4,14 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from models import load_robot
 
 MM = 1e-3
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 # ------------------------------------------------------------------ geometry helpers

@@ -4,14 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from models import build_mujoco_scene, load_robot
+from models import build_mujoco_scene
 
 MM = 1e-3
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 @pytest.fixture(scope="module")

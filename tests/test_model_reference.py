@@ -8,7 +8,6 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from models import load_robot
 from models.robot import URDF_PATH, _without_geometry
 from models.tools import make_coman_urdf as gen
 
@@ -17,11 +16,6 @@ MM = 1e-3
 
 pytestmark = pytest.mark.skipif(not (REFERENCE / "coman_no_forearms.urdf").exists(),
                                 reason="reference COMAN description (../shared/reference/coman) not present")
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 @pytest.fixture(scope="module")

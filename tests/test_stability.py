@@ -6,7 +6,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from models import load_robot
 from stages.stability import ContactPoint, StabilityEvaluator, point_contacts_on_frame, rectangle_corners
 from stages.stability.measure import GRAVITY
 
@@ -131,11 +130,6 @@ def test_equilibrium_only_beyond_the_effort_limit_is_rejected():
     light_model, q = arm_robot(2.0, 1.0)
     light = evaluator(light_model).evaluate(q, feet)
     assert light.feasible and light.torque_ratio == pytest.approx(0.3924, rel=1e-6)
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
 
 
 def sole_contacts(robot, data):

@@ -18,10 +18,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from mcplan.artifacts import sha256_file, write_json_atomic
-from mcplan.config import load_config
 from mcplan.errors import StageError
 from mcplan.mcap_io import read_messages, summarize_mcap
-from models import load_robot
 from schemas import BASE_COLUMNS, LINKS
 from schemas.contacts import STAGES_SCHEMA
 from schemas.transitions import PHASES, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_LINKS, TOPIC_SCENE
@@ -232,16 +230,6 @@ def _write_upstream(out_root, robot, postures, contacts_of, surfaces_of):
     for name, folder in folders.items():
         outputs = {p.name: sha256_file(p) for p in folder.glob("*.parquet")}
         write_json_atomic(folder / "manifest.json", {"stage": name, "status": "ok", "outputs": outputs})
-
-
-@pytest.fixture(scope="module")
-def config():
-    return load_config(None, ())
-
-
-@pytest.fixture(scope="module")
-def robot(config):
-    return load_robot(config["model"])
 
 
 @pytest.fixture(scope="module")

@@ -29,16 +29,6 @@ HEIGHT = 0.25
 UPSTREAM = ("ingest", "contacts", "retarget", "postures")
 
 
-@pytest.fixture(scope="module")
-def config():
-    return load_config(None, ())
-
-
-@pytest.fixture(scope="module")
-def robot(config):
-    return load_robot(config["model"])
-
-
 @pytest.fixture(scope="module", params=DEMOS)
 def planned(request, tmp_path_factory):
     """(demo name, its stage specs from the contacts and postures artifacts, the output root)."""

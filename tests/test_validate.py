@@ -17,7 +17,6 @@ from mcplan.artifacts import parquet_metadata, sha256_file, write_json_atomic
 from mcplan.config import load_config
 from mcplan.errors import InputError
 from mcplan.mcap_io import read_messages, summarize_mcap
-from models import load_robot
 from schemas import BASE_COLUMNS, LINKS
 from schemas.transitions import SURFACES
 from schemas.validate import (CRITERIA, FORCE_COLUMNS, SIM_METRICS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
@@ -29,11 +28,6 @@ from scenes import MINIMAL_SCENE
 
 SCENE = MINIMAL_SCENE
 COMAN_WEIGHT_N = 28.893 * 9.81
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot(load_config(None, ())["model"])
 
 
 def _demo(tmp_path, robot, **plan_kwargs):

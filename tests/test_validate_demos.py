@@ -14,8 +14,6 @@ import pyarrow.parquet as pq
 import pytest
 
 import corpus
-from mcplan.config import load_config
-from models import load_robot
 from schemas import BASE_COLUMNS
 from stages.runner import run_stage
 from stages.validate import validate_plan
@@ -33,11 +31,6 @@ def planned(tmp_path_factory):
     for stage in ("ingest", "contacts", "retarget", "postures", "transitions"):
         run_stage(stage, demo, out_root=out, obstacle_height=OBSTACLE[2])
     return root, out, out / f"robot_h{OBSTACLE[2]:.3f}"
-
-
-@pytest.fixture(scope="module")
-def config():
-    return load_config(None, ())
 
 
 def _raw_replay(root, out, robot_dir, robot) -> pa.Table:
@@ -58,9 +51,8 @@ def _raw_replay(root, out, robot_dir, robot) -> pa.Table:
     return pa.table(columns)
 
 
-def test_the_planned_reach_passes_and_the_raw_retargeted_demonstration_falls(planned, config, tmp_path):
+def test_the_planned_reach_passes_and_the_raw_retargeted_demonstration_falls(planned, config, robot, tmp_path):
     root, out, robot_dir = planned
-    robot = load_robot(config["model"])
     stage_contacts = robot_dir / "transitions" / "stage_contacts.parquet"
     plan = load_plan(robot_dir / "transitions" / "trajectory.parquet", stage_contacts, robot.joint_names)
     validation, *_ = validate_plan(plan, config["validate"], config["model"], OBSTACLE)
