@@ -175,6 +175,7 @@ class Tracker:
         self.contact_gain = float(col["contact_gain"])
         self.self_safety = float(col["self_safety_distance"])
         self.backend = FallbackQP(str(ik["backend"]))
+        self.probe = Kinematics(self.model)  # the kinematics of a trial step (Tracker.step)
 
     def phase_bounds(self, q_start: np.ndarray | None) -> SoftLimitBounds:
         """Joint bounds limit_margin_rad inside the limits (so the timing spline cannot overshoot them),
@@ -296,16 +297,17 @@ class Tracker:
                              f"under the collision constraints ({result.status})", stage="transitions")
         v = result.v
         damper = ik.damper
-        floors = damper.guaranteed(damper.pair_minimum(ik.kin.update(q)))
+        floors = damper.guaranteed(damper.pair_minimum(ik.kin))  # ik.step left its kinematics at q
         tolerance = float(self.params["linearisation_tolerance_m"])
-        kin = Kinematics(self.model)
-        for _ in range(int(self.params["step_halvings"])):
+        halvings = int(self.params["step_halvings"])
+        for halving in range(halvings + 1):
             q_next = ik.bounds.clip(pin.integrate(self.model, q, v * self.dt))
-            after = damper.pair_minimum(kin.update(q_next))
+            if halving == halvings:
+                break
+            after = damper.pair_minimum(self.probe.update(q_next))
             if all(np.all(a >= f - tolerance) for a, f in zip(after, floors)):
                 break
             v = 0.5 * v
-        q_next = ik.bounds.clip(pin.integrate(self.model, q, v * self.dt))
         return q_next, float(np.max(np.abs(v)) * self.dt)
 
     def track(self, spec: PhaseSpec, q: np.ndarray, n_nodes: int, update) -> tuple[list[np.ndarray], dict]:
