@@ -427,10 +427,15 @@ def _capsule_pair_distances(m: CollisionModel, ia: np.ndarray, ib: np.ndarray):
     return centre_distance - ra - rb, ca - ra[:, None] * direction, cb + rb[:, None] * direction, normal
 
 
+def _support_in_world(m: CollisionModel, idx: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """The support points (n x K x 3, shape frames) of shapes idx at their current world poses."""
+    return m.positions[idx][:, None, :] + support @ m.rotations[idx].transpose(0, 2, 1)
+
+
 def _plane_distances(m: CollisionModel, normal: np.ndarray, offset: float, idx: np.ndarray, support: np.ndarray):
     """Every support point of every shape against a half-space: one row per point (a box's 8 corners, a
     capsule's 2 segment ends less the radius), so that a flat sole is held at all its corners."""
-    points = m.positions[idx][:, None, :] + support @ m.rotations[idx].transpose(0, 2, 1)   # n x K x 3
+    points = _support_in_world(m, idx, support)                                             # n x K x 3
     radii = m._radii[idx][:, None]
     heights = points @ normal - offset - radii                                              # n x K
     nearest = points - (radii[:, :, None] * normal)
@@ -442,7 +447,7 @@ def _plane_distances(m: CollisionModel, normal: np.ndarray, offset: float, idx: 
 def _box_distances(m: CollisionModel, obstacle: Obstacle, idx: np.ndarray, support: np.ndarray):
     """Every support point of every shape against a box obstacle (signed point-box distance less the
     capsule radius): one row per point, each the exact distance of that corner or end sphere."""
-    points = (m.positions[idx][:, None, :] + support @ m.rotations[idx].transpose(0, 2, 1)).reshape(-1, 3)
+    points = _support_in_world(m, idx, support).reshape(-1, 3)
     radii = np.repeat(m._radii[idx], support.shape[1])
     rotation, centre = obstacle.pose.rotation, obstacle.pose.translation
     half = 0.5 * np.asarray(obstacle.geometry.side, float)
