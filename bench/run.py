@@ -51,11 +51,11 @@ def run_benchmarks(quick: bool) -> list[tuple[str, str, str]]:
 def run_measured(args: list[str]) -> tuple[int, float, float]:
     """(exit status, wall s, peak resident memory MB) of one child process."""
     t0 = time.perf_counter()
-    process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # the child's errors go to the terminal: a pipe nobody reads would block it once full
+    process = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL)
     _, status, usage = os.wait4(process.pid, 0)
     wall = time.perf_counter() - t0
     process.returncode = os.waitstatus_to_exitcode(status)
-    process.stderr.close()
     return process.returncode, wall, usage.ru_maxrss / 1024.0
 
 
