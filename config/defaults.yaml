@@ -217,9 +217,14 @@ validate:
   settle_clearance_m: 0.001     # the first posture is lifted out of any penetration to this height above contact (m)
   settle_time_s: 1.0            # servos hold the first posture this long before the plan starts (s)
   final_hold_s: 2.0             # servos hold the last posture this long after the plan ends (s)
-  contact_preload_m: 0.005      # active hand/elbow/knee contacts: servo targets this far into their surface (m);
-                                # position control alone leaves some contacts of a multi-contact posture unloaded
-  preload_rate_hz: 10.0         # rate at which the preload offsets are evaluated along the plan (Hz)
+  # contact press (stages/validate/preload.py): position control alone leaves some contacts of a multi-contact
+  # posture unloaded; the servo targets of active hand/elbow/knee contacts are pressed into their surfaces
+  press_force_n: 10.0           # normal force each pressed contact is regulated towards (N); 0 = plain position control
+  press_gain_m_per_ns: 5.0e-4   # press depth rate per newton of force deficit (m/(N s)); servo stiffness ~5 N/mm
+  press_min_m: 0.005            # every pressed contact's servo target sits at least this far into its surface (m)
+  press_max_m: 0.02             # deepest press of a contact's servo target into its surface (m)
+  press_release_mps: 0.02       # a contact leaving the plan's contact set lets go of its press this fast (m/s)
+  press_rate_hz: 10.0           # rate at which the press reads the contact forces and updates its offsets (Hz)
   log_rate_hz: 100.0            # sample rate of sim.parquet and the criteria (Hz)
   mcap_rate_hz: 25.0            # sample rate of sim.mcap (Hz); JSON encoding is most of the stage's own time
   force_arrow_m_per_n: 0.002    # length of a contact-force arrow in sim.mcap per newton (m/N)

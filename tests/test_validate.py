@@ -230,10 +230,11 @@ def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
     assert force.sum() == pytest.approx(COMAN_WEIGHT_N, rel=0.02)
     assert 0.0 < deepest < 0.001
     assert [round(c[2]) for c in centres] == [round(f) for f in force.sum(axis=1) if f > 0]
-    faces = reader.obstacle_faces(np.array([[0.4, 0.1, 0.25], [0.0, 0.2, 0.1], [0.8, 0.0, 0.1],
-                                            [0.3, 0.6, 0.1], [0.3, -0.6, 0.1]]))
+    # pushes on the robot: up, towards -x, +x, +y, -y; a shin on the front edge pushed nearly straight up
+    faces = reader.obstacle_faces(np.array([[0, 0, 1], [-1, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0],
+                                            [-0.099, 0, 0.995]], dtype=float))
     assert [SURFACES[f] for f in faces] == ["obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left",
-                                            "obstacle_right"]
+                                            "obstacle_right", "obstacle_top"]
 
 
 def test_squat_trajectory_is_tracked_and_passes(tmp_path, robot):
@@ -354,31 +355,65 @@ def test_hand_contact_removed_from_the_plan_is_an_unplanned_contact(tmp_path, ro
     assert 5.0 < _value(validation, "unplanned_contact") < 30.0
 
 
-def test_contact_preload_presses_the_planned_hand_and_keeps_the_soles(tmp_path, robot):
-    """The preload offsets move the planned hand contact 5 mm into the table top and leave both soles where
-    they are (forward kinematics of the offset targets); in physics the pressed hand carries more."""
-    from stages.validate import validate_plan
-    from stages.validate.preload import preload_offsets
+def test_contact_press_moves_the_hand_into_the_table_and_keeps_the_soles(tmp_path, robot, config):
+    """The press offsets move the planned hand contact its depth into the table top and leave both soles
+    where they are (forward kinematics of the offset targets)."""
+    from stages.validate.preload import ContactPress
 
     plan = _hand_on_table_plan(robot, tmp_path)
-    times, offsets = preload_offsets(robot, plan, 0.005, 10.0)
+    press = ContactPress(robot, plan, [s.name for s in robot.shapes], config["validate"])
     hold = plan.mid_hold_time(1)
-    k = int(np.argmin(np.abs(times - hold)))
-    q = plan.q_at(robot, float(times[k]))
+    press.normal["LHand"] = np.array([0.0, 0.0, 1.0])
+    offsets = press.offsets(plan.q_at(robot, hold), {"LHand": 0.005}, ["LFoot", "RFoot"])
+    q = plan.q_at(robot, hold)
     pressed = q.copy()
     for j, name in enumerate(plan.joint_names):
-        pressed[robot.q_index[name]] += offsets[k, j]
+        pressed[robot.q_index[name]] += offsets[j]
     before, after = robot.forward(q), robot.forward(pressed)
     frame = {link: robot.contact_links[link].frame_id for link in ("LHand", "LFoot", "RFoot")}
     sink = before.oMf[frame["LHand"]].translation[2] - after.oMf[frame["LHand"]].translation[2]
     assert sink == pytest.approx(0.005, abs=2e-4)
     for sole in ("LFoot", "RFoot"):
         assert np.linalg.norm(after.oMf[frame[sole]].translation - before.oMf[frame[sole]].translation) < 2e-4
-    assert not offsets[times < 1.0].any()  # C0's soles alone: nothing to press
-    config = load_config(None, ())
+
+
+def test_contact_press_regulates_the_depth_on_the_measured_force(tmp_path, robot, config):
+    """An unloaded planned hand is pressed deeper at press_gain x force deficit per second, from a ramp into
+    press_min_m; a loaded one backs off to press_min_m; a released one lets go at press_release_mps; the
+    soles are never pressed."""
+    from stages.validate.preload import ContactPress
+
+    params = config["validate"]
+    names = [s.name for s in robot.shapes]
+    plan = _hand_on_table_plan(robot, tmp_path)
+    press = ContactPress(robot, plan, names, params)
+    hold, dt = plan.mid_hold_time(1), 0.1
+    force = np.zeros((len(names), len(SURFACES)))
+    assert not press.update(0.5, force, dt).any()          # C0: the soles alone, nothing to press
+    ramp = float(params["press_release_mps"]) * dt
+    press.update(hold, force, dt)
+    assert press.depth["LHand"] == pytest.approx(max(ramp, params["press_gain_m_per_ns"] * params["press_force_n"] * dt))
+    for _ in range(200):                                    # never touching: pressed to the deepest
+        press.update(hold, force, dt)
+    assert press.depth["LHand"] == pytest.approx(params["press_max_m"])
+    force[names.index("LForearm"), SURFACES.index("obstacle_top")] = 100.0
+    for _ in range(200):                                    # carrying 100 N: back to the minimum press
+        press.update(hold, force, dt)
+    assert press.depth["LHand"] == pytest.approx(params["press_min_m"])
+    assert press.depth["LFoot"] == press.depth["RFoot"] == 0.0
+    press.plan.active[:] = False                            # the hand leaves the contact set
+    press.update(hold, force, dt)
+    assert press.depth["LHand"] == pytest.approx(params["press_min_m"] - ramp)
+
+
+def test_contact_press_loads_the_planned_hand_in_physics(tmp_path, robot, config):
+    """In physics the pressed hand carries about press_force_n more than under plain position control."""
+    from stages.validate import validate_plan
+
+    plan = _hand_on_table_plan(robot, tmp_path)
     forces = {}
-    for preload in (0.0, 0.005):
-        params = {**config["validate"], "contact_preload_m": preload}
+    for target in (0.0, 10.0):
+        params = {**config["validate"], "press_force_n": target}
         validation, *_ = validate_plan(plan, params, config["model"], (0.8, 1.2, TABLE_HEIGHT))
-        forces[preload] = next(c["force_n"] for c in validation["stages"][1]["contacts"] if c["link"] == "LHand")
-    assert forces[0.005] > forces[0.0] + 5.0, forces
+        forces[target] = next(c["force_n"] for c in validation["stages"][1]["contacts"] if c["link"] == "LHand")
+    assert forces[10.0] > forces[0.0] + 5.0, forces

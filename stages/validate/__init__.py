@@ -6,7 +6,7 @@ floor, the robot obstacle of scene.yaml, friction = the planner's μ
 gains (servo_kp, servo_kd), torque-limited to the URDF's 50 Nm, implicitfast
 integrator, model.timestep step. The plan's first posture is settled on the
 floor, the trajectory played as servo targets interpolated at the physics
-rate (with the planned hand, elbow and knee contacts pressed contact_preload_m into their surfaces:
+rate (with the planned hand, elbow and knee contacts pressed into their surfaces until they carry load:
 preload.py), and the final posture held for validate.final_hold_s (simulate.py);
 the criteria of evaluate.py / criteria.py give the verdict.
 
@@ -21,7 +21,6 @@ from pathlib import Path
 from mcplan.artifacts import write_json_atomic
 from models import build_mujoco_scene, load_robot
 from stages.validate.evaluate import evaluate
-from stages.validate.preload import preload_offsets
 from stages.validate.plan import Plan, load_plan
 from stages.validate.record import sim_table, write_sim_mcap
 from stages.validate.simulate import SimLog, simulate
@@ -38,10 +37,7 @@ def validate_plan(plan: Plan, params: dict, model_params: dict, obstacle_size) -
     robot = load_robot(model_params)
     scene = build_mujoco_scene(obstacle_size=tuple(obstacle_size) if obstacle_size is not None else None,
                                friction=float(model_params["friction"]), robot=robot, params=model_params)
-    offsets = None
-    if float(params["contact_preload_m"]) > 0:
-        offsets = preload_offsets(robot, plan, float(params["contact_preload_m"]), float(params["preload_rate_hz"]))
-    log = simulate(scene, plan, params, obstacle_size, offsets)
+    log = simulate(scene, plan, params, obstacle_size)
     validation, series = evaluate(plan, log, robot, params)
     return validation, log, series, scene
 

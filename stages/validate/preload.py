@@ -1,20 +1,29 @@
-"""Contact preload: servo targets that press the planned point contacts into their surfaces.
+"""Contact pressing: servo targets that press the planned point contacts until they carry load.
 
 A posture on several contacts is statically indeterminate: which contacts carry
-the weight is decided by the servos' stiffness and millimetre-sized tracking
-errors, and under position control a planned elbow or knee can end up resting
-a millimetre above its surface with no load at all.  A position-controlled
-humanoid presses its contacts on purpose: here the servo targets of every
-active hand, elbow and knee contact are moved ``contact_preload_m`` into its
-surface (along the surface normal) with the soles kept where they are, by the
-least-norm joint offset of the actuated joints:
+the weight is decided by the servos' stiffness and millimetre-sized geometric
+differences.  The planner lets a touching capsule sink a few millimetres into
+its surface where MuJoCo does not, so under plain position control a forearm
+lying on the table rests on its elbow end and lifts the hand end off (a seesaw),
+or a knee hovers a millimetre above its point.  A position-controlled humanoid
+with joint torque sensing (COMAN has them) regulates the push of its contacts
+instead; this module is that outer loop.
 
-    n_c' J_c dq = -preload   for every active point contact c
-    J_s dq = 0               for every active sole s (6 rows)
+Every 1 / press_rate_hz, for each active hand, elbow and knee contact c, its
+press depth d_c integrates the normal-force deficit it measured on its planned
+surface,
 
-The offsets are evaluated every 1 / preload_rate_hz along the plan and
-interpolated by simulate.py; the criteria still compare the simulated contacts
-with the plan's own points.
+    d_c <- clip(d_c + press_gain * (press_force_n - f_c) * dt, 0, press_max_m),
+
+a contact no longer in the plan's contact set lets go at press_release_mps,
+and the servo targets move by the least-norm joint offset that presses every
+contact d_c along its surface normal while the soles stay where they are:
+
+    n_c' J_c dq = -d_c        for every pressed point contact c
+    J_s dq = 0                for every active sole s (6 rows)
+
+The offset changes linearly between updates (simulate.py).  The criteria still
+compare the simulated contacts with the plan's own points.
 """
 
 from __future__ import annotations
@@ -24,44 +33,72 @@ import numpy as np
 import pinocchio as pin
 
 from schemas import LINKS
+from schemas.transitions import SURFACES
 from stages.validate.plan import Plan
 
 
-def planned_normals(plan: Plan, row: int) -> dict[str, np.ndarray]:
-    """The outward surface normal of every link active at plan sample ``row`` (stage entered or the one before)."""
-    stage = int(plan.stage[row])
-    known = {c.link: c.normal for c in plan.contacts_of(stage - 1)}
-    known.update({c.link: c.normal for c in plan.contacts_of(stage)})
-    return {link: np.asarray(known[link], float) for link, on in zip(LINKS, plan.active[row])
-            if on and link in known}
+class ContactPress:
+    """The press depths of the point contacts and the joint offsets that realise them."""
 
+    def __init__(self, robot, plan: Plan, shape_names: list[str], params: dict):
+        self.robot, self.plan = robot, plan
+        self.data = robot.model.createData()
+        self.columns = [robot.model.joints[robot.model.getJointId(name)].idx_v for name in plan.joint_names]
+        self.force_n = float(params["press_force_n"])
+        self.gain = float(params["press_gain_m_per_ns"])
+        self.min_depth = float(params["press_min_m"])
+        self.max_depth = float(params["press_max_m"])
+        self.release = float(params["press_release_mps"])
+        self.is_sole = {link: isinstance(robot.shape(c.shape).geometry, fcl.Box)
+                        for link, c in robot.contact_links.items()}
+        self.shape_of = {link: shape_names.index(c.shape) for link, c in robot.contact_links.items()}
+        self.depth = {link: 0.0 for link in LINKS}
+        self.normal = {link: np.zeros(3) for link in LINKS}
 
-def preload_offsets(robot, plan: Plan, preload_m: float, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """(times (K,), joint offsets (K, J) in plan.joint_names order)."""
-    model = robot.model
-    data = model.createData()
-    columns = [model.joints[model.getJointId(name)].idx_v for name in plan.joint_names]
-    times = np.arange(plan.time_s[0], plan.time_s[-1] + 1e-9, 1.0 / float(rate_hz))
-    rows = np.clip(np.searchsorted(plan.time_s, times), 0, len(plan.time_s) - 1)
-    offsets = np.zeros((len(times), len(columns)))
-    for k, row in enumerate(rows):
-        normals = planned_normals(plan, int(row))
-        if not normals:
-            continue
-        q = plan.q_at(robot, float(plan.time_s[row]))
+    def planned(self, t: float) -> dict:
+        """The planned contact of every link active at instant t (its stage's, or the previous stage's)."""
+        row = int(self.plan._sample_index(np.array([t]))[0])
+        stage = int(self.plan.stage[row])
+        known = {c.link: c for c in self.plan.contacts_of(stage - 1)}
+        known.update({c.link: c for c in self.plan.contacts_of(stage)})
+        return {link: known[link] for link, on in zip(LINKS, self.plan.active[row]) if on and link in known}
+
+    def update(self, t: float, shape_force: np.ndarray, dt: float) -> np.ndarray:
+        """New depths from the measured forces ``shape_force`` (S, F); the joint offsets (J,) at instant t."""
+        active = self.planned(t)
+        for link in LINKS:
+            if self.is_sole[link]:
+                continue
+            if link in active:
+                contact = active[link]
+                force = float(shape_force[self.shape_of[link], SURFACES.index(contact.surface)])
+                self.normal[link] = np.asarray(contact.normal, float)
+                floor = min(self.min_depth, self.depth[link] + self.release * dt)  # ramps into the minimum
+                self.depth[link] = float(np.clip(self.depth[link] + self.gain * (self.force_n - force) * dt,
+                                                 floor, self.max_depth))
+            else:
+                self.depth[link] = max(0.0, self.depth[link] - self.release * dt)
+        pressed = [link for link in LINKS if self.depth[link] > 0.0]
+        if not pressed:
+            return np.zeros(len(self.columns))
+        soles = [link for link in active if self.is_sole[link]]
+        return self.offsets(self.plan.q_at(self.robot, t), {link: self.depth[link] for link in pressed}, soles)
+
+    def offsets(self, q: np.ndarray, depths: dict[str, float], soles: list[str]) -> np.ndarray:
+        """Least-norm joint offsets (J,) at q moving each link of ``depths`` that far along minus its
+        normal, the ``soles`` held."""
+        model, data = self.robot.model, self.data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        A, b = [], []
-        for link, normal in normals.items():
-            contact = robot.contact_links[link]
-            J = pin.getFrameJacobian(model, data, contact.frame_id, pin.LOCAL_WORLD_ALIGNED)[:, columns]
-            if isinstance(robot.shape(contact.shape).geometry, fcl.Box):  # a sole stays where it is
-                A.append(J)
-                b.append(np.zeros(6))
-            else:
-                A.append(normal[None, :] @ J[:3])
-                b.append([-float(preload_m)])
-        if all(not np.any(row_b) for row_b in b):
-            continue
-        offsets[k] = np.linalg.lstsq(np.vstack(A), np.concatenate(b), rcond=1e-6)[0]
-    return times, offsets
+        rows, targets = [], []
+        for link in soles:
+            rows.append(self._jacobian(link))
+            targets.append(np.zeros(6))
+        for link, depth in depths.items():
+            rows.append(self.normal[link][None, :] @ self._jacobian(link)[:3])
+            targets.append([-depth])
+        return np.linalg.lstsq(np.vstack(rows), np.concatenate(targets), rcond=1e-6)[0]
+
+    def _jacobian(self, link: str) -> np.ndarray:
+        frame = self.robot.contact_links[link].frame_id
+        return pin.getFrameJacobian(self.robot.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)[:, self.columns]

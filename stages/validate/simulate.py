@@ -5,9 +5,10 @@
    servos hold that posture for ``settle_time_s`` while gravity brings the
    robot onto its supports. The log's time 0 is the end of settling.
 2. Play: at every physics step the servo targets are the plan's joint angles
-   interpolated linearly at that instant, plus the contact preload (preload.py:
-   active hand, elbow and knee contacts pressed validate.contact_preload_m into
-   their surfaces).
+   interpolated linearly at that instant, plus the contact press (preload.py:
+   the active hand, elbow and knee contacts pressed into their surfaces until
+   each carries validate.press_force_n), updated every 1 / press_rate_hz from
+   the forces measured and ramped linearly in between.
 3. Hold: the servos hold the final posture for ``final_hold_s``.
 
 Every ``1 / log_rate_hz`` the log records the base pose, joints, servo
@@ -28,7 +29,9 @@ from mcplan.progress import Progress
 from models.mujoco_scene import FREE_JOINT
 from schemas import LINKS
 from schemas.transitions import SURFACES
+from stages.validate.criteria import SURFACE_NORMALS
 from stages.validate.plan import Plan
+from stages.validate.preload import ContactPress
 
 FLOOR = SURFACES.index("floor")
 
@@ -72,16 +75,14 @@ class ContactReader:
         self.obstacle = model.geom("obstacle").id if obstacle_size is not None else -1
         self.is_env = np.zeros(model.ngeom, bool)
         self.is_env[[g for g in (self.floor, self.obstacle) if g >= 0]] = True
-        self.size = None if obstacle_size is None else np.asarray(obstacle_size, dtype=float)
         self.face_index = np.array([SURFACES.index(f) for f in self.OBSTACLE_FACES])
         self.elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
 
-    def obstacle_faces(self, points: np.ndarray) -> np.ndarray:
-        """Surface index of the obstacle face (near face x = 0, centred on y = 0) nearest to each point."""
-        depth, width, height = self.size
-        gaps = np.abs(np.stack([points[:, 2] - height, points[:, 0], points[:, 0] - depth,
-                                points[:, 1] - width / 2, points[:, 1] + width / 2], axis=1))
-        return self.face_index[np.argmin(gaps, axis=1)]
+    def obstacle_faces(self, push: np.ndarray) -> np.ndarray:
+        """Surface index of the obstacle face whose outward normal is closest to each contact's push on the
+        robot (n, 3): a shape resting on an edge is judged by the direction it is pushed, which its
+        position (on both faces at once) cannot tell."""
+        return self.face_index[np.argmax(push @ SURFACE_NORMALS[self.face_index].T, axis=1)]
 
     def normal_forces(self, address: np.ndarray, dim: np.ndarray) -> np.ndarray:
         efc = self.data.efc_force
@@ -112,19 +113,18 @@ class ContactReader:
         shape = np.where(robot_first, shape_a, shape_b)[keep]
         env = np.where(robot_first, geom[:, 1], geom[:, 0])[keep]
         normal = self.normal_forces(data.contact.efc_address[:n][keep], data.contact.dim[:n][keep])
-        points = data.contact.pos[:n][keep]
+        # the contact frame's first row is the normal from geom1 to geom2: the push on geom2
+        sign = np.where(robot_first, -1.0, 1.0)[keep]
+        push = sign[:, None] * data.contact.frame[:n][keep][:, :3]
         surface = np.full(len(shape), FLOOR)
         on_obstacle = env == self.obstacle
         if on_obstacle.any():
-            surface[on_obstacle] = self.obstacle_faces(points[on_obstacle])
+            surface[on_obstacle] = self.obstacle_faces(push[on_obstacle])
         np.add.at(force, (shape, surface), normal)
         deepest = max(0.0, -float(data.contact.dist[:n][keep].min()))
         if not with_points:
             return force, deepest, []
-        # the contact frame's first row is the normal from geom1 to geom2: the push on geom2
-        sign = np.where(robot_first, -1.0, 1.0)[keep]
-        push = sign[:, None] * data.contact.frame[:n][keep][:, :3]
-        return force, deepest, self.pressure_centres(shape, surface, points, push, normal)
+        return force, deepest, self.pressure_centres(shape, surface, data.contact.pos[:n][keep], push, normal)
 
     @staticmethod
     def pressure_centres(shape, surface, points, push, normal) -> list:
@@ -166,9 +166,8 @@ def settle(scene, q0: np.ndarray, reader: ContactReader, params: dict) -> dict:
             "base_drop_m": round(float(q0[2] - settled_z), 6)}
 
 
-def simulate(scene, plan: Plan, params: dict, obstacle_size, offsets=None) -> SimLog:
-    """Settle, play and hold the plan; return the log.  ``offsets``: (times, joint offsets (K, J) in
-    plan.joint_names order) added to the servo targets while playing (the contact preload, preload.py)."""
+def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
+    """Settle, play and hold the plan; return the log."""
     model, data, robot = scene.model, scene.data, scene.robot
     dt = model.opt.timestep
     per_log = _steps_per(params["log_rate_hz"], dt, "log_rate_hz")
@@ -186,10 +185,9 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size, offsets=None) -> Si
     targets = np.empty((total + 1, model.nu))
     clamped = np.minimum(step_times, plan.time_s[-1])
     targets[:, actuator_of] = plan.joints_at(clamped)
-    if offsets is not None:
-        times, values = offsets
-        targets[:, actuator_of] += np.stack([np.interp(clamped, times, values[:, j])
-                                             for j in range(values.shape[1])], axis=1)
+    press = ContactPress(robot, plan, reader.shape_names, params) if float(params["press_force_n"]) > 0 else None
+    per_press = _steps_per(params["press_rate_hz"], dt, "press_rate_hz")
+    offset_from = offset_to = np.zeros(len(actuator_of))
 
     site_ids = [model.site(robot.contact_links[link].frame).id for link in LINKS]
     qpos_of = [scene.qpos_index[name] for name in plan.joint_names]
@@ -222,7 +220,13 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size, offsets=None) -> Si
     record(0, 0)
     with Progress("validate", total=total) as bar:
         for step in range(1, total + 1):
+            phase = (step - 1) % per_press
+            if press is not None and phase == 0:  # the press reacts to the forces of the last step
+                offset_from = offset_to
+                offset_to = press.update(float(clamped[step - 1]), reader.read()[0], per_press * dt)
             data.ctrl[:] = targets[step]
+            if press is not None:
+                data.ctrl[actuator_of] += offset_from + (offset_to - offset_from) * ((phase + 1) / per_press)
             mujoco.mj_step(model, data)
             if step % per_log == 0:
                 record(step // per_log, step)
