@@ -220,7 +220,7 @@ def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
     scene.hold(q)
     mujoco.mj_step(scene.model, scene.data, nstep=250)
     reader = ContactReader(scene, (0.8, 1.2, 0.25))
-    force, deepest, centres = reader.read(with_points=True)
+    force, deepest, centres, _ = reader.read(with_points=True)
     wrench, reference = np.zeros(6), 0.0
     for i in range(scene.data.ncon):
         mujoco.mj_contactForce(scene.model, scene.data, i, wrench)
@@ -235,6 +235,48 @@ def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
                                             [-0.099, 0, 0.995]], dtype=float))
     assert [SURFACES[f] for f in faces] == ["obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left",
                                             "obstacle_right", "obstacle_top"]
+
+
+def test_sliding_velocity_is_the_tangential_velocity_of_the_material_points_at_the_contacts(robot):
+    """COMAN standing on both soles, given a base velocity: a glide along x slides both soles at that speed;
+    a vertical speed and a rotation about the line through the soles' front corners (tipping forward over
+    the toes, which rolls a body point high above the floor sideways) slide nothing."""
+    import mujoco
+
+    from models import build_mujoco_scene
+    from models.mujoco_scene import FREE_JOINT
+    from stages.validate.simulate import ContactReader
+
+    scene = build_mujoco_scene(obstacle_size=(0.8, 1.2, 0.25), friction=0.5, robot=robot)
+    q = robot.home_q(x=-0.3)
+    scene.set_qpos_from_pin(q)
+    scene.hold(q)
+    model, data = scene.model, scene.data
+    mujoco.mj_step(model, data, nstep=250)
+    reader = ContactReader(scene, (0.8, 1.2, 0.25))
+    soles = [reader.shape_names.index(name) for name in ("LFoot", "RFoot")]
+    root = model.joint(FREE_JOINT)
+    free, body = root.dofadr[0], root.bodyid[0]
+    qpos0 = data.qpos.copy()
+    corners = data.contact.pos[:data.ncon]
+    pivot = corners[corners[:, 0] > corners[:, 0].mean()].mean(axis=0)  # on the front corners' line
+
+    def slide_for(linear, angular):
+        data.qpos[:] = qpos0
+        data.qvel[:] = 0.0
+        # MuJoCo's free joint: linear velocity of the body origin in the world, angular in the body frame
+        rotation, origin = data.xmat[body].reshape(3, 3), data.xpos[body]
+        data.qvel[free:free + 3] = np.asarray(linear) + np.cross(angular, origin - pivot)
+        data.qvel[free + 3:free + 6] = rotation.T @ np.asarray(angular)
+        mujoco.mj_forward(model, data)
+        return reader.read(with_slide=True).slide[soles]
+
+    np.testing.assert_allclose(slide_for((0.1, 0.0, 0.0), (0.0, 0.0, 0.0)), [[0.1, 0, 0], [0.1, 0, 0]], atol=1e-9)
+    np.testing.assert_allclose(slide_for((0.0, 0.0, 0.2), (0.0, 0.0, 0.0)), 0.0, atol=1e-9)
+    # the corners sit within a millimetre of the pivot's height: 0.5 rad/s slides them < 1 mm/s
+    np.testing.assert_allclose(slide_for((0.0, 0.0, 0.0), (0.0, 0.5, 0.0)), 0.0, atol=1e-3)
+    pelvis = data.xpos[body] - pivot
+    assert np.linalg.norm(np.cross((0.0, 0.5, 0.0), pelvis)[:2]) > 0.2  # while the pelvis rolls at > 0.2 m/s
 
 
 def test_squat_trajectory_is_tracked_and_passes(tmp_path, robot):

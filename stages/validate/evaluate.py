@@ -117,16 +117,21 @@ def _final_state(plan: Plan, log: SimLog, link_shapes: dict[int, int], params: d
 def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan_times: np.ndarray,
                plan_frames: np.ndarray, params: dict) -> dict:
     """Penetration, slip, tracking and servo saturation over the whole run."""
-    link_force = log.shape_force[:, [link_shapes[i] for i in range(len(LINKS))], :]
+    shapes = [link_shapes[i] for i in range(len(LINKS))]
+    link_force = log.shape_force[:, shapes, :]
     log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
-    slip = C.support_slip(log.frame_pos, link_force, plan.active_at(plan_times),
-                          float(params["contact_force_min_n"]), int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
+    slip_args = (link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]),
+                 int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
+    slip = C.support_slip(log.slide_pos[:, shapes], *slip_args)
+    frame_travel = C.support_slip(log.frame_pos, *slip_args)  # rolling and pivoting included: reported only
+    worst = int(np.argmax(slip))
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
     saturation = C.saturation_fraction(log.torque, robot.effort_limit, float(params["saturation_ratio"]))
     return {
         "max_penetration": C.criterion(log.penetration.max(), params["max_penetration_m"], "<=", "m"),
         "support_slip": C.criterion(slip.max(), params["support_slip_m"], "<=", "m",
-                                    {"link": LINKS[int(np.argmax(slip))]}),
+                                    {"link": LINKS[worst], "frame_travel_m": {
+                                        link: round(float(d), 5) for link, d in zip(LINKS, frame_travel)}}),
         "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
                                       {link: round(float(e), 5) for link, e in zip(LINKS, track_per_link)}),
         "servo_saturation": C.criterion(saturation.max(), params["saturation_fraction_max"], "<=", "fraction",

@@ -20,6 +20,7 @@ between a robot shape and the floor or an obstacle face; every
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -36,6 +37,13 @@ from stages.validate.preload import ContactPress
 FLOOR = SURFACES.index("floor")
 
 
+class ContactSample(NamedTuple):
+    force: np.ndarray       # (S, F) normal force per robot shape and surface, N
+    deepest: float          # deepest robot-environment penetration, m
+    centres: list           # [(centre of pressure, push direction, force)] per touching shape and surface
+    slide: np.ndarray       # (S, 3) force-weighted sliding velocity at each shape's contacts, m/s
+
+
 @dataclass
 class SimLog:
     """Arrays of the logged samples (N): see stages/validate/criteria.py for their layout."""
@@ -48,6 +56,8 @@ class SimLog:
     frame_pos: np.ndarray           # (N, L, 3) contact frames
     shape_force: np.ndarray         # (N, S, F) normal force per robot shape and surface, N
     penetration: np.ndarray         # (N,) m
+    slide_pos: np.ndarray           # (N, S, 3) m, each shape's sliding velocity integrated from time 0 (where its
+                                    # contacts would be had they slid alone): the support-slip measure
     shape_names: list[str]          # robot shapes, models' Robot.shapes order
     body_names: list[str]           # MuJoCo bodies of the robot, for sim.mcap
     settle: dict
@@ -96,35 +106,57 @@ class ContactReader:
         out[valid] = total[address[valid] + rows[valid]] - total[address[valid]]
         return out
 
-    def read(self, with_points: bool = False):
-        """(force (S, F), deepest penetration m, [(centre of pressure, push direction, force)] if with_points)."""
+    def read(self, with_points: bool = False, with_slide: bool = False) -> ContactSample:
+        """The robot-environment contacts now: force per shape and surface, the deepest penetration, and on
+        request the centres of pressure and the sliding velocity per shape."""
         data = self.data
         force = np.zeros((len(self.shape_names), len(SURFACES)))
+        slide = np.zeros((len(self.shape_names), 3))
         n = data.ncon
-        if n == 0:
-            return force, 0.0, []
         geom = data.contact.geom[:n]
         shape_a, shape_b = self.shape_of_geom[geom[:, 0]], self.shape_of_geom[geom[:, 1]]
         robot_first = (shape_a >= 0) & self.is_env[geom[:, 1]]
         robot_second = (shape_b >= 0) & self.is_env[geom[:, 0]]
         keep = robot_first | robot_second  # self-contacts are not judged here
         if not keep.any():
-            return force, 0.0, []
+            return ContactSample(force, 0.0, [], slide)
         shape = np.where(robot_first, shape_a, shape_b)[keep]
         env = np.where(robot_first, geom[:, 1], geom[:, 0])[keep]
+        robot_geom = np.where(robot_first, geom[:, 0], geom[:, 1])[keep]
         normal = self.normal_forces(data.contact.efc_address[:n][keep], data.contact.dim[:n][keep])
         # the contact frame's first row is the normal from geom1 to geom2: the push on geom2
         sign = np.where(robot_first, -1.0, 1.0)[keep]
         push = sign[:, None] * data.contact.frame[:n][keep][:, :3]
+        points = data.contact.pos[:n][keep]
         surface = np.full(len(shape), FLOOR)
         on_obstacle = env == self.obstacle
         if on_obstacle.any():
             surface[on_obstacle] = self.obstacle_faces(push[on_obstacle])
         np.add.at(force, (shape, surface), normal)
         deepest = max(0.0, -float(data.contact.dist[:n][keep].min()))
-        if not with_points:
-            return force, deepest, []
-        return force, deepest, self.pressure_centres(shape, surface, data.contact.pos[:n][keep], push, normal)
+        if with_slide:
+            slide = self.sliding_velocity(shape, robot_geom, points, push, normal)
+        centres = self.pressure_centres(shape, surface, points, push, normal) if with_points else []
+        return ContactSample(force, deepest, centres, slide)
+
+    def sliding_velocity(self, shape, robot_geom, points, push, normal) -> np.ndarray:
+        """(S, 3): per shape, the force-weighted tangential velocity of the robot's material points at its
+        contacts (the environment is static).  A shape rolling or pivoting on its contact does not slide
+        there, however far a point fixed on it travels."""
+        model, data = self.model, self.data
+        body = model.geom_bodyid[robot_geom]
+        # cvel is [angular; linear] at the subtree centre of mass of the body's root (MuJoCo's c-frame)
+        twist = data.cvel[body]
+        origin = data.subtree_com[model.body_rootid[body]]
+        velocity = twist[:, 3:] + np.cross(twist[:, :3], points - origin)
+        tangential = velocity - np.sum(velocity * push, axis=1, keepdims=True) * push
+        out = np.zeros((len(self.shape_names), 3))
+        total = np.zeros(len(self.shape_names))
+        np.add.at(out, shape, normal[:, None] * tangential)
+        np.add.at(total, shape, normal)
+        loaded = total > 0
+        out[loaded] /= total[loaded, None]
+        return out
 
     @staticmethod
     def pressure_centres(shape, surface, points, push, normal) -> list:
@@ -153,7 +185,7 @@ def settle(scene, q0: np.ndarray, reader: ContactReader, params: dict) -> dict:
     model, data = scene.model, scene.data
     q = np.array(q0, dtype=float)
     scene.set_qpos_from_pin(q)
-    _, deepest, _ = reader.read()
+    deepest = reader.read().deepest
     lift = deepest + float(params["settle_clearance_m"]) if deepest > 0 else 0.0
     q[2] += lift
     scene.set_qpos_from_pin(q)
@@ -201,9 +233,11 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
                  joints=np.zeros((n_log, len(qpos_of))), torque=np.zeros((n_log, len(qpos_of))),
                  frame_pos=np.zeros((n_log, len(LINKS), 3)),
                  shape_force=np.zeros((n_log, len(reader.shape_names), len(SURFACES))),
-                 penetration=np.zeros(n_log), shape_names=reader.shape_names, body_names=bodies,
+                 penetration=np.zeros(n_log), slide_pos=np.zeros((n_log, len(reader.shape_names), 3)),
+                 shape_names=reader.shape_names, body_names=bodies,
                  settle=settle_info)
     log.final_hold = log.time_s > plan.duration_s + 1e-9
+    slide_velocity = np.zeros_like(log.slide_pos)
 
     def record(row: int, step: int) -> None:
         log.base_pos[row] = data.qpos[free_adr:free_adr + 3]
@@ -212,7 +246,9 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
         log.torque[row] = data.actuator_force[actuator_of]
         log.frame_pos[row] = data.site_xpos[site_ids]
         with_points = step % per_mcap == 0
-        log.shape_force[row], log.penetration[row], points = reader.read(with_points)
+        sample = reader.read(with_points, with_slide=True)
+        log.shape_force[row], log.penetration[row], points = sample.force, sample.deepest, sample.centres
+        slide_velocity[row] = sample.slide
         if with_points:
             log.frames.append((float(log.time_s[row]), data.xpos[1:].copy(), data.xquat[1:].copy(), points,
                                log.joints[row].copy(), data.qvel[dof_of].copy(), log.torque[row].copy()))
@@ -223,7 +259,7 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
             phase = (step - 1) % per_press
             if press is not None and phase == 0:  # the press reacts to the forces of the last step
                 offset_from = offset_to
-                offset_to = press.update(float(clamped[step - 1]), reader.read()[0], per_press * dt)
+                offset_to = press.update(float(clamped[step - 1]), reader.read().force, per_press * dt)
             data.ctrl[:] = targets[step]
             if press is not None:
                 data.ctrl[actuator_of] += offset_from + (offset_to - offset_from) * ((phase + 1) / per_press)
@@ -231,4 +267,6 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
             if step % per_log == 0:
                 record(step // per_log, step)
                 bar.advance(per_log, note=f"{log.time_s[step // per_log]:.1f} s simulated")
+    # the velocity logged at a sample holds until the next one (the rectangle rule at the log rate)
+    log.slide_pos[1:] = np.cumsum(slide_velocity[:-1], axis=0) * (per_log * dt)
     return log
