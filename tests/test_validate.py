@@ -202,6 +202,10 @@ def test_plan_interpolates_joints_and_base(tmp_path, robot):
     knee = robot.joint_names.index("LKneeSag")
     assert plan.joints_at(np.array([0.025]))[0, knee] == pytest.approx(0.5 + 0.25 * 0.4)
     assert plan.base_at(np.array([0.05]))[0][0, 0] == pytest.approx(-0.25)
+    for t in (-0.1, 0.0, 0.025, 0.1, 0.3):                       # one instant: the same interpolation, clamped
+        pos, quat = plan.base_at(np.array([t]))
+        expected = robot.q_from_joints(pos[0], quat[0], plan.joints_at(np.array([t]))[0])
+        np.testing.assert_allclose(plan.q_at(robot, t), expected, atol=1e-12)
     assert plan.active_at(np.array([0.05, 0.1, 0.2])).tolist() == [
         [link in ("LFoot", "RFoot") for link in LINKS], [link == "LFoot" for link in LINKS],
         [link == "LFoot" for link in LINKS]]

@@ -69,9 +69,12 @@ class Plan:
         return self.active[self._sample_index(t)]
 
     def q_at(self, robot, t: float) -> np.ndarray:
-        """The Pinocchio configuration of the plan at instant t."""
-        pos, quat = self.base_at(np.array([t]))
-        return robot.q_from_joints(pos[0], quat[0], self.joints_at(np.array([t]))[0])
+        """The Pinocchio configuration of the plan at instant t (the interpolation of joints_at and base_at)."""
+        k = int(np.clip(np.searchsorted(self.time_s, t, side="right") - 1, 0, len(self.time_s) - 2))
+        w = float(np.clip((t - self.time_s[k]) / (self.time_s[k + 1] - self.time_s[k]), 0.0, 1.0))
+        base = (1.0 - w) * self.base[k] + w * self.base[k + 1]
+        joints = (1.0 - w) * self.joints[k] + w * self.joints[k + 1]
+        return robot.q_from_joints(base[:3], base[3:] / np.linalg.norm(base[3:]), joints)
 
     def contacts_of(self, stage: int) -> list[PlannedContact]:
         return [c for c in self.contacts if c.stage == stage]

@@ -30,6 +30,7 @@ from mcplan.progress import Progress
 from models.mujoco_scene import FREE_JOINT
 from schemas import LINKS
 from schemas.transitions import SURFACES
+from stages.ik.kinematics import cross_rows
 from stages.validate.criteria import SURFACE_NORMALS
 from stages.validate.plan import Plan
 from stages.validate.preload import ContactPress
@@ -132,7 +133,8 @@ class ContactReader:
         on_obstacle = env == self.obstacle
         if on_obstacle.any():
             surface[on_obstacle] = self.obstacle_faces(push[on_obstacle])
-        np.add.at(force, (shape, surface), normal)
+        force += np.bincount(shape * len(SURFACES) + surface, weights=normal,
+                             minlength=force.size).reshape(force.shape)
         deepest = max(0.0, -float(data.contact.dist[:n][keep].min()))
         if with_slide:
             slide = self.sliding_velocity(shape, robot_geom, points, push, normal)
@@ -148,12 +150,12 @@ class ContactReader:
         # cvel is [angular; linear] at the subtree centre of mass of the body's root (MuJoCo's c-frame)
         twist = data.cvel[body]
         origin = data.subtree_com[model.body_rootid[body]]
-        velocity = twist[:, 3:] + np.cross(twist[:, :3], points - origin)
+        velocity = twist[:, 3:] + cross_rows(twist[:, :3], points - origin)
         tangential = velocity - np.sum(velocity * push, axis=1, keepdims=True) * push
-        out = np.zeros((len(self.shape_names), 3))
-        total = np.zeros(len(self.shape_names))
-        np.add.at(out, shape, normal[:, None] * tangential)
-        np.add.at(total, shape, normal)
+        count = len(self.shape_names)
+        total = np.bincount(shape, weights=normal, minlength=count)
+        out = np.stack([np.bincount(shape, weights=normal * tangential[:, i], minlength=count) for i in range(3)],
+                       axis=1)
         loaded = total > 0
         out[loaded] /= total[loaded, None]
         return out
@@ -257,9 +259,11 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     with Progress("validate", total=total) as bar:
         for step in range(1, total + 1):
             phase = (step - 1) % per_press
-            if press is not None and phase == 0:  # the press reacts to the forces of the last step
+            if press is not None and phase == 0:
                 offset_from = offset_to
-                offset_to = press.update(float(clamped[step - 1]), reader.read().force, per_press * dt)
+                # the forces logged last (at most one log interval ago): the press is ten times slower
+                offset_to = press.update(float(clamped[step - 1]), log.shape_force[(step - 1) // per_log],
+                                         per_press * dt)
             data.ctrl[:] = targets[step]
             if press is not None:
                 data.ctrl[actuator_of] += offset_from + (offset_to - offset_from) * ((phase + 1) / per_press)
