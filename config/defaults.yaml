@@ -217,7 +217,7 @@ validate:
   settle_clearance_m: 0.001     # the first posture is lifted out of any penetration to this height above contact (m)
   settle_time_s: 1.0            # servos hold the first posture this long before the plan starts (s)
   final_hold_s: 2.0             # servos hold the last posture this long after the plan ends (s)
-  # contact press (stages/validate/preload.py): position control alone leaves some contacts of a multi-contact
+  # contact press (stages/validate/press.py): position control alone leaves some contacts of a multi-contact
   # posture unloaded; the servo targets of active hand/elbow/knee contacts are pressed into their surfaces
   press_force_n: 10.0           # normal force each pressed contact is regulated towards (N); 0 = plain position control
   press_gain_m_per_ns: 5.0e-4   # press depth rate per newton of force deficit (m/(N s)); servo stiffness ~5 N/mm

@@ -404,7 +404,7 @@ def test_hand_contact_removed_from_the_plan_is_an_unplanned_contact(tmp_path, ro
 def test_contact_press_moves_the_hand_into_the_table_and_keeps_the_soles(tmp_path, robot, config):
     """The press offsets move the planned hand contact its depth into the table top and leave both soles
     where they are (forward kinematics of the offset targets)."""
-    from stages.validate.preload import ContactPress
+    from stages.validate.press import ContactPress
 
     plan = _hand_on_table_plan(robot, tmp_path)
     press = ContactPress(robot, plan, [s.name for s in robot.shapes], config["validate"])
@@ -427,7 +427,7 @@ def test_contact_press_regulates_the_depth_on_the_measured_force(tmp_path, robot
     """An unloaded planned hand is pressed deeper at press_gain x force deficit per second, from a ramp into
     press_min_m; a loaded one backs off to press_min_m; a released one lets go at press_release_mps; the
     soles are never pressed."""
-    from stages.validate.preload import ContactPress
+    from stages.validate.press import ContactPress
 
     params = config["validate"]
     names = [s.name for s in robot.shapes]

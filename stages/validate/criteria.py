@@ -6,6 +6,7 @@ values. Conventions of the arrays:
 
     base_pos (N, 3), base_quat (N, 4) w,x,y,z     simulated or planned base pose
     frame_pos (N, L, 3)                          contact frames, L = len(schemas.LINKS)
+    slide_pos (N, L, 3)                          the links' sliding velocities at their contacts, integrated
     shape_force (N, S, F)                        normal force (N) of robot shape s against surface f,
                                                  surfaces in the order of schemas.transitions.SURFACES
     torque (N, J), effort_limit (J,)             servo torques and their limits
@@ -149,9 +150,11 @@ def touching_runs(touching: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
 
 
 def phase_slip(frame_pos: np.ndarray, surface_force: np.ndarray, touch_n: float, max_gap: int = 0) -> float:
-    """Tangential slide (m) of one contact frame over one contact phase.
+    """Tangential slide (m) of one contact over one contact phase.
 
-    ``frame_pos`` (n, 3) and ``surface_force`` (n, F) cover the phase. The reference is the frame's
+    ``frame_pos`` (n, 3) and ``surface_force`` (n, F) cover the phase; ``frame_pos`` is a track of the
+    contact: the integrated sliding velocity at the link's contacts (the support-slip criterion), or a
+    frame fixed on the link (its travel, which includes rolling and pivoting). The reference is the track's
     position at the first sample where it pushes with more than ``touch_n``; the slide is measured
     in the plane of the surface it pushed on most there, over the samples where it still pushes
     (sinking into the soft contact or lifting off is no slip). A break in touching longer than

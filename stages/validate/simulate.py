@@ -5,15 +5,16 @@
    servos hold that posture for ``settle_time_s`` while gravity brings the
    robot onto its supports. The log's time 0 is the end of settling.
 2. Play: at every physics step the servo targets are the plan's joint angles
-   interpolated linearly at that instant, plus the contact press (preload.py:
+   interpolated linearly at that instant, plus the contact press (press.py:
    the active hand, elbow and knee contacts pressed into their surfaces until
    each carries validate.press_force_n), updated every 1 / press_rate_hz from
    the forces measured and ramped linearly in between.
 3. Hold: the servos hold the final posture for ``final_hold_s``.
 
 Every ``1 / log_rate_hz`` the log records the base pose, joints, servo
-torques, contact frames (MuJoCo sites) and the normal force of every contact
-between a robot shape and the floor or an obstacle face; every
+torques, contact frames (MuJoCo sites), the normal force of every contact
+between a robot shape and the floor or an obstacle face (the face whose normal
+is closest to the contact's push) and each shape's sliding velocity there; every
 ``1 / mcap_rate_hz`` it also keeps body poses and contact points for sim.mcap.
 """
 
@@ -33,7 +34,7 @@ from schemas.transitions import SURFACES
 from stages.ik.kinematics import cross_rows
 from stages.validate.criteria import SURFACE_NORMALS
 from stages.validate.plan import Plan
-from stages.validate.preload import ContactPress
+from stages.validate.press import ContactPress
 
 FLOOR = SURFACES.index("floor")
 

@@ -13,10 +13,13 @@ Every 1 / press_rate_hz, for each active hand, elbow and knee contact c, its
 press depth d_c integrates the normal-force deficit it measured on its planned
 surface,
 
-    d_c <- clip(d_c + press_gain * (press_force_n - f_c) * dt, 0, press_max_m),
+    d_c <- clip(d_c + press_gain * (press_force_n - f_c) * dt, press_min_m, press_max_m),
 
-a contact no longer in the plan's contact set lets go at press_release_mps,
-and the servo targets move by the least-norm joint offset that presses every
+(a new contact ramps into press_min_m at press_release_mps; without a minimum
+press, contacts that carry much more than press_force_n back off to the bare
+plan, and on the sample climb the base drifted 8 cm off the plan).  A contact
+no longer in the plan's contact set lets go at press_release_mps, and the
+servo targets move by the least-norm joint offset that presses every
 contact d_c along its surface normal while the soles stay where they are:
 
     n_c' J_c dq = -d_c        for every pressed point contact c
@@ -57,11 +60,11 @@ class ContactPress:
 
     def planned(self, t: float) -> dict:
         """The planned contact of every link active at instant t (its stage's, or the previous stage's)."""
-        row = int(self.plan._sample_index(np.array([t]))[0])
-        stage = int(self.plan.stage[row])
+        instant = np.array([t])
+        stage = int(self.plan.stage_at(instant)[0])
         known = {c.link: c for c in self.plan.contacts_of(stage - 1)}
         known.update({c.link: c for c in self.plan.contacts_of(stage)})
-        return {link: known[link] for link, on in zip(LINKS, self.plan.active[row]) if on and link in known}
+        return {link: known[link] for link, on in zip(LINKS, self.plan.active_at(instant)[0]) if on and link in known}
 
     def update(self, t: float, shape_force: np.ndarray, dt: float) -> np.ndarray:
         """New depths from the measured forces ``shape_force`` (S, F); the joint offsets (J,) at instant t."""
