@@ -152,11 +152,11 @@ class ContactReader:
         twist = data.cvel[body]
         origin = data.subtree_com[model.body_rootid[body]]
         velocity = twist[:, 3:] + cross_rows(twist[:, :3], points - origin)
-        tangential = velocity - np.sum(velocity * push, axis=1, keepdims=True) * push
+        tangential = velocity - np.einsum("ij,ij->i", velocity, push)[:, None] * push
         count = len(self.shape_names)
         total = np.bincount(shape, weights=normal, minlength=count)
-        out = np.stack([np.bincount(shape, weights=normal * tangential[:, i], minlength=count) for i in range(3)],
-                       axis=1)
+        rows = (3 * shape[:, None] + np.arange(3)).ravel()  # (shape, axis) of every weighted component
+        out = np.bincount(rows, weights=(normal[:, None] * tangential).ravel(), minlength=3 * count).reshape(count, 3)
         loaded = total > 0
         out[loaded] /= total[loaded, None]
         return out
@@ -223,6 +223,7 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     press = ContactPress(robot, plan, reader.shape_names, params) if float(params["press_force_n"]) > 0 else None
     per_press = _steps_per(params["press_rate_hz"], dt, "press_rate_hz")
     offset_from = offset_to = np.zeros(len(actuator_of))
+    ramp_fractions = np.arange(1, per_press + 1) / per_press  # the offset moves linearly between updates
 
     site_ids = [model.site(robot.contact_links[link].frame).id for link in LINKS]
     qpos_of = [scene.qpos_index[name] for name in plan.joint_names]
@@ -259,15 +260,15 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     record(0, 0)
     with Progress("validate", total=total) as bar:
         for step in range(1, total + 1):
-            phase = (step - 1) % per_press
-            if press is not None and phase == 0:
+            if press is not None and (step - 1) % per_press == 0:
                 offset_from = offset_to
                 # the forces logged last (at most one log interval ago): the press is ten times slower
                 offset_to = press.update(float(clamped[step - 1]), log.shape_force[(step - 1) // per_log],
                                          per_press * dt)
+                block = slice(step, min(step + per_press, total + 1))
+                ramp = ramp_fractions[:block.stop - block.start, None]
+                targets[block, actuator_of] += offset_from + (offset_to - offset_from) * ramp
             data.ctrl[:] = targets[step]
-            if press is not None:
-                data.ctrl[actuator_of] += offset_from + (offset_to - offset_from) * ((phase + 1) / per_press)
             mujoco.mj_step(model, data)
             if step % per_log == 0:
                 record(step // per_log, step)
