@@ -8,6 +8,8 @@ sim.parquet — one row per logged sample (validate.log_rate_hz), time on the pl
     <joint>           float64   simulated joint angle (rad), one column per COMAN joint named as in the URDF
     force_<Link>_n    float64   normal force between the link's touching shape and floor/obstacle (N), per LINKS
     track_<Link>_m    float64   distance of the link's contact frame from its planned position (m), per LINKS
+    slide_<Link>_mps  float64   sliding speed at the link's contacts: the normal-force-weighted tangential speed of
+                                the robot's material points there (m/s, 0 when not touching), per LINKS
     base_error_m      float64   distance of the simulated base from the planned base (m)
     base_angle_deg    float64   rotation between simulated and planned base orientation (deg)
     penetration_m     float64   deepest robot-environment penetration at that instant (m, 0 when none)
@@ -31,6 +33,7 @@ SEGMENTS = ("plan", "final_hold")
 
 FORCE_COLUMNS = tuple(f"force_{link}_n" for link in LINKS)
 TRACK_COLUMNS = tuple(f"track_{link}_m" for link in LINKS)
+SLIDE_COLUMNS = tuple(f"slide_{link}_mps" for link in LINKS)
 SIM_METRICS = ("base_error_m", "base_angle_deg", "penetration_m", "torque_ratio")
 
 # Criterion names of validation.json, in report order.

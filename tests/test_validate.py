@@ -19,8 +19,8 @@ from mcplan.errors import InputError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from schemas import BASE_COLUMNS, LINKS
 from schemas.transitions import SURFACES
-from schemas.validate import (CRITERIA, FORCE_COLUMNS, SIM_METRICS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
-                              TOPIC_TRANSFORMS, TRACK_COLUMNS)
+from schemas.validate import (CRITERIA, FORCE_COLUMNS, SIM_METRICS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS,
+                              TOPIC_SCENE, TOPIC_TRANSFORMS, TRACK_COLUMNS)
 from stages.runner import run_stage
 from stages.validate import handmade
 from stages.validate.plan import load_plan
@@ -101,8 +101,9 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     sim = pd.read_parquet(outcome.stage_dir / "sim.parquet")
     assert len(sim) == 501 and sim["time_s"].iloc[-1] == pytest.approx(5.0)
     for column in ("time_s", "segment", "stage", *BASE_COLUMNS, *robot.joint_names, *FORCE_COLUMNS,
-                   *TRACK_COLUMNS, *SIM_METRICS):
+                   *TRACK_COLUMNS, *SLIDE_COLUMNS, *SIM_METRICS):
         assert column in sim.columns
+    assert sim["slide_LFoot_mps"].max() < 0.01 and sim["slide_LHand_mps"].max() == 0.0  # standing still
     assert (sim["segment"] == "final_hold").sum() == 200
     assert sim["force_LFoot_n"].iloc[150] == pytest.approx(forces["LFoot"], rel=0.05)
     assert sim["force_LHand_n"].max() == 0.0

@@ -106,6 +106,12 @@ def test_phase_slip_is_tangential_and_only_while_touching():
     assert C.phase_slip(frames, np.zeros((4, len(SURFACES))), 1.0) == 0.0
 
 
+def test_integrated_velocity_holds_each_sample_until_the_next():
+    velocity = np.array([[0.1, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, -0.2, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(C.integrated(velocity, 0.01),
+                               [[0, 0, 0], [0.001, 0, 0], [0.002, 0, 0], [0.002, -0.002, 0]], atol=1e-15)
+
+
 def test_support_slip_takes_worst_phase_per_link():
     n = 6
     frames = np.zeros((n, 2, 3))

@@ -6,7 +6,7 @@ values. Conventions of the arrays:
 
     base_pos (N, 3), base_quat (N, 4) w,x,y,z     simulated or planned base pose
     frame_pos (N, L, 3)                          contact frames, L = len(schemas.LINKS)
-    slide_pos (N, L, 3)                          the links' sliding velocities at their contacts, integrated
+    slide_velocity (N, L, 3)                     the links' sliding velocities at their contacts (m/s)
     shape_force (N, S, F)                        normal force (N) of robot shape s against surface f,
                                                  surfaces in the order of schemas.transitions.SURFACES
     torque (N, J), effort_limit (J,)             servo torques and their limits
@@ -169,6 +169,14 @@ def phase_slip(frame_pos: np.ndarray, surface_force: np.ndarray, touch_n: float,
         tangential = offset - np.outer(offset @ normal, normal)
         worst = max(worst, float(np.linalg.norm(tangential, axis=1).max()))
     return worst
+
+
+def integrated(velocity: np.ndarray, dt: float) -> np.ndarray:
+    """Positions (N, ...) from velocities sampled every dt, 0 at the first sample; the velocity of a sample
+    holds until the next one (the rectangle rule at the log rate)."""
+    out = np.zeros_like(velocity)
+    out[1:] = np.cumsum(velocity[:-1], axis=0) * dt
+    return out
 
 
 def support_slip(frame_pos: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray,

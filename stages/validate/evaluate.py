@@ -122,7 +122,7 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
     slip_args = (link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]),
                  int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
-    slip = C.support_slip(log.slide_pos[:, shapes], *slip_args)
+    slip = C.support_slip(C.integrated(log.slide_velocity[:, shapes], log_dt), *slip_args)
     frame_travel = C.support_slip(log.frame_pos, *slip_args)  # rolling and pivoting included: reported only
     worst = int(np.argmax(slip))
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)

@@ -20,8 +20,8 @@ import pyarrow as pa
 
 from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transform, pose, stamp, vec3
 from schemas import BASE_COLUMNS, LINKS
-from schemas.validate import (FORCE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE, TOPIC_TRANSFORMS,
-                              TRACK_COLUMNS, WORLD_FRAME)
+from schemas.validate import (FORCE_COLUMNS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
+                              TOPIC_TRANSFORMS, TRACK_COLUMNS, WORLD_FRAME)
 from stages.validate.simulate import SimLog
 
 ROBOT_COLOR = color(0.55, 0.6, 0.7, 0.9)
@@ -39,6 +39,8 @@ def sim_table(log: SimLog, series: dict, robot, joint_names: list[str]) -> pa.Ta
     columns.update({name: pa.array(log.joints[:, j]) for j, name in enumerate(joint_names)})
     columns.update({name: pa.array(link_force[:, i]) for i, name in enumerate(FORCE_COLUMNS)})
     columns.update({name: pa.array(series["track"][:, i]) for i, name in enumerate(TRACK_COLUMNS)})
+    slide_speed = np.linalg.norm(log.slide_velocity[:, link_shapes], axis=2)
+    columns.update({name: pa.array(slide_speed[:, i]) for i, name in enumerate(SLIDE_COLUMNS)})
     columns.update({"base_error_m": pa.array(series["base_error_m"]),
                     "base_angle_deg": pa.array(series["base_angle_deg"]),
                     "penetration_m": pa.array(log.penetration),

@@ -58,8 +58,7 @@ class SimLog:
     frame_pos: np.ndarray           # (N, L, 3) contact frames
     shape_force: np.ndarray         # (N, S, F) normal force per robot shape and surface, N
     penetration: np.ndarray         # (N,) m
-    slide_pos: np.ndarray           # (N, S, 3) m, each shape's sliding velocity integrated from time 0 (where its
-                                    # contacts would be had they slid alone): the support-slip measure
+    slide_velocity: np.ndarray      # (N, S, 3) m/s, force-weighted sliding velocity at each shape's contacts
     shape_names: list[str]          # robot shapes, models' Robot.shapes order
     body_names: list[str]           # MuJoCo bodies of the robot, for sim.mcap
     settle: dict
@@ -237,11 +236,10 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
                  joints=np.zeros((n_log, len(qpos_of))), torque=np.zeros((n_log, len(qpos_of))),
                  frame_pos=np.zeros((n_log, len(LINKS), 3)),
                  shape_force=np.zeros((n_log, len(reader.shape_names), len(SURFACES))),
-                 penetration=np.zeros(n_log), slide_pos=np.zeros((n_log, len(reader.shape_names), 3)),
+                 penetration=np.zeros(n_log), slide_velocity=np.zeros((n_log, len(reader.shape_names), 3)),
                  shape_names=reader.shape_names, body_names=bodies,
                  settle=settle_info)
     log.final_hold = log.time_s > plan.duration_s + 1e-9
-    slide_velocity = np.zeros_like(log.slide_pos)
 
     def record(row: int, step: int) -> None:
         log.base_pos[row] = data.qpos[free_adr:free_adr + 3]
@@ -252,7 +250,7 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
         with_points = step % per_mcap == 0
         sample = reader.read(with_points, with_slide=True)
         log.shape_force[row], log.penetration[row], points = sample.force, sample.deepest, sample.centres
-        slide_velocity[row] = sample.slide
+        log.slide_velocity[row] = sample.slide
         if with_points:
             log.frames.append((float(log.time_s[row]), data.xpos[1:].copy(), data.xquat[1:].copy(), points,
                                log.joints[row].copy(), data.qvel[dof_of].copy(), log.torque[row].copy()))
@@ -273,6 +271,4 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
             if step % per_log == 0:
                 record(step // per_log, step)
                 bar.advance(per_log, note=f"{log.time_s[step // per_log]:.1f} s simulated")
-    # the velocity logged at a sample holds until the next one (the rectangle rule at the log rate)
-    log.slide_pos[1:] = np.cumsum(slide_velocity[:-1], axis=0) * (per_log * dt)
     return log
