@@ -411,8 +411,8 @@ def test_contact_press_moves_the_hand_into_the_table_and_keeps_the_soles(tmp_pat
     press = ContactPress(robot, plan, [s.name for s in robot.shapes], config["validate"])
     hold = plan.mid_hold_time(1)
     press.normal["LHand"] = np.array([0.0, 0.0, 1.0])
-    offsets = press.offsets(plan.q_at(robot, hold), {"LHand": 0.005}, ["LFoot", "RFoot"])
     q = plan.q_at(robot, hold)
+    offsets = press.offsets(q, {"LHand": 0.005}, ["LFoot", "RFoot"])
     pressed = q.copy()
     for j, name in enumerate(plan.joint_names):
         pressed[robot.q_index[name]] += offsets[j]
@@ -439,7 +439,8 @@ def test_contact_press_regulates_the_depth_on_the_measured_force(tmp_path, robot
     assert not press.update(0.5, force, dt).any()          # C0: the soles alone, nothing to press
     ramp = float(params["press_release_mps"]) * dt
     press.update(hold, force, dt)
-    assert press.depth["LHand"] == pytest.approx(max(ramp, params["press_gain_m_per_ns"] * params["press_force_n"] * dt))
+    integral = params["press_gain_m_per_ns"] * params["press_force_n"] * dt
+    assert press.depth["LHand"] == pytest.approx(max(ramp, integral))
     for _ in range(200):                                    # never touching: pressed to the deepest
         press.update(hold, force, dt)
     assert press.depth["LHand"] == pytest.approx(params["press_max_m"])
@@ -454,7 +455,7 @@ def test_contact_press_regulates_the_depth_on_the_measured_force(tmp_path, robot
 
 
 def test_contact_press_loads_the_planned_hand_in_physics(tmp_path, robot, config):
-    """In physics the pressed hand carries about press_force_n more than under plain position control."""
+    """In physics the pressed hand carries at least 5 N more than under plain position control."""
     from stages.validate import validate_plan
 
     plan = _hand_on_table_plan(robot, tmp_path)

@@ -31,7 +31,6 @@ compare the simulated contacts with the plan's own points.
 
 from __future__ import annotations
 
-import fcl
 import numpy as np
 import pinocchio as pin
 
@@ -52,8 +51,7 @@ class ContactPress:
         self.min_depth = float(params["press_min_m"])
         self.max_depth = float(params["press_max_m"])
         self.release = float(params["press_release_mps"])
-        self.is_sole = {link: isinstance(robot.shape(c.shape).geometry, fcl.Box)
-                        for link, c in robot.contact_links.items()}
+        self.is_sole = {link: robot.shape(c.shape).kind == "box" for link, c in robot.contact_links.items()}
         self.shape_of = {link: shape_names.index(c.shape) for link, c in robot.contact_links.items()}
         self.depth = {link: 0.0 for link in LINKS}
         self.normal = {link: np.zeros(3) for link in LINKS}
