@@ -240,7 +240,7 @@ validate:
   final_floor_force_max_n: 0.0      # final hold: largest floor force on shapes without a planned floor contact (N)
   final_base_drift_m: 0.01          # final hold: largest base displacement during the final hold (m)
   max_penetration_m: 0.005          # deepest robot-environment penetration (m)
-  support_slip_m: 0.01              # largest tangential slide of a touching contact frame within one contact phase (m)
+  support_slip_m: 0.01              # largest slide of a touching contact within one contact phase, a span of constant planned contact set (m)
   slip_regrasp_gap_s: 0.2           # slip: a contact not touching for longer than this is measured afresh when it touches again (s)
   tracking_error_mean_m: 0.03       # mean distance of the 8 contact frames from their planned positions (m)
   saturation_fraction_max: 0.05     # largest fraction of samples a joint's servo spends at its effort limit (-)

@@ -112,6 +112,12 @@ def test_integrated_velocity_holds_each_sample_until_the_next():
                                [[0, 0, 0], [0.001, 0, 0], [0.002, 0, 0], [0.002, -0.002, 0]], atol=1e-15)
 
 
+def test_contact_set_phases_split_where_the_planned_set_changes():
+    active = np.array([[1, 0], [1, 0], [1, 1], [1, 1], [0, 1]], bool)
+    assert C.contact_set_phases(active) == [(0, 2), (2, 4), (4, 5)]
+    assert C.contact_set_phases(np.zeros((0, 2), bool)) == []
+
+
 def test_support_slip_takes_worst_phase_per_link():
     n = 6
     frames = np.zeros((n, 2, 3))
@@ -121,8 +127,28 @@ def test_support_slip_takes_worst_phase_per_link():
     active = np.zeros((n, 2), bool)
     active[:3, 0] = True
     active[4:, 0] = True
-    slip = C.support_slip(frames, force, active, 1.0)
+    slip, where = C.support_slip(frames, force, active, 1.0)
     np.testing.assert_allclose(slip, [0.005, 0.0], atol=1e-12)
+    assert where == [(4, 6), None]
+
+
+def test_support_slip_restarts_when_another_link_is_placed():
+    # link 0 is held throughout and creeps 4 mm per sample; link 1 is placed at sample 3. Per contact
+    # phase link 0 slides 8 mm (samples 0-2) and 8 mm (3-5); over its whole hold it slides 20 mm.
+    n = 6
+    frames = np.zeros((n, 2, 3))
+    frames[:, 0, 0] = 0.004 * np.arange(n)
+    force = np.zeros((n, 2, len(SURFACES)))
+    force[:, 0, TOP] = 30.0
+    force[3:, 1, TOP] = 30.0
+    active = np.zeros((n, 2), bool)
+    active[:, 0] = True
+    active[3:, 1] = True
+    slip, where = C.support_slip(frames, force, active, 1.0)
+    np.testing.assert_allclose(slip, [0.008, 0.0], atol=1e-12)
+    assert where == [(0, 3), (3, 6)]
+    hold, _ = C.support_slip(frames, force, active, 1.0, whole_hold=True)
+    np.testing.assert_allclose(hold, [0.020, 0.0], atol=1e-12)
 
 
 def test_tracking_error_mean_over_samples_and_links():

@@ -179,19 +179,38 @@ def integrated(velocity: np.ndarray, dt: float) -> np.ndarray:
     return out
 
 
-def support_slip(frame_pos: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray,
-                 touch_n: float, max_gap: int = 0) -> np.ndarray:
-    """Per link: the largest slip (m) over its planned contact phases.
+def contact_set_phases(planned_active: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) sample ranges over which the planned contact set (N, L) stays the same: the contact
+    phases of the plan. A stage's hold and its transition's shift share one; a lift or a place starts
+    the next."""
+    active = np.asarray(planned_active, bool)
+    if len(active) == 0:
+        return []
+    starts = np.concatenate([[0], np.flatnonzero(np.any(active[1:] != active[:-1], axis=1)) + 1])
+    return list(zip(starts.tolist(), np.append(starts[1:], len(active)).tolist()))
+
+
+def support_slip(track: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray, touch_n: float,
+                 max_gap: int = 0, whole_hold: bool = False) -> tuple[np.ndarray, list]:
+    """Per link: the largest slip (m) over the contact phases in which it is planned to touch, and that
+    phase's [start, end) samples (None for a link never planned to touch).
 
     ``link_force`` (N, L, F): force of each link's touching shape per surface; ``planned_active``
-    (N, L): the link is in the planned contact set.
+    (N, L): the link is in the planned contact set. With ``whole_hold`` a link's phase is instead its
+    whole uninterrupted planned contact, across the phases of the other links (the slip accumulated
+    while it is held).
     """
-    worst = np.zeros(planned_active.shape[1])
-    for link in range(planned_active.shape[1]):
-        for start, end in contact_phases(planned_active[:, link]):
-            worst[link] = max(worst[link], phase_slip(frame_pos[start:end, link], link_force[start:end, link],
-                                                      touch_n, max_gap))
-    return worst
+    links = planned_active.shape[1]
+    set_phases = contact_set_phases(planned_active)
+    worst, where = np.zeros(links), [None] * links
+    for link in range(links):
+        phases = (contact_phases(planned_active[:, link]) if whole_hold
+                  else [(a, b) for a, b in set_phases if planned_active[a, link]])
+        for start, end in phases:
+            slip = phase_slip(track[start:end, link], link_force[start:end, link], touch_n, max_gap)
+            if where[link] is None or slip > worst[link]:
+                worst[link], where[link] = slip, (start, end)
+    return worst, where
 
 
 def tracking_error(frame_pos: np.ndarray, plan_frame_pos: np.ndarray) -> tuple[float, np.ndarray]:

@@ -30,6 +30,10 @@ def planned_frames(robot, plan: Plan, plan_times: np.ndarray) -> np.ndarray:
     return out
 
 
+def _per_link(values: np.ndarray) -> dict:
+    return {link: round(float(v), 5) for link, v in zip(LINKS, values)}
+
+
 def _trunk_indices(shape_names: list[str], trunk: list[str]) -> list[int]:
     unknown = sorted(set(trunk) - set(shape_names))
     if unknown:
@@ -122,18 +126,25 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
     slip_args = (link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]),
                  int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
-    slip = C.support_slip(C.integrated(log.slide_velocity[:, shapes], log_dt), *slip_args)
-    frame_travel = C.support_slip(log.frame_pos, *slip_args)  # rolling and pivoting included: reported only
+    slide = C.integrated(log.slide_velocity[:, shapes], log_dt)
+    slip, phase = C.support_slip(slide, *slip_args)
+    # reported only: the slide accumulated over each link's whole hold, and the travel of its contact
+    # frame (rolling and pivoting included)
+    hold_slide, _ = C.support_slip(slide, *slip_args, whole_hold=True)
+    frame_travel, _ = C.support_slip(log.frame_pos, *slip_args)
     worst = int(np.argmax(slip))
+    start, end = phase[worst] or (0, 1)
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
     saturation = C.saturation_fraction(log.torque, robot.effort_limit, float(params["saturation_ratio"]))
     return {
         "max_penetration": C.criterion(log.penetration.max(), params["max_penetration_m"], "<=", "m"),
-        "support_slip": C.criterion(slip.max(), params["support_slip_m"], "<=", "m",
-                                    {"link": LINKS[worst], "frame_travel_m": {
-                                        link: round(float(d), 5) for link, d in zip(LINKS, frame_travel)}}),
+        "support_slip": C.criterion(slip.max(), params["support_slip_m"], "<=", "m", {
+            "link": LINKS[worst],
+            "phase_s": [round(float(log.time_s[start]), 3), round(float(log.time_s[end - 1]), 3)],
+            "per_link_m": _per_link(slip), "hold_slide_m": _per_link(hold_slide),
+            "frame_travel_m": _per_link(frame_travel)}),
         "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
-                                      {link: round(float(e), 5) for link, e in zip(LINKS, track_per_link)}),
+                                      _per_link(track_per_link)),
         "servo_saturation": C.criterion(saturation.max(), params["saturation_fraction_max"], "<=", "fraction",
                                         {"joint": robot.joint_names[int(np.argmax(saturation))]}),
     }
