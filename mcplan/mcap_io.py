@@ -6,6 +6,7 @@ start), never from the wall clock, so that the same data gives the same bytes.
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -25,6 +26,34 @@ def stamp(t: float) -> dict:
     """Foxglove time from seconds (≥ 0)."""
     ns = nanoseconds(t)
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def stamp_json(t: float) -> str:
+    """``stamp(t)`` as JSON text."""
+    ns = nanoseconds(t)
+    return f'{{"sec":{ns // 1_000_000_000},"nsec":{ns % 1_000_000_000}}}'
+
+
+_quoted = functools.lru_cache(maxsize=4096)(json.dumps)  # frame names recur in every message
+_TRANSFORM_BODY = '"translation":{"x":%.6f,"y":%.6f,"z":%.6f},"rotation":{"x":%.7f,"y":%.7f,"z":%.7f,"w":%.7f}}'
+
+
+def frame_transforms_json(t: float, parent: str, children: list[str], poses) -> str:
+    """A foxglove.FrameTransforms message as JSON text, formatted directly (the fast path for a stream of
+    many frames): ``poses`` is one (x, y, z, qx, qy, qz, qw) per child, positions written to the
+    micrometre and rotations to 1e-7."""
+    head = f'{{"timestamp":{stamp_json(t)},"parent_frame_id":{_quoted(parent)},"child_frame_id":'
+    return '{"transforms":[' + ",".join(head + _quoted(child) + "," + _TRANSFORM_BODY % tuple(p)
+                                        for child, p in zip(children, poses)) + "]}"
+
+
+def joint_states_json(t: float, names: list[str], positions, velocities, efforts) -> str:
+    """A foxglove.JointStates message as JSON text, formatted directly: positions to 1e-6 rad, velocities
+    to 1e-5 rad/s, efforts to 1e-4 Nm."""
+    joint = '{"name":%s,"position":%.6f,"velocity":%.5f,"effort":%.4f}'
+    return (f'{{"timestamp":{stamp_json(t)},"joints":['
+            + ",".join(joint % (_quoted(n), p, v, e) for n, p, v, e in zip(names, positions, velocities, efforts))
+            + "]}")
 
 
 def vec3(p) -> dict:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from mcplan.mcap_io import FoxgloveMcapWriter, color, nanoseconds, pose, stamp, vec3
+from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transforms_json, pose, stamp, stamp_json, vec3
 from schemas import ingest as S
 from stages.ingest.frames import fill_gaps, rotate_quaternions, transform_points
 
@@ -87,11 +87,6 @@ def rigid_bodies_table(take, R, t, time_s) -> pa.Table | None:
     return pa.table(cols)
 
 
-def _stamp_json(t: float) -> str:
-    ns = nanoseconds(t)
-    return f'{{"sec":{ns // 1_000_000_000},"nsec":{ns % 1_000_000_000}}}'
-
-
 def write_mcap(path: Path, *, segments: pa.Table | None, segment_names, markers: pa.Table | None,
                marker_names, obstacle_size, frame: str, metadata: dict, params: dict) -> float:
     """ingest.mcap: markers and obstacle as SceneUpdate, segments as FrameTransforms.  Returns the time origin."""
@@ -117,16 +112,12 @@ def _write_segments(writer, table, names, frame, origin) -> None:
     poses = np.stack([np.column_stack([table.column(c).to_numpy() for c in S.segment_columns(seg)])
                       for seg in names], axis=1)                       # (n, segments, x y z qw qx qy qz)
     finite = np.all(np.isfinite(poses), axis=2)
-    # Foxglove wants the rotation as x, y, z, w; positions to the micrometre
-    ordered = np.round(poses[:, :, [0, 1, 2, 4, 5, 6, 3]], 7).tolist()
-    heads = [f'"parent_frame_id":{json.dumps(frame)},"child_frame_id":{json.dumps(seg)}' for seg in names]
-    body = '"translation":{"x":%.6f,"y":%.6f,"z":%.6f},"rotation":{"x":%.7f,"y":%.7f,"z":%.7f,"w":%.7f}}'
+    # Foxglove wants the rotation as x, y, z, w
+    ordered = poses[:, :, [0, 1, 2, 4, 5, 6, 3]]
     for i, t in enumerate(time_s):
-        stamp_text = _stamp_json(t - origin)
-        items = [f'{{"timestamp":{stamp_text},{heads[k]},' + body % tuple(ordered[i][k])
-                 for k in range(len(names)) if finite[i, k]]
-        writer.write_json_text(S.TOPIC_SEGMENTS, "foxglove.FrameTransforms", t - origin,
-                               '{"transforms":[' + ",".join(items) + "]}")
+        shown = [k for k in range(len(names)) if finite[i, k]]
+        writer.write_json_text(S.TOPIC_SEGMENTS, "foxglove.FrameTransforms", t - origin, frame_transforms_json(
+            t - origin, frame, [names[k] for k in shown], ordered[i, shown].tolist()))
 
 
 def _write_markers(writer, table, names, frame, origin, radius) -> None:
@@ -145,5 +136,5 @@ def _write_markers(writer, table, names, frame, origin, radius) -> None:
         spheres = [sphere % (*xyz[i][k], colours[bool(valid[i, k])])
                    for k in range(len(names)) if valid[i, k] or filled[i, k]]
         writer.write_json_text(S.TOPIC_MARKERS, "foxglove.SceneUpdate", t - origin,
-                               f'{{"deletions":[],"entities":[{{"timestamp":{_stamp_json(t - origin)},{entity_head},'
+                               f'{{"deletions":[],"entities":[{{"timestamp":{stamp_json(t - origin)},{entity_head},'
                                f'"spheres":[{",".join(spheres)}]}}]}}')

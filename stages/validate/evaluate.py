@@ -20,12 +20,15 @@ from stages.validate.simulate import SimLog
 def planned_frames(robot, plan: Plan, plan_times: np.ndarray) -> np.ndarray:
     """(N, L, 3) planned contact-frame positions by forward kinematics of the planned postures."""
     base_pos, base_quat = plan.base_at(plan_times)
-    joints = plan.joints_at(plan_times)
+    q = np.tile(robot.q_from_joints(), (len(plan_times), 1))
+    q[:, :3] = base_pos
+    q[:, 3:7] = (base_quat / np.linalg.norm(base_quat, axis=1, keepdims=True))[:, [1, 2, 3, 0]]  # x, y, z, w
+    q[:, [robot.q_index[name] for name in plan.joint_names]] = plan.joints_at(plan_times)
     frame_ids = [robot.frame_id(robot.contact_links[link].frame) for link in LINKS]
     data = robot.create_data()
     out = np.zeros((len(plan_times), len(LINKS), 3))
-    for i in range(len(plan_times)):
-        robot.forward(robot.q_from_joints(base_pos[i], base_quat[i], joints[i]), data)
+    for i, qi in enumerate(q):
+        robot.forward(qi, data)
         out[i] = [data.oMf[f].translation for f in frame_ids]
     return out
 

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 
-from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transform, pose, stamp, vec3
+from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transforms_json, joint_states_json, pose, stamp, vec3
 from schemas import BASE_COLUMNS, LINKS
 from schemas.validate import (FORCE_COLUMNS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
                               TOPIC_TRANSFORMS, TRACK_COLUMNS, WORLD_FRAME)
@@ -126,13 +126,10 @@ def write_sim_mcap(path: Path, log: SimLog, scene, joint_names: list[str], param
         writer.write(TOPIC_SCENE, "foxglove.SceneUpdate", 0.0,
                      {"deletions": [], "entities": _scene_entities(scene, obstacle_size)})
         for t, xpos, xquat, points, joints, velocities, torques in log.frames:
-            # rounded to 10 µm and 1e-6: far below what a viewer shows, and half the JSON to encode
-            xpos, xquat = np.round(xpos, 5).tolist(), np.round(xquat, 6).tolist()
-            writer.write(TOPIC_TRANSFORMS, "foxglove.FrameTransforms", t, {"transforms": [
-                frame_transform(t, WORLD_FRAME, body, xpos[i], xquat[i]) for i, body in enumerate(log.body_names)]})
-            state = zip(np.round(joints, 6).tolist(), np.round(velocities, 5).tolist(), np.round(torques, 4).tolist())
-            writer.write(TOPIC_JOINTS, "foxglove.JointStates", t, {"timestamp": stamp(t), "joints": [
-                {"name": name, "position": p, "velocity": v, "effort": e}
-                for name, (p, v, e) in zip(joint_names, state)]})
+            poses = np.concatenate([xpos, xquat[:, [1, 2, 3, 0]]], axis=1).tolist()  # Foxglove: x, y, z, w
+            writer.write_json_text(TOPIC_TRANSFORMS, "foxglove.FrameTransforms", t,
+                                   frame_transforms_json(t, WORLD_FRAME, log.body_names, poses))
+            writer.write_json_text(TOPIC_JOINTS, "foxglove.JointStates", t, joint_states_json(
+                t, joint_names, joints.tolist(), velocities.tolist(), torques.tolist()))
             writer.write(TOPIC_CONTACTS, "foxglove.SceneUpdate", t,
                          {"deletions": [], "entities": [_contact_entity(t, points, arrow)]})

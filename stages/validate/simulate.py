@@ -65,9 +65,24 @@ class SimLog:
     frames: list = field(default_factory=list)  # sim.mcap samples: (t, body poses, contacts, joints, velocities)
 
 
-class ContactReader:
-    """Sorts MuJoCo's contacts into (robot shape, surface, normal force, penetration), vectorised.
+class ContactRows(NamedTuple):
+    """Robot-environment contacts, one row each, of one or more logged samples."""
+    sample: np.ndarray      # (n,) index of the sample the contact belongs to
+    shape: np.ndarray       # (n,) robot shape (Robot.shapes order)
+    surface: np.ndarray     # (n,) SURFACES index
+    normal: np.ndarray      # (n,) normal force, N
+    push: np.ndarray        # (n, 3) direction of the push on the robot
+    point: np.ndarray       # (n, 3) contact point
+    dist: np.ndarray        # (n,) signed distance (negative: penetration), m
+    velocity: np.ndarray    # (n, 3) velocity of the robot's material point at the contact, m/s
 
+
+class ContactReader:
+    """Sorts MuJoCo's contacts into (robot shape, surface, normal force, penetration, sliding velocity).
+
+    ``snapshot`` copies what is needed of the current contacts (a few array copies: it runs at every
+    logged sample); ``reduce`` turns the snapshots of a whole run into per-sample arrays in one
+    vectorised pass; ``read`` does both for the current state.
     The normal force of a contact is what mj_contactForce reports, read straight from the
     constraint forces: the first row for elliptic cones, the sum of the 2 (dim - 1) pyramid
     edges for pyramidal ones.
@@ -88,6 +103,9 @@ class ContactReader:
         self.is_env[[g for g in (self.floor, self.obstacle) if g >= 0]] = True
         self.face_index = np.array([SURFACES.index(f) for f in self.OBSTACLE_FACES])
         self.elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self.geom_body = model.geom_bodyid.copy()
+        # cvel is [angular; linear] at the subtree centre of mass of the body's root (MuJoCo's c-frame)
+        self.robot_root = int(model.body_rootid[model.geom_bodyid[scene.geom_index[self.shape_names[0]]]])
 
     def obstacle_faces(self, push: np.ndarray) -> np.ndarray:
         """Surface index of the obstacle face whose outward normal is closest to each contact's push on the
@@ -97,81 +115,116 @@ class ContactReader:
 
     def normal_forces(self, address: np.ndarray, dim: np.ndarray) -> np.ndarray:
         efc = self.data.efc_force
-        if self.elliptic:
-            rows = np.ones_like(dim)
-        else:
-            rows = np.where(dim > 1, 2 * (dim - 1), 1)
-        total = np.concatenate([[0.0], np.cumsum(efc)])
         valid = address >= 0
+        if self.elliptic:
+            return np.where(valid, efc[np.maximum(address, 0)], 0.0) if len(efc) else np.zeros(len(address))
+        rows = np.where(dim > 1, 2 * (dim - 1), 1)
+        total = np.concatenate([[0.0], np.cumsum(efc)])
         out = np.zeros(len(address))
         out[valid] = total[address[valid] + rows[valid]] - total[address[valid]]
         return out
 
-    def read(self, with_points: bool = False, with_slide: bool = False) -> ContactSample:
-        """The robot-environment contacts now: force per shape and surface, the deepest penetration, and on
-        request the centres of pressure and the sliding velocity per shape."""
+    def snapshot(self) -> tuple | None:
+        """The current contacts, as copies: (geom pairs, normal force, contact frame normal, point, distance,
+        twists of both geoms' bodies, the robot's c-frame origin); None without contacts."""
         data = self.data
-        force = np.zeros((len(self.shape_names), len(SURFACES)))
-        slide = np.zeros((len(self.shape_names), 3))
         n = data.ncon
-        geom = data.contact.geom[:n]
+        if n == 0:
+            return None
+        contact = data.contact
+        geom = contact.geom[:n].copy()
+        normal = self.normal_forces(contact.efc_address[:n], contact.dim[:n])
+        return (geom, normal, contact.frame[:n, :3].copy(), contact.pos[:n].copy(), contact.dist[:n].copy(),
+                data.cvel[self.geom_body[geom]], data.subtree_com[self.robot_root].copy())
+
+    def rows(self, snapshots: list) -> ContactRows:
+        """The robot-environment rows of a list of snapshots (None entries: samples without contacts)."""
+        taken = [(i, snap) for i, snap in enumerate(snapshots) if snap is not None]
+        if not taken:
+            empty = np.zeros((0, 3))
+            return ContactRows(np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), np.zeros(0), empty, empty,
+                               np.zeros(0), empty)
+        counts = [len(snap[0]) for _, snap in taken]
+        sample = np.repeat([i for i, _ in taken], counts)
+        geom, normal, frame, point, dist, twist = (np.concatenate([snap[k] for _, snap in taken]) for k in range(6))
+        origin = np.repeat(np.array([snap[6] for _, snap in taken]), counts, axis=0)
         shape_a, shape_b = self.shape_of_geom[geom[:, 0]], self.shape_of_geom[geom[:, 1]]
         robot_first = (shape_a >= 0) & self.is_env[geom[:, 1]]
-        robot_second = (shape_b >= 0) & self.is_env[geom[:, 0]]
-        keep = robot_first | robot_second  # self-contacts are not judged here
-        if not keep.any():
-            return ContactSample(force, 0.0, [], slide)
-        shape = np.where(robot_first, shape_a, shape_b)[keep]
-        env = np.where(robot_first, geom[:, 1], geom[:, 0])[keep]
-        robot_geom = np.where(robot_first, geom[:, 0], geom[:, 1])[keep]
-        normal = self.normal_forces(data.contact.efc_address[:n][keep], data.contact.dim[:n][keep])
+        keep = robot_first | ((shape_b >= 0) & self.is_env[geom[:, 0]])  # self-contacts are not judged here
+        robot_first = robot_first[keep]
+        shape = np.where(robot_first, shape_a[keep], shape_b[keep])
+        env = np.where(robot_first, geom[keep, 1], geom[keep, 0])
         # the contact frame's first row is the normal from geom1 to geom2: the push on geom2
-        sign = np.where(robot_first, -1.0, 1.0)[keep]
-        push = sign[:, None] * data.contact.frame[:n][keep][:, :3]
-        points = data.contact.pos[:n][keep]
+        push = np.where(robot_first, -1.0, 1.0)[:, None] * frame[keep]
+        point = point[keep]
+        body_twist = np.where(robot_first[:, None], twist[keep, 0], twist[keep, 1])
+        velocity = body_twist[:, 3:] + cross_rows(body_twist[:, :3], point - origin[keep])
         surface = np.full(len(shape), FLOOR)
         on_obstacle = env == self.obstacle
         if on_obstacle.any():
             surface[on_obstacle] = self.obstacle_faces(push[on_obstacle])
-        force += np.bincount(shape * len(SURFACES) + surface, weights=normal,
-                             minlength=force.size).reshape(force.shape)
-        deepest = max(0.0, -float(data.contact.dist[:n][keep].min()))
-        if with_slide:
-            slide = self.sliding_velocity(shape, robot_geom, points, push, normal)
-        centres = self.pressure_centres(shape, surface, points, push, normal) if with_points else []
-        return ContactSample(force, deepest, centres, slide)
+        return ContactRows(sample[keep], shape, surface, normal[keep], push, point, dist[keep], velocity)
 
-    def sliding_velocity(self, shape, robot_geom, points, push, normal) -> np.ndarray:
-        """(S, 3): per shape, the force-weighted tangential velocity of the robot's material points at its
-        contacts (the environment is static).  A shape rolling or pivoting on its contact does not slide
-        there, however far a point fixed on it travels."""
-        model, data = self.model, self.data
-        body = model.geom_bodyid[robot_geom]
-        # cvel is [angular; linear] at the subtree centre of mass of the body's root (MuJoCo's c-frame)
-        twist = data.cvel[body]
-        origin = data.subtree_com[model.body_rootid[body]]
-        velocity = twist[:, 3:] + cross_rows(twist[:, :3], points - origin)
-        tangential = velocity - np.einsum("ij,ij->i", velocity, push)[:, None] * push
-        count = len(self.shape_names)
-        total = np.bincount(shape, weights=normal, minlength=count)
-        rows = (3 * shape[:, None] + np.arange(3)).ravel()  # (shape, axis) of every weighted component
-        out = np.bincount(rows, weights=(normal[:, None] * tangential).ravel(), minlength=3 * count).reshape(count, 3)
+    def reduce(self, rows: ContactRows, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per sample: the force per shape and surface (N, S, F), the deepest penetration (N,) and the sliding
+        velocity per shape (N, S, 3)."""
+        shapes, faces = len(self.shape_names), len(SURFACES)
+        force = np.bincount((rows.sample * shapes + rows.shape) * faces + rows.surface, weights=rows.normal,
+                            minlength=samples * shapes * faces).astype(float).reshape(samples, shapes, faces)
+        deepest = np.zeros(samples)
+        np.maximum.at(deepest, rows.sample, -rows.dist)
+        return force, deepest, self.sliding_velocity(rows, samples)
+
+    def sliding_velocity(self, rows: ContactRows, samples: int) -> np.ndarray:
+        """(N, S, 3): per sample and shape, the force-weighted tangential velocity of the robot's material
+        points at its contacts (the environment is static).  A shape rolling or pivoting on its contact
+        does not slide there, however far a point fixed on it travels."""
+        count = samples * len(self.shape_names)
+        key = rows.sample * len(self.shape_names) + rows.shape
+        tangential = rows.velocity - np.einsum("ij,ij->i", rows.velocity, rows.push)[:, None] * rows.push
+        total = np.bincount(key, weights=rows.normal, minlength=count).astype(float)  # int when there are no rows
+        components = (3 * key[:, None] + np.arange(3)).ravel()  # (sample, shape, axis) of every weighted component
+        out = np.bincount(components, weights=(rows.normal[:, None] * tangential).ravel(),
+                          minlength=3 * count).astype(float).reshape(count, 3)
         loaded = total > 0
         out[loaded] /= total[loaded, None]
-        return out
+        return out.reshape(samples, len(self.shape_names), 3)
 
-    @staticmethod
-    def pressure_centres(shape, surface, points, push, normal) -> list:
-        """One (centre of pressure, mean push direction, total normal force) per touching shape and surface
-        (a foot box flat on the floor touches at its four corners: one point, one arrow)."""
-        out = []
-        for key in sorted(set(zip(shape.tolist(), surface.tolist()))):
-            rows = (shape == key[0]) & (surface == key[1])
-            total = float(normal[rows].sum())
-            weights = normal[rows] / total if total > 0 else np.full(rows.sum(), 1.0 / rows.sum())
-            direction = weights @ push[rows]
-            out.append((weights @ points[rows], direction / (np.linalg.norm(direction) or 1.0), total))
-        return out
+    def pressure_centres(self, rows: ContactRows, samples: list[int]) -> list[list]:
+        """For each of ``samples``: one (centre of pressure, mean push direction, total normal force) per
+        touching shape and surface, in (shape, surface) order (a foot box flat on the floor touches at its
+        four corners: one point, one arrow)."""
+        mine = np.isin(rows.sample, samples)
+        faces = len(SURFACES)
+        key = (rows.sample[mine] * len(self.shape_names) + rows.shape[mine]) * faces + rows.surface[mine]
+        groups, group_of = np.unique(key, return_inverse=True)  # sorted: by sample, then shape, then surface
+        normal = rows.normal[mine]
+        total = np.bincount(group_of, weights=normal, minlength=len(groups))
+        count = np.bincount(group_of, minlength=len(groups))
+        # a group pushing with no force at all is averaged evenly
+        weight = np.where(total[group_of] > 0, normal / np.where(total > 0, total, 1.0)[group_of],
+                          1.0 / count[group_of])
+
+        def weighted(values):
+            return np.stack([np.bincount(group_of, weights=weight * values[mine][:, k], minlength=len(groups))
+                             for k in range(3)], axis=1)
+        centre, direction = weighted(rows.point), weighted(rows.push)
+        norm = np.linalg.norm(direction, axis=1, keepdims=True)
+        direction = direction / np.where(norm > 0, norm, 1.0)
+        sample_of_group = groups // (len(self.shape_names) * faces)
+        out = {s: [] for s in samples}
+        for g in range(len(groups)):
+            out[int(sample_of_group[g])].append((centre[g], direction[g], float(total[g])))
+        return [out[s] for s in samples]
+
+    def read(self, with_points: bool = False, with_slide: bool = False) -> ContactSample:
+        """The robot-environment contacts now: force per shape and surface, the deepest penetration, and on
+        request the centres of pressure and the sliding velocity per shape."""
+        rows = self.rows([self.snapshot()])
+        force, deepest, slide = self.reduce(rows, 1)
+        centres = self.pressure_centres(rows, [0])[0] if with_points else []
+        return ContactSample(force[0], float(deepest[0]), centres,
+                             slide[0] if with_slide else np.zeros_like(slide[0]))
 
 
 def _steps_per(rate_hz: float, timestep: float, name: str) -> int:
@@ -241,28 +294,27 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
                  settle=settle_info)
     log.final_hold = log.time_s > plan.duration_s + 1e-9
 
+    snapshots = []  # the contacts of every logged sample, reduced once the run is over
+    mcap_rows = []
+
     def record(row: int, step: int) -> None:
         log.base_pos[row] = data.qpos[free_adr:free_adr + 3]
         log.base_quat[row] = data.qpos[free_adr + 3:free_adr + 7]
         log.joints[row] = data.qpos[qpos_of]
         log.torque[row] = data.actuator_force[actuator_of]
         log.frame_pos[row] = data.site_xpos[site_ids]
-        with_points = step % per_mcap == 0
-        sample = reader.read(with_points, with_slide=True)
-        log.shape_force[row], log.penetration[row], points = sample.force, sample.deepest, sample.centres
-        log.slide_velocity[row] = sample.slide
-        if with_points:
-            log.frames.append((float(log.time_s[row]), data.xpos[1:].copy(), data.xquat[1:].copy(), points,
-                               log.joints[row].copy(), data.qvel[dof_of].copy(), log.torque[row].copy()))
+        snapshots.append(reader.snapshot())
+        if step % per_mcap == 0:
+            mcap_rows.append(row)
+            log.frames.append([float(log.time_s[row]), data.xpos[1:].copy(), data.xquat[1:].copy(), None,
+                               log.joints[row].copy(), data.qvel[dof_of].copy(), log.torque[row].copy()])
 
     record(0, 0)
     with Progress("validate", total=total) as bar:
         for step in range(1, total + 1):
             if press is not None and (step - 1) % per_press == 0:
                 offset_from = offset_to
-                # the forces logged last (at most one log interval ago): the press is ten times slower
-                offset_to = press.update(float(clamped[step - 1]), log.shape_force[(step - 1) // per_log],
-                                         per_press * dt)
+                offset_to = press.update(float(clamped[step - 1]), reader.read().force, per_press * dt)
                 block = slice(step, min(step + per_press, total + 1))
                 ramp = ramp_fractions[:block.stop - block.start, None]
                 targets[block, actuator_of] += offset_from + (offset_to - offset_from) * ramp
@@ -271,4 +323,9 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
             if step % per_log == 0:
                 record(step // per_log, step)
                 bar.advance(per_log, note=f"{log.time_s[step // per_log]:.1f} s simulated")
+    rows = reader.rows(snapshots)
+    log.shape_force, log.penetration, log.slide_velocity = reader.reduce(rows, n_log)
+    for frame, centres in zip(log.frames, reader.pressure_centres(rows, mcap_rows)):
+        frame[3] = centres
+    log.frames = [tuple(frame) for frame in log.frames]
     return log
