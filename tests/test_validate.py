@@ -242,6 +242,42 @@ def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
                                             "obstacle_right", "obstacle_top"]
 
 
+def test_snapshots_reduced_together_equal_reading_sample_by_sample(robot):
+    """The log keeps a snapshot of the contacts at every sample and reduces them after the run: COMAN
+    dropped 1 cm onto its soles (a sample in the air, then landing and settling) gives the forces,
+    penetrations, sliding velocities and centres of pressure of reading each sample on its own."""
+    import mujoco
+
+    from models import build_mujoco_scene
+    from stages.validate.simulate import ContactReader
+
+    scene = build_mujoco_scene(obstacle_size=(0.8, 1.2, 0.25), friction=0.5, robot=robot)
+    q = robot.home_q(x=-0.3)
+    q[2] += 0.01
+    scene.set_qpos_from_pin(q)
+    scene.hold(q)
+    reader = ContactReader(scene, (0.8, 1.2, 0.25))
+    snapshots, reads = [], []
+    for _ in range(6):
+        snapshots.append(reader.snapshot())
+        reads.append(reader.read(with_points=True))
+        mujoco.mj_step(scene.model, scene.data, nstep=40)
+    assert snapshots[0] is None and reads[0].force.sum() == 0.0  # in the air
+    assert reads[-1].force.sum() > 100.0                        # landed
+    rows = reader.rows(snapshots)
+    force, deepest, slide = reader.reduce(rows, len(snapshots))
+    centres = reader.pressure_centres(rows, list(range(len(snapshots))))
+    for k, sample in enumerate(reads):
+        np.testing.assert_allclose(force[k], sample.force, rtol=1e-12, atol=1e-12)
+        assert deepest[k] == pytest.approx(sample.deepest, abs=1e-15)
+        np.testing.assert_allclose(slide[k], sample.slide, rtol=1e-12, atol=1e-12)
+        assert len(centres[k]) == len(sample.centres)
+        for (point, push, total), (point_1, push_1, total_1) in zip(centres[k], sample.centres):
+            np.testing.assert_allclose(point, point_1, atol=1e-12)
+            np.testing.assert_allclose(push, push_1, atol=1e-12)
+            assert total == pytest.approx(total_1, rel=1e-12)
+
+
 def test_sliding_velocity_is_the_tangential_velocity_of_the_material_points_at_the_contacts(robot):
     """COMAN standing on both soles, given a base velocity: a glide along x slides both soles at that speed;
     a vertical speed and a rotation about the line through the soles' front corners (tipping forward over
@@ -274,7 +310,7 @@ def test_sliding_velocity_is_the_tangential_velocity_of_the_material_points_at_t
         data.qvel[free:free + 3] = np.asarray(linear) + np.cross(angular, origin - pivot)
         data.qvel[free + 3:free + 6] = rotation.T @ np.asarray(angular)
         mujoco.mj_forward(model, data)
-        return reader.read(with_slide=True).slide[soles]
+        return reader.read().slide[soles]
 
     np.testing.assert_allclose(slide_for((0.1, 0.0, 0.0), (0.0, 0.0, 0.0)), [[0.1, 0, 0], [0.1, 0, 0]], atol=1e-9)
     np.testing.assert_allclose(slide_for((0.0, 0.0, 0.2), (0.0, 0.0, 0.0)), 0.0, atol=1e-9)

@@ -81,8 +81,9 @@ class ContactReader:
     """Sorts MuJoCo's contacts into (robot shape, surface, normal force, penetration, sliding velocity).
 
     ``snapshot`` copies what is needed of the current contacts (a few array copies: it runs at every
-    logged sample); ``reduce`` turns the snapshots of a whole run into per-sample arrays in one
-    vectorised pass; ``read`` does both for the current state.
+    logged sample); ``rows`` sorts the snapshots of a whole run into robot-environment contacts and
+    ``reduce`` sums them per sample, each in one vectorised pass; ``read`` does all three for the
+    current state.
     The normal force of a contact is what mj_contactForce reports, read straight from the
     constraint forces: the first row for elliptic cones, the sum of the 2 (dim - 1) pyramid
     edges for pyramidal ones.
@@ -217,14 +218,13 @@ class ContactReader:
             out[int(sample_of_group[g])].append((centre[g], direction[g], float(total[g])))
         return [out[s] for s in samples]
 
-    def read(self, with_points: bool = False, with_slide: bool = False) -> ContactSample:
-        """The robot-environment contacts now: force per shape and surface, the deepest penetration, and on
-        request the centres of pressure and the sliding velocity per shape."""
+    def read(self, with_points: bool = False) -> ContactSample:
+        """The robot-environment contacts now: force per shape and surface, the deepest penetration, the
+        sliding velocity per shape, and on request the centres of pressure."""
         rows = self.rows([self.snapshot()])
         force, deepest, slide = self.reduce(rows, 1)
         centres = self.pressure_centres(rows, [0])[0] if with_points else []
-        return ContactSample(force[0], float(deepest[0]), centres,
-                             slide[0] if with_slide else np.zeros_like(slide[0]))
+        return ContactSample(force[0], float(deepest[0]), centres, slide[0])
 
 
 def _steps_per(rate_hz: float, timestep: float, name: str) -> int:
