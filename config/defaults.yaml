@@ -157,7 +157,9 @@ postures:
 transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---
   hold_s: 1.0                      # s, every stage posture is held this long (validate judges the stage there)
-  clearance_m: 0.03                # m, the moving limb keeps this far from obstacle and floor during "move"
+  clearance_m: 0.03                # m, the moving limb (its chain up to the hip or shoulder, and what hangs below it,
+                                   # e.g. a knee's foot) keeps this far from obstacle and floor during "move"; one that
+                                   # starts closer is pushed out to it while it first rises
   clearance_buffer_m: 0.008        # m, its dampers aim this much beyond clearance_m (discretisation headroom)
   damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)

@@ -44,14 +44,21 @@ NORMALS = {"floor": (0, 0, 1), "obstacle_top": (0, 0, 1), "obstacle_front": (-1,
 # ----------------------------------------------------------------------------- independent checks
 
 def _limb_shapes(robot, link: str) -> set[str]:
-    """Shapes on the joints from the link's joint up to the shoulder or hip (the first branching joint)."""
+    """Shapes on the joints from the link's joint up to the shoulder or hip (the first branching joint),
+    and on the joints whose chain to the root passes through the link's joint."""
     model = robot.model
     children = np.bincount([model.parents[j] for j in range(1, model.njoints)], minlength=model.njoints)
-    joint = model.frames[robot.contact_links[link].frame_id].parentJoint
-    joints = set()
+    own = model.frames[robot.contact_links[link].frame_id].parentJoint
+    joints, joint = set(), own
     while joint > 0 and children[joint] < 2:
         joints.add(joint)
         joint = model.parents[joint]
+    for j in range(1, model.njoints):
+        ancestor = j
+        while ancestor > 0 and ancestor != own:
+            ancestor = model.parents[ancestor]
+        if ancestor == own:
+            joints.add(j)
     return {s.name for s in robot.shapes if s.parent_joint in joints}
 
 
@@ -255,6 +262,19 @@ def outcome(hand_plan):
 @pytest.fixture(scope="module")
 def trajectory(outcome):
     return pd.read_parquet(outcome.stage_dir / "trajectory.parquet")
+
+
+def test_a_moving_knee_carries_its_foot_in_its_limb(robot):
+    """The moving limb kept clear of the scene is the chain up to the hip and everything below the link:
+    a knee's limb holds the foot hanging from it, a hand's the arm, and nothing of the other limbs."""
+    from stages.transitions.geometry import World
+    world = World(robot, (0.8, 1.2, 0.25))
+    knee = set(world.limb_shapes("RKnee"))
+    assert {"RThighUpLeg", "RLowLeg", "RFootmot", "RFoot"} <= knee
+    assert knee == set(world.limb_shapes("RFoot"))          # one chain: the foot's limb is the whole leg
+    assert not knee & {"LFoot", "LLowLeg", "RForearm", "RElb"}
+    assert {"RShp", "RElb", "RForearm"} <= set(world.limb_shapes("RHand"))
+    assert _limb_shapes(robot, "RKnee") == knee             # the tests' own reading of the tree agrees
 
 
 def test_the_trajectory_holds_both_postures_and_moves_the_hand_between(outcome, trajectory, hand_plan, robot):

@@ -5,8 +5,8 @@ stability measure of stages/stability):
 
 - clearance_m: the smallest distance of every shape except the active contacts'
   touching shapes (and, while placed or lifted off, the moving link's) to obstacle and floor; it must be >= 0, and during "move" the
-  moving limb (the shapes of the moving link's chain, touching shapes of
-  active contacts excepted) must stay >= clearance_m;
+  moving limb (the shapes of the moving link's chain and of what hangs below
+  it, touching shapes of active contacts excepted) must stay >= clearance_m;
 - an active contact's touching shape may sink at most contact_penetration_m into
   its own surface and keeps >= 0 from the other obstacle;
 - self-collision: every checked pair >= the self-collision safety distance δs;

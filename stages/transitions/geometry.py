@@ -5,7 +5,8 @@
 - A contact link touches one surface; its touching shape (models/coman/contacts.yaml)
   may touch that surface's obstacle, every other shape keeps clear.
 - A limb is the chain of joints from a contact link up to the first branching
-  joint (shoulder or hip): the shapes that move when that link is moved.
+  joint (shoulder or hip), with every joint below the link: the shapes that
+  move when that link is moved (a knee's limb holds its foot).
 - Contact points for the stability measure: a foot (its touching shape is a
   box) pushes at the four corners of its sole, other links at their contact frame.
 """
@@ -66,18 +67,23 @@ class World:
 
     # -- limbs ---------------------------------------------------------------------------
     def limb_joints(self, link: str) -> set[int]:
-        """Joint ids from the link's joint up to (without) the first joint with two or more child joints."""
+        """Joint ids from the link's joint up to (without) the first joint with two or more child joints,
+        and every joint below the link's (a foot hangs from a moving knee)."""
         if link not in self._limbs:
             model = self.robot.model
             children = {j: 0 for j in range(model.njoints)}
             for j in range(1, model.njoints):
                 children[model.parents[j]] += 1
-            joint = model.frames[self.robot.contact_links[link].frame_id].parentJoint
-            limb = set()
+            own = model.frames[self.robot.contact_links[link].frame_id].parentJoint
+            limb, joint = set(), own
             while joint > 0 and children[joint] < 2:
                 limb.add(joint)
                 joint = model.parents[joint]
-            self._limbs[link] = limb
+            below = {own}
+            for j in range(own + 1, model.njoints):  # a parent's id is smaller than its children's
+                if model.parents[j] in below:
+                    below.add(j)
+            self._limbs[link] = limb | below
         return self._limbs[link]
 
     def limb_shapes(self, link: str) -> list[str]:

@@ -11,7 +11,7 @@
             stays where it is).
     lift    Csup held, CoM held; a released link rises lift_m along its surface normal
             (and a new link whose limb starts closer than clearance_m to the scene
-            first rises straight up).
+            first rises straight up, its limb pushed out to clearance_m on the way).
     move    the new link's contact frame follows a polyline: up to a safe height
             (over_edge_m above the obstacle top when it crosses onto it), across to
             above its target, down to approach_m along the target's normal; the
@@ -328,7 +328,7 @@ class TransitionPlanner:
                 rise = [start, start + np.array([0.0, 0.0, float(self.params["lift_m"])])]
                 across[0] = rise[1]
             segments.append(self.follow("lift", name, after, q, supports, support, parked, link, goal, rise,
-                                        com_target, touching_link=False, margin=False))
+                                        com_target, touching_link=False, margin=True))
             q = segments[-1].nodes[-1]
         else:
             across = [start] + across[1:] if np.linalg.norm(rise[1] - rise[0]) < 1e-6 else rise[:1] + across
@@ -382,7 +382,7 @@ class TransitionPlanner:
                 rise_path = [start, start + np.array([0.0, 0.0, float(self.params["lift_m"])])]
                 across[0] = rise_path[1]
             segments.append(self.follow("lift", name, after, q, supports, support, parked, link, approach,
-                                        rise_path, com_target, touching_link=False, margin=False))
+                                        rise_path, com_target, touching_link=False, margin=True))
             q = segments[-1].nodes[-1]
         elif np.linalg.norm(rise_path[1] - rise_path[0]) >= 1e-6:
             across = rise_path[:1] + across

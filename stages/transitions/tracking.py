@@ -55,8 +55,9 @@ class SoftLimitBounds(JointBounds):
 class CompositeDamper:
     """Several Dampers (each with its own pair settings) as one constraint block G v <= h."""
 
-    def __init__(self, dampers: list[Damper]):
+    def __init__(self, dampers: list[Damper], margin: Damper | None = None):
         self.dampers = dampers
+        self.margin = margin  # the moving limb's clearance damper, one of ``dampers``
 
     def rows(self, kin, dt):
         parts = [d.rows(kin, dt) for d in self.dampers]
@@ -219,11 +220,13 @@ class Tracker:
         if adjacent:
             near = CollisionModel(world.shapes, world.obstacles, [], sorted(adjacent))
             dampers.append(Damper(near, self.self_settings, self.adjacent_settings, check_self=False))
+        margin = None
         if margin_shapes:
             limb = CollisionModel(world.shapes, world.obstacles, [],
                                   [(s, o) for s in sorted(margin_shapes) for o in names])
-            dampers.append(Damper(limb, self.self_settings, self.margin_settings, check_self=False))
-        return CompositeDamper(dampers)
+            margin = Damper(limb, self.self_settings, self.margin_settings, check_self=False)
+            dampers.append(margin)
+        return CompositeDamper(dampers, margin)
 
     def is_sole(self, link: str) -> bool:
         return len(self.world.local_contact_points(link)) > 1
@@ -278,8 +281,12 @@ class Tracker:
         damper = self.damper(spec)
         if q_start is not None:
             headroom = float(self.params["relax_headroom_m"])
-            relax_to_start(damper, Kinematics(self.model).update(q_start),
+            kin = Kinematics(self.model).update(q_start)
+            relax_to_start(CompositeDamper([d for d in damper.dampers if d is not damper.margin]), kin,
                            {"self": self.self_safety + headroom, "obstacle": headroom})
+            if damper.margin is not None:  # a limb starting inside the checked clearance is pushed out to it
+                relax_to_start(CompositeDamper([damper.margin]), kin,
+                               {"obstacle": float(self.params["clearance_m"]) + headroom})
         ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.phase_bounds(q_start),
                             damper=damper,
                             dt=self.dt, damping=float(self.params["ik_damping"]), backend=self.backend)
