@@ -161,6 +161,8 @@ transitions:
                                    # e.g. a knee's foot) keeps this far from obstacle and floor during "move"; one that
                                    # starts closer is pushed out to it while it first rises
   clearance_buffer_m: 0.008        # m, its dampers aim this much beyond clearance_m (discretisation headroom)
+  free_clearance_m: 0.025          # m, a limb out of contact through a whole transition (a released foot while the
+                                   # body shifts) keeps this far from obstacle and floor, or no closer than it starts
   damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)
   self_buffer_m: 0.003             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom)

@@ -264,6 +264,34 @@ def trajectory(outcome):
     return pd.read_parquet(outcome.stage_dir / "trajectory.parquet")
 
 
+def test_a_released_foot_keeps_free_clearance_only_while_its_leg_is_free(robot, config):
+    """A foot out of contact through a whole transition gets the free-limb damper (its whole leg) in the
+    phases in which nothing on that leg touches or moves; once its knee moves or touches, the knee's
+    limb (and the margin damper) take over."""
+    import pinocchio as pin
+
+    from stages.transitions.geometry import World
+    from stages.transitions.tracking import PhaseSpec, Tracker
+    world = World(robot, (0.8, 1.2, 0.25))
+    tracker = Tracker(world, config["transitions"], config["postures"])
+    tracker.free_links = ("RFoot",)
+    arms_and_left_knee = {"LHand": "obstacle_top", "RHand": "obstacle_top", "LElbow": "obstacle_top",
+                          "RElbow": "obstacle_top", "LKnee": "obstacle_top"}
+    shift = PhaseSpec("shift", "C7->C8", supports={}, touching=dict(arms_and_left_knee))
+    assert tracker.free_limbs(shift) == set(world.limb_shapes("RFoot"))
+    move = PhaseSpec("move", "C7->C8", supports={}, touching=dict(arms_and_left_knee),
+                     moving={"RKnee": pin.SE3.Identity()}, margin_links=("RKnee",))
+    assert tracker.free_limbs(move) == set()
+    settle = PhaseSpec("settle", "C7->C8", supports={}, touching={**arms_and_left_knee, "RKnee": "obstacle_top"})
+    assert tracker.free_limbs(settle) == set()
+    # its damper keeps the leg free_clearance_m clear: 2.5 cm, beside the 1 cm of every other shape
+    dampers = tracker.damper(shift).dampers
+    free = [d for d in dampers if {p[0] for p in d._plan.names} == set(world.limb_shapes("RFoot"))]
+    assert len(free) == 1 and np.allclose(free[0]._safety, config["transitions"]["free_clearance_m"])
+    scene = {o.name for o in world.obstacles}
+    assert not any(("RFoot", o) in d._plan.names for d in dampers if d is not free[0] for o in scene)
+
+
 def test_a_moving_knee_carries_its_foot_in_its_limb(robot):
     """The moving limb kept clear of the scene is the chain up to the hip and everything below the link:
     a knee's limb holds the foot hanging from it, a hand's the arm, and nothing of the other limbs."""

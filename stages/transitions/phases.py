@@ -31,6 +31,10 @@ back onto where it rests with the CoM held; that posture is the shift's target),
 falling back to forward shift / lift / settle.  The motion then ends exactly at
 the stage posture and each contact is made exactly where q* makes it.
 
+In every phase a limb out of contact through the whole transition (a foot released
+earlier, while nothing on its leg touches or moves) keeps free_clearance_m from
+obstacle and floor: on its servos alone it sags a centimetre or two in physics.
+
 A phase that would not move (e.g. no shift needed) is left out.  Failures are
 StageErrors naming the transition and the phase.
 """
@@ -149,6 +153,8 @@ class TransitionPlanner:
         """Segments of the transition into ``after``, ending at after.q; returns (segments, anchors)."""
         name = f"C{before.stage}->C{after.stage}"
         support = {l: before.surfaces[l] for l in after.support}
+        self.tracker.free_links = tuple(l for l in self.world.robot.contact_links
+                                        if l not in before.contacts and l not in after.contacts)
         if after.removed and not after.added:
             try:
                 segments = self.release(name, before, after, q, anchors, support)
@@ -453,7 +459,7 @@ class TransitionPlanner:
         (level 3) interpolated to the target's, so the CoM crosses the support region on a straight line."""
         com_start, com_end = self.com(q)[:2], self.com(target)[:2]
         spec = PhaseSpec(phase, name, supports=supports, touching=dict(touching), margin_links=margin_links,
-                         com_target=com_start.copy(), posture=q.copy())
+                         com_target=com_start.copy(), posture=q.copy(), end=target)
         start = q.copy()
         largest = float(np.max(np.abs(pin.difference(self.model, start, target))))
         n = max(int(np.ceil(largest / float(self.params["posture_step_rad"]))), 1)

@@ -140,6 +140,7 @@ class PhaseSpec:
     margin_links: tuple[str, ...] = ()     # limbs kept clearance_m clear (move phase)
     com_target: np.ndarray | None = None   # horizontal CoM target (x, y), None: no CoM task
     posture: np.ndarray | None = None      # reference posture (q)
+    end: np.ndarray | None = None          # the posture the phase must reach exactly (converge), None: free end
 
 
 class Tracker:
@@ -172,6 +173,10 @@ class Tracker:
         margin = float(params["clearance_m"]) + float(params["clearance_buffer_m"])
         self.margin_settings = DamperSettings(margin + float(col["obstacle_influence_distance"]), margin,
                                               float(col["obstacle_gain"]))
+        free = float(params["free_clearance_m"])
+        self.free_settings = DamperSettings(free + float(col["obstacle_influence_distance"]), free,
+                                            float(col["obstacle_gain"]))
+        self.free_links: tuple[str, ...] = ()  # set per transition by its planner (phases.py)
         self.penetration = float(col["contact_penetration"])
         self.contact_gain = float(col["contact_gain"])
         self.self_safety = float(col["self_safety_distance"])
@@ -205,14 +210,23 @@ class Tracker:
             near |= {(s.name, obstacle) for s in self.robot.shapes if s.parent_joint in bodies and s.name != shape}
         return near - set(touching)
 
+    def free_limbs(self, spec: PhaseSpec) -> set[str]:
+        """The shapes of the whole limbs of ``free_links`` (out of contact before and after the transition)
+        that share no joint with a limb touching or moving in this phase: a released foot hanging while the
+        body shifts, not one below a knee in contact."""
+        engaged = {s for link in set(spec.touching) | set(spec.moving) for s in self.world.limb_shapes(link)}
+        limbs = [set(self.world.limb_shapes(link)) for link in self.free_links]
+        return set().union(*[limb for limb in limbs if not limb & engaged])
+
     def damper(self, spec: PhaseSpec):
         world = self.world
         names = [o.name for o in world.obstacles]
         margin_shapes = {s for link in spec.margin_links for s in world.limb_shapes(link)}
         margin_shapes -= {world.touching_shape(link) for link in spec.touching}
         touching = world.contact_pairs(spec.touching)
-        adjacent = {p for p in self.adjacent_pairs(touching) if p[0] not in margin_shapes}
-        others = [(s.name, o) for s in world.shapes if s.name not in margin_shapes for o in names
+        own = margin_shapes | self.free_limbs(spec)  # shapes with a damper of their own
+        adjacent = {p for p in self.adjacent_pairs(touching) if p[0] not in own}
+        others = [(s.name, o) for s in world.shapes if s.name not in own for o in names
                   if (s.name, o) not in adjacent]
         main = CollisionModel(world.shapes, world.obstacles, self.robot.self_collision_pairs, others)
         dampers = [Damper(main, self.self_settings, self.obstacle_settings, contact_pairs=touching,
@@ -220,6 +234,14 @@ class Tracker:
         if adjacent:
             near = CollisionModel(world.shapes, world.obstacles, [], sorted(adjacent))
             dampers.append(Damper(near, self.self_settings, self.adjacent_settings, check_self=False))
+        free = self.free_limbs(spec) - margin_shapes
+        if free:
+            limbs = CollisionModel(world.shapes, world.obstacles, [], [(s, o) for s in sorted(free) for o in names])
+            damper = Damper(limbs, self.self_settings, self.free_settings, check_self=False)
+            if spec.end is not None:  # a phase ending at a posture whose free limb sits closer must reach it
+                relax_to_start(CompositeDamper([damper]), Kinematics(self.model).update(spec.end),
+                               {"obstacle": float(self.params["relax_headroom_m"])})
+            dampers.append(damper)
         margin = None
         if margin_shapes:
             limb = CollisionModel(world.shapes, world.obstacles, [],
