@@ -158,7 +158,7 @@ def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
     plan_times = np.minimum(plan.time_s[0] + log.time_s, plan.time_s[-1])  # the final hold keeps the last pose
     plan_pos, plan_quat = plan.base_at(plan_times)
     base_error, base_angle = C.base_deviation(log.base_pos, log.base_quat, plan_pos, plan_quat)
-    link_shapes = {i: log.shape_names.index(robot.contact_links[link].shape) for i, link in enumerate(LINKS)}
+    link_shapes = dict(enumerate(log.link_shapes(robot)))
     plan_frames = planned_frames(robot, plan, plan_times)
     stages = _stage_details(plan, log, link_shapes, params)
     results = {**_no_fall(log, base_error, base_angle, params), **_fidelity(stages, params),

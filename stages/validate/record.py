@@ -19,7 +19,7 @@ import numpy as np
 import pyarrow as pa
 
 from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transforms_json, joint_states_json, pose, stamp, vec3
-from schemas import BASE_COLUMNS, LINKS
+from schemas import BASE_COLUMNS
 from schemas.validate import (FORCE_COLUMNS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
                               TOPIC_TRANSFORMS, TRACK_COLUMNS, WORLD_FRAME)
 from stages.validate.simulate import SimLog
@@ -29,7 +29,7 @@ CONTACT_COLOR = color(0.9, 0.15, 0.1, 1.0)
 
 
 def sim_table(log: SimLog, series: dict, robot, joint_names: list[str]) -> pa.Table:
-    link_shapes = [log.shape_names.index(robot.contact_links[link].shape) for link in LINKS]
+    link_shapes = log.link_shapes(robot)
     link_force = log.shape_force[:, link_shapes, :].sum(axis=2)
     columns = {"time_s": pa.array(np.round(log.time_s, 9)),
                "segment": pa.array(np.where(log.final_hold, "final_hold", "plan")),

@@ -64,6 +64,10 @@ class SimLog:
     settle: dict
     frames: list = field(default_factory=list)  # sim.mcap samples: (t, body poses, contacts, joints, velocities)
 
+    def link_shapes(self, robot) -> list[int]:
+        """The index in shape_names of the touching shape of every contact link, in LINKS order."""
+        return [self.shape_names.index(robot.contact_links[link].shape) for link in LINKS]
+
 
 class ContactRows(NamedTuple):
     """Robot-environment contacts, one row each, of one or more logged samples."""
