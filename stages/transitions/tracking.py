@@ -224,7 +224,8 @@ class Tracker:
         margin_shapes = {s for link in spec.margin_links for s in world.limb_shapes(link)}
         margin_shapes -= {world.touching_shape(link) for link in spec.touching}
         touching = world.contact_pairs(spec.touching)
-        own = margin_shapes | self.free_limbs(spec)  # shapes with a damper of their own
+        free = self.free_limbs(spec) - margin_shapes
+        own = margin_shapes | free  # shapes with a damper of their own
         adjacent = {p for p in self.adjacent_pairs(touching) if p[0] not in own}
         others = [(s.name, o) for s in world.shapes if s.name not in own for o in names
                   if (s.name, o) not in adjacent]
@@ -234,7 +235,6 @@ class Tracker:
         if adjacent:
             near = CollisionModel(world.shapes, world.obstacles, [], sorted(adjacent))
             dampers.append(Damper(near, self.self_settings, self.adjacent_settings, check_self=False))
-        free = self.free_limbs(spec) - margin_shapes
         if free:
             limbs = CollisionModel(world.shapes, world.obstacles, [], [(s, o) for s in sorted(free) for o in names])
             damper = Damper(limbs, self.self_settings, self.free_settings, check_self=False)

@@ -22,7 +22,7 @@ def planned_frames(robot, plan: Plan, plan_times: np.ndarray) -> np.ndarray:
     base_pos, base_quat = plan.base_at(plan_times)
     q = np.tile(robot.q_from_joints(), (len(plan_times), 1))
     q[:, :3] = base_pos
-    q[:, 3:7] = (base_quat / np.linalg.norm(base_quat, axis=1, keepdims=True))[:, [1, 2, 3, 0]]  # x, y, z, w
+    q[:, 3:7] = base_quat[:, [1, 2, 3, 0]]  # x, y, z, w (base_at normalises)
     q[:, [robot.q_index[name] for name in plan.joint_names]] = plan.joints_at(plan_times)
     frame_ids = [robot.frame_id(robot.contact_links[link].frame) for link in LINKS]
     data = robot.create_data()

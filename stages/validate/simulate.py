@@ -211,7 +211,8 @@ class ContactReader:
                           1.0 / count[group_of])
 
         def weighted(values):
-            return np.stack([np.bincount(group_of, weights=weight * values[mine][:, k], minlength=len(groups))
+            values = values[mine]
+            return np.stack([np.bincount(group_of, weights=weight * values[:, k], minlength=len(groups))
                              for k in range(3)], axis=1)
         centre, direction = weighted(rows.point), weighted(rows.push)
         norm = np.linalg.norm(direction, axis=1, keepdims=True)
@@ -288,30 +289,24 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     bodies = [model.body(i).name for i in range(1, model.nbody)]
 
     n_log = total // per_log + 1
-    log = SimLog(time_s=np.arange(n_log) * per_log * dt, final_hold=np.zeros(n_log, bool),
-                 base_pos=np.zeros((n_log, 3)), base_quat=np.zeros((n_log, 4)),
-                 joints=np.zeros((n_log, len(qpos_of))), torque=np.zeros((n_log, len(qpos_of))),
-                 frame_pos=np.zeros((n_log, len(LINKS), 3)),
-                 shape_force=np.zeros((n_log, len(reader.shape_names), len(SURFACES))),
-                 penetration=np.zeros(n_log), slide_velocity=np.zeros((n_log, len(reader.shape_names), 3)),
-                 shape_names=reader.shape_names, body_names=bodies,
-                 settle=settle_info)
-    log.final_hold = log.time_s > plan.duration_s + 1e-9
-
+    time_s = np.arange(n_log) * per_log * dt
+    state = {"base_pos": np.zeros((n_log, 3)), "base_quat": np.zeros((n_log, 4)),
+             "joints": np.zeros((n_log, len(qpos_of))), "torque": np.zeros((n_log, len(qpos_of))),
+             "frame_pos": np.zeros((n_log, len(LINKS), 3))}
     snapshots = []  # the contacts of every logged sample, reduced once the run is over
-    mcap_rows = []
+    mcap_rows, frames = [], []
 
     def record(row: int, step: int) -> None:
-        log.base_pos[row] = data.qpos[free_adr:free_adr + 3]
-        log.base_quat[row] = data.qpos[free_adr + 3:free_adr + 7]
-        log.joints[row] = data.qpos[qpos_of]
-        log.torque[row] = data.actuator_force[actuator_of]
-        log.frame_pos[row] = data.site_xpos[site_ids]
+        state["base_pos"][row] = data.qpos[free_adr:free_adr + 3]
+        state["base_quat"][row] = data.qpos[free_adr + 3:free_adr + 7]
+        state["joints"][row] = data.qpos[qpos_of]
+        state["torque"][row] = data.actuator_force[actuator_of]
+        state["frame_pos"][row] = data.site_xpos[site_ids]
         snapshots.append(reader.snapshot())
         if step % per_mcap == 0:
             mcap_rows.append(row)
-            log.frames.append([float(log.time_s[row]), data.xpos[1:].copy(), data.xquat[1:].copy(), None,
-                               log.joints[row].copy(), data.qvel[dof_of].copy(), log.torque[row].copy()])
+            frames.append([float(time_s[row]), data.xpos[1:].copy(), data.xquat[1:].copy(), None,
+                           state["joints"][row].copy(), data.qvel[dof_of].copy(), state["torque"][row].copy()])
 
     record(0, 0)
     with Progress("validate", total=total) as bar:
@@ -326,10 +321,11 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
             mujoco.mj_step(model, data)
             if step % per_log == 0:
                 record(step // per_log, step)
-                bar.advance(per_log, note=f"{log.time_s[step // per_log]:.1f} s simulated")
+                bar.advance(per_log, note=f"{time_s[step // per_log]:.1f} s simulated")
     rows = reader.rows(snapshots)
-    log.shape_force, log.penetration, log.slide_velocity = reader.reduce(rows, n_log)
-    for frame, centres in zip(log.frames, reader.pressure_centres(rows, mcap_rows)):
+    shape_force, penetration, slide_velocity = reader.reduce(rows, n_log)
+    for frame, centres in zip(frames, reader.pressure_centres(rows, mcap_rows)):
         frame[3] = centres
-    log.frames = [tuple(frame) for frame in log.frames]
-    return log
+    return SimLog(time_s=time_s, final_hold=time_s > plan.duration_s + 1e-9, **state, shape_force=shape_force,
+                  penetration=penetration, slide_velocity=slide_velocity, shape_names=reader.shape_names,
+                  body_names=bodies, settle=settle_info, frames=[tuple(frame) for frame in frames])
