@@ -10,6 +10,8 @@ sim.parquet — one row per logged sample (validate.log_rate_hz), time on the pl
     track_<Link>_m    float64   distance of the link's contact frame from its planned position (m), per LINKS
     slide_<Link>_mps  float64   sliding speed at the link's contacts: the normal-force-weighted tangential speed of
                                 the robot's material points there (m/s, 0 when not touching), per LINKS
+    friction_<Link>_n float64   magnitude of the friction force on the link's touching shape: the tangential part
+                                of its contact forces (N, 0 when not touching; at most mu x force_<Link>_n), per LINKS
     base_error_m      float64   distance of the simulated base from the planned base (m)
     base_angle_deg    float64   rotation between simulated and planned base orientation (deg)
     penetration_m     float64   deepest robot-environment penetration at that instant (m, 0 when none)
@@ -34,6 +36,7 @@ SEGMENTS = ("plan", "final_hold")
 FORCE_COLUMNS = tuple(f"force_{link}_n" for link in LINKS)
 TRACK_COLUMNS = tuple(f"track_{link}_m" for link in LINKS)
 SLIDE_COLUMNS = tuple(f"slide_{link}_mps" for link in LINKS)
+FRICTION_COLUMNS = tuple(f"friction_{link}_n" for link in LINKS)
 SIM_METRICS = ("base_error_m", "base_angle_deg", "penetration_m", "torque_ratio")
 
 # Criterion names of validation.json, in report order.

@@ -19,7 +19,7 @@ from mcplan.errors import InputError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from schemas import BASE_COLUMNS, LINKS
 from schemas.transitions import SURFACES
-from schemas.validate import (CRITERIA, FORCE_COLUMNS, SIM_METRICS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS,
+from schemas.validate import (CRITERIA, FORCE_COLUMNS, FRICTION_COLUMNS, SIM_METRICS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS,
                               TOPIC_SCENE, TOPIC_TRANSFORMS, TRACK_COLUMNS)
 from stages.runner import run_stage
 from stages.validate import handmade
@@ -101,9 +101,13 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     sim = pd.read_parquet(outcome.stage_dir / "sim.parquet")
     assert len(sim) == 501 and sim["time_s"].iloc[-1] == pytest.approx(5.0)
     for column in ("time_s", "segment", "stage", *BASE_COLUMNS, *robot.joint_names, *FORCE_COLUMNS,
-                   *TRACK_COLUMNS, *SLIDE_COLUMNS, *SIM_METRICS):
+                   *TRACK_COLUMNS, *SLIDE_COLUMNS, *FRICTION_COLUMNS, *SIM_METRICS):
         assert column in sim.columns
     assert sim["slide_LFoot_mps"].max() < 0.01 and sim["slide_LHand_mps"].max() == 0.0  # standing still
+    # standing still needs next to no friction, and none where nothing touches
+    assert (sim["friction_LFoot_n"] <= 0.5 * sim["force_LFoot_n"] + 1e-9).all()
+    assert sim["friction_LFoot_n"].iloc[150:].max() < 0.05 * sim["force_LFoot_n"].iloc[150]
+    assert sim["friction_LHand_n"].max() == 0.0
     assert (sim["segment"] == "final_hold").sum() == 200
     assert sim["force_LFoot_n"].iloc[150] == pytest.approx(forces["LFoot"], rel=0.05)
     assert sim["force_LHand_n"].max() == 0.0
@@ -225,7 +229,7 @@ def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
     scene.hold(q)
     mujoco.mj_step(scene.model, scene.data, nstep=250)
     reader = ContactReader(scene, (0.8, 1.2, 0.25))
-    force, deepest, centres, _ = reader.read(with_points=True)
+    force, deepest, centres, _, _ = reader.read(with_points=True)
     wrench, reference = np.zeros(6), 0.0
     for i in range(scene.data.ncon):
         mujoco.mj_contactForce(scene.model, scene.data, i, wrench)
@@ -240,6 +244,44 @@ def test_contact_reader_agrees_with_mujoco_and_names_obstacle_faces(robot):
                                             [-0.099, 0, 0.995]], dtype=float))
     assert [SURFACES[f] for f in faces] == ["obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left",
                                             "obstacle_right", "obstacle_top"]
+
+
+@pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])
+def test_friction_forces_balance_a_horizontal_push(robot, cone):
+    """COMAN standing, its pelvis pushed by 20 N along +x and 10 N along -y: the friction the reader finds is
+    the tangential part of MuJoCo's contact forces as mj_contactForce recovers them (from the elliptic cones'
+    rows or the pyramid's edges), all on the two soles, each within mu of its normal force; on the scene's
+    elliptic cones, where the robot comes to rest, it balances the push (soft pyramidal friction creeps)."""
+    import mujoco
+
+    from models import build_mujoco_scene
+    from stages.validate.simulate import ContactReader
+
+    scene = build_mujoco_scene(obstacle_size=(0.8, 1.2, 0.25), friction=0.5, robot=robot)
+    model, data = scene.model, scene.data
+    if cone == "pyramidal":
+        model.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    q = robot.home_q(x=-0.3)
+    scene.set_qpos_from_pin(q)
+    scene.hold(q)
+    push = np.array([20.0, -10.0, 0.0])
+    data.xfrc_applied[model.body("Waist").id, :3] = push
+    mujoco.mj_step(model, data, nstep=1000)
+    reader = ContactReader(scene, (0.8, 1.2, 0.25))
+    sample = reader.read()
+    soles = [reader.shape_names.index(name) for name in ("LFoot", "RFoot")]
+    if cone == "elliptic":
+        np.testing.assert_allclose(sample.friction[soles].sum(axis=0), -push, atol=0.3)
+    others = np.delete(np.arange(len(reader.shape_names)), soles)
+    assert not sample.friction[others].any()
+    assert np.all(np.linalg.norm(sample.friction[soles], axis=1) <= 0.5 * sample.force[soles].sum(axis=1))
+    wrench, tangential = np.zeros(6), np.zeros(3)
+    for i in range(data.ncon):
+        mujoco.mj_contactForce(model, data, i, wrench)
+        frame = data.contact[i].frame.reshape(3, 3)
+        sign = 1.0 if reader.shape_of_geom[data.contact[i].geom[1]] >= 0 else -1.0  # on the robot's geom
+        tangential += sign * (wrench[1] * frame[1] + wrench[2] * frame[2])
+    np.testing.assert_allclose(sample.friction.sum(axis=0), tangential, atol=1e-9)
 
 
 def test_snapshots_reduced_together_equal_reading_sample_by_sample(robot):
@@ -265,12 +307,13 @@ def test_snapshots_reduced_together_equal_reading_sample_by_sample(robot):
     assert snapshots[0] is None and reads[0].force.sum() == 0.0  # in the air
     assert reads[-1].force.sum() > 100.0                        # landed
     rows = reader.rows(snapshots)
-    force, deepest, slide = reader.reduce(rows, len(snapshots))
+    force, deepest, slide, friction = reader.reduce(rows, len(snapshots))
     centres = reader.pressure_centres(rows, list(range(len(snapshots))))
     for k, sample in enumerate(reads):
         np.testing.assert_allclose(force[k], sample.force, rtol=1e-12, atol=1e-12)
         assert deepest[k] == pytest.approx(sample.deepest, abs=1e-15)
         np.testing.assert_allclose(slide[k], sample.slide, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(friction[k], sample.friction, rtol=1e-12, atol=1e-12)
         assert len(centres[k]) == len(sample.centres)
         for (point, push, total), (point_1, push_1, total_1) in zip(centres[k], sample.centres):
             np.testing.assert_allclose(point, point_1, atol=1e-12)

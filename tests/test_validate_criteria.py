@@ -175,3 +175,20 @@ def test_slip_keeps_reference_through_chatter_but_not_through_a_regrasp():
     assert C.phase_slip(frames, force, 1.0, max_gap=1) == pytest.approx(0.006)
     assert C.phase_slip(frames, force, 1.0, max_gap=0) == pytest.approx(0.002)  # every run afresh
     assert C.phase_slip(frames, force, 1.0, max_gap=3) == pytest.approx(0.104)  # one run: the regrasp is slip
+
+
+def test_friction_limit_time_counts_planned_touching_samples_at_mu():
+    """Two links over 1 s at 100 Hz, mu 0.5, ratio 0.95: link 0 pushes 10 N with 4.0 N of friction (0.8 mu),
+    except 30 samples at 5 N (mu, sliding) of which 10 fall where it is not planned; link 1 rubs at mu but
+    touches with only 0.5 N, below the 1 N of a touch."""
+    n, dt = 100, 0.01
+    force = np.zeros((n, 2))
+    force[:, 0], force[:, 1] = 10.0, 0.5
+    friction = np.zeros((n, 2, 3))
+    friction[:, 0, 0] = 4.0
+    friction[40:70, 0, 1] = 3.0          # |(4, 3)| = 5 N = mu x 10 N
+    friction[:, 1, 0] = 0.25
+    planned = np.ones((n, 2), bool)
+    planned[60:, 0] = False
+    seconds = C.friction_limit_time(friction, force, planned, touch_n=1.0, mu=0.5, ratio=0.95, dt=dt)
+    np.testing.assert_allclose(seconds, [0.20, 0.0])

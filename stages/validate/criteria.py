@@ -7,6 +7,7 @@ values. Conventions of the arrays:
     base_pos (N, 3), base_quat (N, 4) w,x,y,z     simulated or planned base pose
     frame_pos (N, L, 3)                          contact frames, L = len(schemas.LINKS)
     slide_velocity (N, L, 3)                     the links' sliding velocities at their contacts (m/s)
+    friction (N, L, 3)                           the friction force on each link's touching shape (N)
     shape_force (N, S, F)                        normal force (N) of robot shape s against surface f,
                                                  surfaces in the order of schemas.transitions.SURFACES
     torque (N, J), effort_limit (J,)             servo torques and their limits
@@ -211,6 +212,17 @@ def support_slip(track: np.ndarray, link_force: np.ndarray, planned_active: np.n
             if where[link] is None or slip > worst[link]:
                 worst[link], where[link] = slip, (start, end)
     return worst, where
+
+
+def friction_limit_time(friction: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray, touch_n: float,
+                        mu: float, ratio: float, dt: float) -> np.ndarray:
+    """Per link: the time (s) its planned contact touched (normal force above ``touch_n``) with a friction force
+    of at least ``ratio`` x mu x its normal force: where it was sliding, or about to.
+
+    ``friction`` (N, L, 3); ``link_force`` (N, L) the normal force of the link's touching shape.
+    """
+    limited = (np.linalg.norm(friction, axis=2) >= ratio * mu * link_force) & (link_force > touch_n) & planned_active
+    return limited.sum(axis=0) * dt
 
 
 def tracking_error(frame_pos: np.ndarray, plan_frame_pos: np.ndarray) -> tuple[float, np.ndarray]:

@@ -135,6 +135,10 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     # frame (rolling and pivoting included)
     hold_slide, _ = C.support_slip(slide, *slip_args, whole_hold=True)
     frame_travel, _ = C.support_slip(log.frame_pos, *slip_args)
+    at_friction_limit = C.friction_limit_time(log.friction_force[:, shapes], link_force.sum(axis=2),
+                                              plan.active_at(plan_times), float(params["contact_force_min_n"]),
+                                              log.friction_coefficient, float(params["friction_limit_ratio"]),
+                                              log_dt)
     worst = int(np.argmax(slip))
     start, end = phase[worst] or (0, 1)
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
@@ -145,7 +149,7 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
             "link": LINKS[worst],
             "phase_s": [round(float(log.time_s[start]), 3), round(float(log.time_s[end - 1]), 3)],
             "per_link_m": _per_link(slip), "hold_slide_m": _per_link(hold_slide),
-            "frame_travel_m": _per_link(frame_travel)}),
+            "frame_travel_m": _per_link(frame_travel), "friction_limit_s": _per_link(at_friction_limit)}),
         "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
                                       _per_link(track_per_link)),
         "servo_saturation": C.criterion(saturation.max(), params["saturation_fraction_max"], "<=", "fraction",

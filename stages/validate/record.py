@@ -20,7 +20,7 @@ import pyarrow as pa
 
 from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transforms_json, joint_states_json, pose, stamp, vec3
 from schemas import BASE_COLUMNS
-from schemas.validate import (FORCE_COLUMNS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
+from schemas.validate import (FORCE_COLUMNS, FRICTION_COLUMNS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
                               TOPIC_TRANSFORMS, TRACK_COLUMNS, WORLD_FRAME)
 from stages.validate.simulate import SimLog
 
@@ -41,6 +41,8 @@ def sim_table(log: SimLog, series: dict, robot, joint_names: list[str]) -> pa.Ta
     columns.update({name: pa.array(series["track"][:, i]) for i, name in enumerate(TRACK_COLUMNS)})
     slide_speed = np.linalg.norm(log.slide_velocity[:, link_shapes], axis=2)
     columns.update({name: pa.array(slide_speed[:, i]) for i, name in enumerate(SLIDE_COLUMNS)})
+    friction = np.linalg.norm(log.friction_force[:, link_shapes], axis=2)
+    columns.update({name: pa.array(friction[:, i]) for i, name in enumerate(FRICTION_COLUMNS)})
     columns.update({"base_error_m": pa.array(series["base_error_m"]),
                     "base_angle_deg": pa.array(series["base_angle_deg"]),
                     "penetration_m": pa.array(log.penetration),

@@ -37,6 +37,7 @@ from stages.validate.plan import Plan
 from stages.validate.press import ContactPress
 
 FLOOR = SURFACES.index("floor")
+_FORCE_ROWS = np.arange(3)  # an elliptic contact's normal and two tangential constraint rows
 
 
 class ContactSample(NamedTuple):
@@ -44,6 +45,7 @@ class ContactSample(NamedTuple):
     deepest: float          # deepest robot-environment penetration, m
     centres: list           # [(centre of pressure, push direction, force)] per touching shape and surface
     slide: np.ndarray       # (S, 3) force-weighted sliding velocity at each shape's contacts, m/s
+    friction: np.ndarray    # (S, 3) friction force on each shape (the tangential part of its contact forces), N
 
 
 @dataclass
@@ -59,6 +61,8 @@ class SimLog:
     shape_force: np.ndarray         # (N, S, F) normal force per robot shape and surface, N
     penetration: np.ndarray         # (N,) m
     slide_velocity: np.ndarray      # (N, S, 3) m/s, force-weighted sliding velocity at each shape's contacts
+    friction_force: np.ndarray      # (N, S, 3) N, friction force on each shape (tangential contact force)
+    friction_coefficient: float     # mu of the scene's floor and obstacle
     shape_names: list[str]          # robot shapes, models' Robot.shapes order
     body_names: list[str]           # MuJoCo bodies of the robot, for sim.mcap
     settle: dict
@@ -79,18 +83,20 @@ class ContactRows(NamedTuple):
     point: np.ndarray       # (n, 3) contact point
     dist: np.ndarray        # (n,) signed distance (negative: penetration), m
     velocity: np.ndarray    # (n, 3) velocity of the robot's material point at the contact, m/s
+    friction: np.ndarray    # (n, 3) friction force on the robot (tangential to the push), N
 
 
 class ContactReader:
-    """Sorts MuJoCo's contacts into (robot shape, surface, normal force, penetration, sliding velocity).
+    """Sorts MuJoCo's contacts into (robot shape, surface, normal force, penetration, sliding velocity,
+    friction force).
 
     ``snapshot`` copies what is needed of the current contacts (a few array copies: it runs at every
     logged sample); ``rows`` sorts the snapshots of a whole run into robot-environment contacts and
     ``reduce`` sums them per sample, each in one vectorised pass; ``read`` does all three for the
     current state.
-    The normal force of a contact is what mj_contactForce reports, read straight from the
-    constraint forces: the first row for elliptic cones, the sum of the 2 (dim - 1) pyramid
-    edges for pyramidal ones.
+    A contact's force is what mj_contactForce reports, read straight from the constraint forces on
+    the scene's elliptic cones (normal and two tangential rows); on pyramidal cones it is
+    mj_contactForce itself (contact by contact, slower).
     """
 
     OBSTACLE_FACES = ("obstacle_top", "obstacle_front", "obstacle_back", "obstacle_left", "obstacle_right")
@@ -118,29 +124,38 @@ class ContactReader:
         position (on both faces at once) cannot tell."""
         return self.face_index[np.argmax(push @ SURFACE_NORMALS[self.face_index].T, axis=1)]
 
-    def normal_forces(self, address: np.ndarray, dim: np.ndarray) -> np.ndarray:
+    def contact_forces(self, address: np.ndarray, dim: np.ndarray) -> np.ndarray:
+        """(n, 3) force on geom2 of each contact in its contact frame (normal, then along the two tangents):
+        the constraint force's first three rows for elliptic cones (a frictionless contact has only the
+        first), what mj_contactForce recovers from the edges for pyramidal ones."""
+        n = len(address)
         efc = self.data.efc_force
-        valid = address >= 0
-        if self.elliptic:
-            return np.where(valid, efc[np.maximum(address, 0)], 0.0) if len(efc) else np.zeros(len(address))
-        rows = np.where(dim > 1, 2 * (dim - 1), 1)
-        total = np.concatenate([[0.0], np.cumsum(efc)])
-        out = np.zeros(len(address))
-        out[valid] = total[address[valid] + rows[valid]] - total[address[valid]]
+        if not self.elliptic:
+            out, wrench = np.zeros((n, 3)), np.zeros(6)
+            for i in range(n):
+                mujoco.mj_contactForce(self.model, self.data, i, wrench)
+                out[i] = wrench[:3]
+            return out
+        if len(efc) == 0:
+            return np.zeros((n, 3))
+        out = efc[np.minimum(np.maximum(address, 0)[:, None] + _FORCE_ROWS, len(efc) - 1)]
+        out[address < 0] = 0.0
+        out[dim < 3, 1:] = 0.0
         return out
 
     def snapshot(self) -> tuple | None:
-        """The current contacts, as copies: (geom pairs, normal force, contact frame normal, point, distance,
-        twists of both geoms' bodies, the robot's c-frame origin); None without contacts."""
+        """The current contacts, as copies: (geom pairs, contact-frame forces, contact frame (normal and
+        tangents), point, distance, twists of both geoms' bodies, the robot's c-frame origin); None without
+        contacts."""
         data = self.data
         n = data.ncon
         if n == 0:
             return None
         contact = data.contact
         geom = contact.geom[:n].copy()
-        normal = self.normal_forces(contact.efc_address[:n], contact.dim[:n])
-        return (geom, normal, contact.frame[:n, :3].copy(), contact.pos[:n].copy(), contact.dist[:n].copy(),
-                data.cvel[self.geom_body[geom]], data.subtree_com[self.robot_root].copy())
+        return (geom, self.contact_forces(contact.efc_address[:n], contact.dim[:n]), contact.frame[:n].copy(),
+                contact.pos[:n].copy(), contact.dist[:n].copy(), data.cvel[self.geom_body[geom]],
+                data.subtree_com[self.robot_root].copy())
 
     def rows(self, snapshots: list) -> ContactRows:
         """The robot-environment rows of a list of snapshots (None entries: samples without contacts)."""
@@ -148,10 +163,10 @@ class ContactReader:
         if not taken:
             empty = np.zeros((0, 3))
             return ContactRows(np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), np.zeros(0), empty, empty,
-                               np.zeros(0), empty)
+                               np.zeros(0), empty, empty)
         counts = [len(snap[0]) for _, snap in taken]
         sample = np.repeat([i for i, _ in taken], counts)
-        geom, normal, frame, point, dist, twist = (np.concatenate([snap[k] for _, snap in taken]) for k in range(6))
+        geom, local, frame, point, dist, twist = (np.concatenate([snap[k] for _, snap in taken]) for k in range(6))
         origin = np.repeat(np.array([snap[6] for _, snap in taken]), counts, axis=0)
         shape_a, shape_b = self.shape_of_geom[geom[:, 0]], self.shape_of_geom[geom[:, 1]]
         robot_first = (shape_a >= 0) & self.is_env[geom[:, 1]]
@@ -160,7 +175,10 @@ class ContactReader:
         shape = np.where(robot_first, shape_a[keep], shape_b[keep])
         env = np.where(robot_first, geom[keep, 1], geom[keep, 0])
         # the contact frame's first row is the normal from geom1 to geom2: the push on geom2
-        push = np.where(robot_first, -1.0, 1.0)[:, None] * frame[keep]
+        on_robot = np.where(robot_first, -1.0, 1.0)[:, None]
+        frame, local = frame[keep], local[keep]
+        push = on_robot * frame[:, :3]
+        friction = on_robot * (local[:, 1:2] * frame[:, 3:6] + local[:, 2:] * frame[:, 6:])
         point = point[keep]
         body_twist = np.where(robot_first[:, None], twist[keep, 0], twist[keep, 1])
         velocity = body_twist[:, 3:] + cross_rows(body_twist[:, :3], point - origin[keep])
@@ -168,17 +186,20 @@ class ContactReader:
         on_obstacle = env == self.obstacle
         if on_obstacle.any():
             surface[on_obstacle] = self.obstacle_faces(push[on_obstacle])
-        return ContactRows(sample[keep], shape, surface, normal[keep], push, point, dist[keep], velocity)
+        return ContactRows(sample[keep], shape, surface, local[:, 0], push, point, dist[keep], velocity, friction)
 
-    def reduce(self, rows: ContactRows, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per sample: the force per shape and surface (N, S, F), the deepest penetration (N,) and the sliding
-        velocity per shape (N, S, 3)."""
+    def reduce(self, rows: ContactRows, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per sample: the force per shape and surface (N, S, F), the deepest penetration (N,), the sliding
+        velocity per shape (N, S, 3) and the friction force per shape (N, S, 3)."""
         shapes, faces = len(self.shape_names), len(SURFACES)
         force = np.bincount((rows.sample * shapes + rows.shape) * faces + rows.surface, weights=rows.normal,
                             minlength=samples * shapes * faces).astype(float).reshape(samples, shapes, faces)
         deepest = np.zeros(samples)
         np.maximum.at(deepest, rows.sample, -rows.dist)
-        return force, deepest, self.sliding_velocity(rows, samples)
+        components = (3 * (rows.sample * shapes + rows.shape)[:, None] + np.arange(3)).ravel()
+        friction = np.bincount(components, weights=rows.friction.ravel(),
+                               minlength=3 * samples * shapes).astype(float).reshape(samples, shapes, 3)
+        return force, deepest, self.sliding_velocity(rows, samples), friction
 
     def sliding_velocity(self, rows: ContactRows, samples: int) -> np.ndarray:
         """(N, S, 3): per sample and shape, the force-weighted tangential velocity of the robot's material
@@ -227,9 +248,9 @@ class ContactReader:
         """The robot-environment contacts now: force per shape and surface, the deepest penetration, the
         sliding velocity per shape, and on request the centres of pressure."""
         rows = self.rows([self.snapshot()])
-        force, deepest, slide = self.reduce(rows, 1)
+        force, deepest, slide, friction = self.reduce(rows, 1)
         centres = self.pressure_centres(rows, [0])[0] if with_points else []
-        return ContactSample(force[0], float(deepest[0]), centres, slide[0])
+        return ContactSample(force[0], float(deepest[0]), centres, slide[0], friction[0])
 
 
 def _steps_per(rate_hz: float, timestep: float, name: str) -> int:
@@ -323,9 +344,11 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
                 record(step // per_log, step)
                 bar.advance(per_log, note=f"{time_s[step // per_log]:.1f} s simulated")
     rows = reader.rows(snapshots)
-    shape_force, penetration, slide_velocity = reader.reduce(rows, n_log)
+    shape_force, penetration, slide_velocity, friction_force = reader.reduce(rows, n_log)
     for frame, centres in zip(frames, reader.pressure_centres(rows, mcap_rows)):
         frame[3] = centres
     return SimLog(time_s=time_s, final_hold=time_s > plan.duration_s + 1e-9, **state, shape_force=shape_force,
-                  penetration=penetration, slide_velocity=slide_velocity, shape_names=reader.shape_names,
+                  penetration=penetration, slide_velocity=slide_velocity, friction_force=friction_force,
+                  friction_coefficient=float(model.geom_friction[reader.floor, 0]),
+                  shape_names=reader.shape_names,
                   body_names=bodies, settle=settle_info, frames=[tuple(frame) for frame in frames])
