@@ -177,6 +177,50 @@ def fig_com(postures_dir: Path | None):
     return _png(fig)
 
 
+def contact_traces(sim: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Per link that touched during the run: time, normal force, friction (N) and the path slid at its
+    contacts since the start (mm: the sliding speed integrated at the log rate, every slide counted, so it
+    only grows; the slip criterion measures displacement within a contact phase instead)."""
+    t = sim["time_s"].to_numpy()
+    dt = np.diff(t, prepend=t[0])
+    traces = {}
+    for link in LINKS:
+        force = sim[f"force_{link}_n"].to_numpy()
+        if not (force > 0).any():
+            continue
+        slid = np.cumsum(np.r_[0.0, sim[f"slide_{link}_mps"].to_numpy()[:-1]] * dt) * 1000
+        traces[link] = pd.DataFrame({"time_s": t, "force_n": force, "friction_n": sim[f"friction_{link}_n"],
+                                     "slid_mm": slid})
+    return traces
+
+
+def fig_sim_contacts(validate_dir: Path | None):
+    """The simulated contacts link by link: normal force and friction, and how far each has slid."""
+    path = validate_dir / "sim.parquet" if validate_dir else None
+    if not path or not path.is_file():
+        return None
+    sim = pd.read_parquet(path)
+    traces = contact_traces(sim)
+    if not traces:
+        return None
+    changes = sim["time_s"].to_numpy()[np.flatnonzero(np.diff(sim["stage"].to_numpy())) + 1]
+    fig, axes = plt.subplots(len(traces), 1, figsize=(11, 1.5 * len(traces)), sharex=True, squeeze=False)
+    for ax, (link, d) in zip(axes[:, 0], traces.items()):
+        ax.plot(d["time_s"], d["force_n"], lw=0.6, label="normal force (N)")
+        ax.plot(d["time_s"], d["friction_n"], lw=0.6, color="tab:red", label="friction (N)")
+        ax.set_ylabel(link)
+        slid = ax.twinx()
+        slid.plot(d["time_s"], d["slid_mm"], lw=0.8, color="k", label="slid (mm)")
+        slid.set_ylabel("mm", fontsize=7)
+        for t in changes:
+            ax.axvline(t, color="0.8", lw=0.5)
+    axes[0, 0].legend(loc="upper left", fontsize=7, ncol=2)
+    axes[0, 0].set_title("Simulated contacts: normal force and friction (N); path slid at the contacts since the start "
+                         "(mm, black)")
+    axes[-1, 0].set_xlabel("time (s); grey lines: stage changes")
+    return _png(fig)
+
+
 def verdict_table(validate_dir: Path | None) -> str | None:
     if not validate_dir or not (validate_dir / "validation.json").is_file():
         return None
@@ -220,6 +264,7 @@ def build_report(out_dir: Path) -> str:
         missing="run the postures stage")
     add("CoM against the support region", fig_com(pick("postures")), missing="run the postures stage")
     add("Validation", body=verdict_table(pick("validate")), missing="run the validate stage")
+    add("Simulated contacts", fig_sim_contacts(pick("validate")), missing="run the validate stage")
 
     links = "".join(f"<li><a href='{html.escape(p.resolve().as_uri())}'>{html.escape(str(p.relative_to(out_dir)))}</a></li>"
                     for p in sorted(out_dir.rglob("*.mcap")))

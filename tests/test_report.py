@@ -34,13 +34,39 @@ def _fake_outputs(out):
     write_json_atomic(validate / "validation.json", {"verdict": "fail", "criteria": {
         "no_fall": {"value": 0.03, "threshold": 0.1, "passed": True},
         "penetration_m": {"value": 0.009, "threshold": 0.005, "passed": False}}})
+    write_parquet(_fake_sim(), validate / "sim.parquet", metadata={"stage": "validate"})
     write_json_atomic(validate / "manifest.json", {"stage": "validate", "status": "ok", "demo": "fake"})
+
+
+def _fake_sim() -> pd.DataFrame:
+    """2 s at 100 Hz: the left foot loaded throughout and sliding at 5 mm/s during the second second."""
+    from schemas import LINKS
+
+    t = np.round(np.arange(0, 2.0001, 0.01), 9)
+    columns = {"time_s": t, "stage": (t >= 1.0).astype(np.int32)}
+    for link in LINKS:
+        columns.update({f"force_{link}_n": 0.0, f"friction_{link}_n": 0.0, f"slide_{link}_mps": 0.0})
+    columns["force_LFoot_n"] = np.full(len(t), 140.0)
+    columns["friction_LFoot_n"] = np.where(t >= 1.0, 70.0, 0.0)
+    columns["slide_LFoot_mps"] = np.where(t >= 1.0, 0.005, 0.0)
+    return pd.DataFrame(columns)
+
+
+def test_contact_traces_integrate_the_sliding_speed():
+    from mcplan.report import contact_traces
+
+    traces = contact_traces(_fake_sim())
+    assert list(traces) == ["LFoot"]              # the only link that touched
+    slid = traces["LFoot"].set_index("time_s")["slid_mm"]
+    assert slid.loc[1.0] == pytest.approx(0.0, abs=1e-9)
+    assert slid.loc[2.0] == pytest.approx(5.0, abs=1e-6)  # 5 mm/s over 1 s
+    assert traces["LFoot"]["friction_n"].max() == 70.0
 
 
 def test_report_contains_what_exists_and_says_what_is_missing(tmp_path):
     _fake_outputs(tmp_path)
     page = build_report(tmp_path)
-    assert page.count("<img") == 1  # the contact timeline
+    assert page.count("<img") == 2  # the contact timeline and the simulated contacts
     assert "Verdict: <b>fail</b>" in page and "penetration_m" in page
     assert "not available: run the postures stage" in page
 
@@ -58,4 +84,4 @@ def test_report_renders_every_figure_in_headless_chromium(tmp_path):
     body = re.search(r"<body[^>]*>", result.stdout).group(0)
     figures = int(re.search(r'data-figures="(\d+)"', body).group(1))
     rendered = int(re.search(r'data-rendered="(\d+)"', body).group(1))
-    assert figures == 1 and rendered == figures
+    assert figures == 2 and rendered == figures
