@@ -19,8 +19,8 @@ from mcplan.errors import InputError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from schemas import BASE_COLUMNS, LINKS
 from schemas.transitions import SURFACES
-from schemas.validate import (CRITERIA, FORCE_COLUMNS, FRICTION_COLUMNS, SIM_METRICS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS,
-                              TOPIC_SCENE, TOPIC_TRANSFORMS, TRACK_COLUMNS)
+from schemas.validate import (CRITERIA, FORCE_COLUMNS, FRICTION_COLUMNS, SIM_METRICS, SLIDE_COLUMNS,
+                              TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE, TOPIC_TRANSFORMS, TRACK_COLUMNS)
 from stages.runner import run_stage
 from stages.validate import handmade
 from stages.validate.plan import load_plan

@@ -20,8 +20,8 @@ import pyarrow as pa
 
 from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transforms_json, joint_states_json, pose, stamp, vec3
 from schemas import BASE_COLUMNS
-from schemas.validate import (FORCE_COLUMNS, FRICTION_COLUMNS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE,
-                              TOPIC_TRANSFORMS, TRACK_COLUMNS, WORLD_FRAME)
+from schemas.validate import (FORCE_COLUMNS, FRICTION_COLUMNS, SLIDE_COLUMNS, TOPIC_CONTACTS, TOPIC_JOINTS,
+                              TOPIC_SCENE, TOPIC_TRANSFORMS, TRACK_COLUMNS, WORLD_FRAME)
 from stages.validate.simulate import SimLog
 
 ROBOT_COLOR = color(0.55, 0.6, 0.7, 0.9)
