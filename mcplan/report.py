@@ -189,7 +189,8 @@ def contact_traces(sim: pd.DataFrame) -> dict[str, pd.DataFrame]:
         if not (force > 0).any():
             continue
         slid = np.cumsum(np.r_[0.0, sim[f"slide_{link}_mps"].to_numpy()[:-1]] * dt) * 1000
-        traces[link] = pd.DataFrame({"time_s": t, "force_n": force, "friction_n": sim[f"friction_{link}_n"],
+        friction = sim.get(f"friction_{link}_n", pd.Series(np.nan, index=sim.index))  # older sim.parquet: none
+        traces[link] = pd.DataFrame({"time_s": t, "force_n": force, "friction_n": friction.to_numpy(),
                                      "slid_mm": slid})
     return traces
 

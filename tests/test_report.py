@@ -61,6 +61,8 @@ def test_contact_traces_integrate_the_sliding_speed():
     assert slid.loc[1.0] == pytest.approx(0.0, abs=1e-9)
     assert slid.loc[2.0] == pytest.approx(5.0, abs=1e-6)  # 5 mm/s over 1 s
     assert traces["LFoot"]["friction_n"].max() == 70.0
+    older = contact_traces(_fake_sim().drop(columns=[c for c in _fake_sim() if c.startswith("friction_")]))
+    assert older["LFoot"]["friction_n"].isna().all()   # a sim.parquet from before friction was measured
 
 
 def test_report_contains_what_exists_and_says_what_is_missing(tmp_path):
