@@ -13,6 +13,7 @@ model:
   armature: 0.01           # rotor inertia added to every joint in MuJoCo (kg m^2)
   timestep: 0.002          # MuJoCo step (s)
   impratio: 10.0           # MuJoCo friction-to-normal impedance ratio, elliptic cones (a ratio of 1 lets contacts creep)
+  noslip_iterations: 0     # MuJoCo's no-slip post-pass against creep in friction (iterations; 0 = off, 5 costs ~30 % speed)
   obstacle_size: [0.8, 1.2, 0.25]  # default MuJoCo obstacle: depth x, width y, height z (m)
 
 ingest:

@@ -175,6 +175,8 @@ def build_mujoco_scene(obstacle_size="default", friction=None, kp=None, kd=None,
     # friction limit itself, mu, is unchanged).
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = float(params["impratio"])
+    # MuJoCo's optional post-pass against the soft friction's creep (0: off)
+    spec.option.noslip_iterations = int(params["noslip_iterations"])
     spec.body(robot.joint_links[ROOT_JOINT]).add_freejoint(name=FREE_JOINT)
     _add_contact_sites(spec, robot)
     _add_servos(spec, robot, kp, kd, armature)
