@@ -23,6 +23,7 @@ import pandas as pd  # noqa: E402
 from mcplan.artifacts import MANIFEST, read_manifest, write_bytes_atomic  # noqa: E402
 from mcplan.errors import InputError  # noqa: E402
 from schemas import LINKS  # noqa: E402
+from stages.validate.criteria import integrated  # noqa: E402
 
 
 def find_stage_dirs(out_dir: Path) -> dict[str, list[Path]]:
@@ -182,13 +183,13 @@ def contact_traces(sim: pd.DataFrame) -> dict[str, pd.DataFrame]:
     contacts since the start (mm: the sliding speed integrated at the log rate, every slide counted, so it
     only grows; the slip criterion measures displacement within a contact phase instead)."""
     t = sim["time_s"].to_numpy()
-    dt = np.diff(t, prepend=t[0])
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0  # the log's fixed rate
     traces = {}
     for link in LINKS:
         force = sim[f"force_{link}_n"].to_numpy()
         if not (force > 0).any():
             continue
-        slid = np.cumsum(np.r_[0.0, sim[f"slide_{link}_mps"].to_numpy()[:-1]] * dt) * 1000
+        slid = integrated(sim[f"slide_{link}_mps"].to_numpy(), dt) * 1000
         friction = sim.get(f"friction_{link}_n", pd.Series(np.nan, index=sim.index))  # older sim.parquet: none
         traces[link] = pd.DataFrame({"time_s": t, "force_n": force, "friction_n": friction.to_numpy(),
                                      "slid_mm": slid})

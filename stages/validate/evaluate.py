@@ -127,18 +127,17 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     shapes = [link_shapes[i] for i in range(len(LINKS))]
     link_force = log.shape_force[:, shapes, :]
     log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
-    slip_args = (link_force, plan.active_at(plan_times), float(params["contact_force_min_n"]),
-                 int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
+    planned, touch_n = plan.active_at(plan_times), float(params["contact_force_min_n"])
+    slip_args = (link_force, planned, touch_n, int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
     slide = C.integrated(log.slide_velocity[:, shapes], log_dt)
     slip, phase = C.support_slip(slide, *slip_args)
     # reported only: the slide accumulated over each link's whole hold, and the travel of its contact
     # frame (rolling and pivoting included)
     hold_slide, _ = C.support_slip(slide, *slip_args, whole_hold=True)
     frame_travel, _ = C.support_slip(log.frame_pos, *slip_args)
-    at_friction_limit = C.friction_limit_time(log.friction_force[:, shapes], link_force.sum(axis=2),
-                                              plan.active_at(plan_times), float(params["contact_force_min_n"]),
-                                              log.friction_coefficient, float(params["friction_limit_ratio"]),
-                                              log_dt)
+    at_friction_limit = C.friction_limit_time(log.friction_force[:, shapes], link_force.sum(axis=2), planned,
+                                              touch_n, log.friction_coefficient,
+                                              float(params["friction_limit_ratio"]), log_dt)
     worst = int(np.argmax(slip))
     start, end = phase[worst] or (0, 1)
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
