@@ -20,12 +20,14 @@ $(STAMP): pyproject.toml
 	rm -f $(VENV)/.installed-*
 	touch $@
 
-# System packages the tests use: Chromium, to load the HTML report in a real browser.
+# System packages the tests use: Chromium, to load the HTML report in a real browser, and Mesa's EGL (software
+# OpenGL without a screen or GPU), for `--video`.
+SYSTEM_PACKAGES := chromium libegl1 libegl-mesa0 libgl1-mesa-dri
 system:
-	@command -v chromium >/dev/null 2>&1 || { \
+	@{ command -v chromium >/dev/null 2>&1 && ldconfig -p | grep -q libEGL_mesa; } || { \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
-	  else echo "chromium not found and cannot be installed here: the browser test of the report is skipped"; fi; }
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(SYSTEM_PACKAGES) >/dev/null; \
+	  else echo "$(SYSTEM_PACKAGES) cannot be installed here: the report's browser test and the video tests are skipped"; fi; }
 
 # The whole flow on the sample demo, ending with the validation verdict and the report path.  Exit status 1
 # is a plan that ran and was judged "fail" in physics (the verdict names the failed criteria): that is the

@@ -27,6 +27,9 @@ validation.json —
     No wall-clock time appears inside; the runner's manifest records timings.
 
 sim.mcap — topics below (Foxglove JSON, log times = time_s).
+
+sim.mp4 — only with validate.video (`--video`): H.264, yuv420p, validate.video_size pixels at validate.video_fps,
+    one frame per video_speed x mcap_rate_hz / video_fps sim.mcap samples (stages/validate/video.py).
 """
 
 from schemas import LINKS

@@ -13,3 +13,5 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="YAML file overriding config/defaults.yaml")
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="STAGE.KEY=VALUE",
                         help="override one parameter (repeatable)")
+    parser.add_argument("--video", dest="sets", action="append_const", const="validate.video=true",
+                        help="validate also renders the simulated run into sim.mp4 (offscreen, EGL or OSMesa)")

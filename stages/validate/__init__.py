@@ -10,7 +10,8 @@ rate (with the planned hand, elbow and knee contacts pressed into their
 surfaces until they carry load: press.py), and the final posture held for validate.final_hold_s (simulate.py);
 the criteria of evaluate.py / criteria.py give the verdict.
 
-Artifacts: validation.json, sim.parquet, sim.mcap (schemas/validate.py).
+Artifacts: validation.json, sim.parquet, sim.mcap (schemas/validate.py), and with validate.video
+(`--video`) sim.mp4 (video.py).
 The summary carries "verdict"; `mcplan stage validate` exits 1 on "fail".
 """
 
@@ -57,11 +58,17 @@ def run(ctx) -> dict:
     plan = load_plan(ctx.upstream_file("transitions", "trajectory.parquet"),
                      ctx.upstream_file("transitions", "stage_contacts.parquet"), robot.joint_names)
     obstacle_size = [float(v) for v in ctx.scene["robot"]["obstacle"]["size"]]
+    if ctx.params["video"]:
+        from stages.validate.video import check_offscreen, render_video  # OpenGL: imported only when asked for
+        check_offscreen()
     validation, log, series, scene = validate_plan(plan, ctx.params, model_params, obstacle_size)
     write_artifacts(ctx.out_dir, validation, log, series, scene, ctx.params, obstacle_size,
                     ctx.write_parquet, ctx.metadata())
+    extra = {}
+    if ctx.params["video"]:
+        extra["video_frames"] = render_video(ctx.out_dir / "sim.mp4", scene, log, plan, ctx.params)
     criteria = validation["criteria"]
-    return {"verdict": validation["verdict"], "failed": validation["failed"],
+    return {**extra, "verdict": validation["verdict"], "failed": validation["failed"],
             "failed_values": {name: {k: criteria[name][k] for k in ("value", "comparison", "threshold", "unit")}
                               for name in validation["failed"]},
             "simulated_s": validation["duration_s"], "stages": len(validation["stages"])}

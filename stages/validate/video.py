@@ -1,0 +1,147 @@
+"""sim.mp4: the simulated run rendered offscreen by MuJoCo (``mcplan stage validate DEMO --video``).
+
+The video replays the samples kept for sim.mcap (log.frames, every 1 / mcap_rate_hz): the robot's
+body poses and joints are set on the scene's model, its kinematics updated and the scene rendered
+from a camera that follows the pelvis, with the contact forces as arrows (validate.force_arrow_m_per_n)
+and the plan's time, stage and phase written in a corner. Every ``video_speed * mcap_rate_hz /
+video_fps``-th sample becomes a frame, so the video plays video_speed times faster than real time.
+
+Rendering needs an offscreen OpenGL context without a screen: EGL (Mesa's software renderer does, no GPU
+needed) or OSMesa. MUJOCO_GL=egl or MUJOCO_GL=osmesa picks one; unset, EGL is tried first. The frames
+are encoded as H.264 by the ffmpeg that the imageio-ffmpeg package carries.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mcplan.errors import StageError
+from stages.validate.plan import Plan
+from stages.validate.simulate import SimLog
+
+BACKENDS = ("egl", "osmesa")
+ARROW_RGBA = np.array([0.9, 0.2, 0.1, 1.0], np.float32)
+ROBOT_RGBA = np.array([0.55, 0.65, 0.9, 0.75])  # a little transparent: the force arrows start inside the shapes
+
+
+def gl_context(width: int, height: int):
+    """A current offscreen OpenGL context (MUJOCO_GL's backend, else the first of BACKENDS that works)."""
+    chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if chosen and chosen not in BACKENDS:
+        raise StageError(f"--video renders offscreen: MUJOCO_GL must be one of {', '.join(BACKENDS)} "
+                         f"(or unset), not {chosen!r}", stage="validate")
+    failures = []
+    for backend in [chosen] if chosen else BACKENDS:
+        try:
+            context = importlib.import_module(f"mujoco.{backend}").GLContext(width, height)
+            context.make_current()
+            return context
+        except Exception as exc:  # a missing library surfaces as ImportError, OSError or a GL error
+            failures.append(f"{backend}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+    raise StageError("--video needs offscreen OpenGL (EGL or OSMesa), none could be started ("
+                     + "; ".join(failures) + "); `make system` installs Mesa's EGL", stage="validate")
+
+
+def check_offscreen() -> None:
+    """Fail before the simulation, not after it, when no offscreen context can be had."""
+    gl_context(8, 8).free()
+
+
+def frame_samples(log: SimLog, params: dict) -> list[int]:
+    """Indices into log.frames that become video frames."""
+    step = max(1, int(round(float(params["video_speed"]) * float(params["mcap_rate_hz"])
+                            / float(params["video_fps"]))))
+    return list(range(0, len(log.frames), step))
+
+
+def caption(plan: Plan, t: float) -> str:
+    instant = np.array([min(plan.time_s[0] + t, plan.time_s[-1])])
+    row = plan._sample_index(instant)[0]
+    stage = f"C{int(plan.stage[row])} {plan.phase[row]}" if t <= plan.duration_s else "final hold"
+    return f"t = {t:6.2f} s   {stage}"
+
+
+class Camera:
+    """A camera following the pelvis: it looks at the base's position, smoothed over about a second."""
+
+    def __init__(self, params: dict, start: np.ndarray):
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.distance = float(params["video_camera_distance_m"])
+        self.camera.azimuth = float(params["video_camera_azimuth_deg"])
+        self.camera.elevation = float(params["video_camera_elevation_deg"])
+        self.target = np.asarray(start, float).copy()
+        self.blend = min(1.0, 1.0 / max(float(params["video_fps"]), 1.0))
+
+    def follow(self, base: np.ndarray) -> mujoco.MjvCamera:
+        self.target += self.blend * (np.asarray(base, float) - self.target)
+        self.camera.lookat[:] = self.target
+        return self.camera
+
+
+def add_force_arrows(scene: mujoco.MjvScene, points, metres_per_newton: float) -> None:
+    """One arrow per centre of pressure, along the push of the surface on the robot, force x scale long."""
+    for point, push, force in points:
+        if force <= 0 or scene.ngeom >= scene.maxgeom:
+            continue
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9), ARROW_RGBA)
+        start = np.asarray(point, float)
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.01, start,
+                             start + force * metres_per_newton * np.asarray(push, float))
+        scene.geomorder[scene.ngeom] = scene.ngeom  # mjr_render draws in the order mjv_updateScene sorted
+        scene.ngeom += 1
+
+
+def render_video(path: Path, scene, log: SimLog, plan: Plan, params: dict) -> int:
+    """Write sim.mp4 to ``path``; returns the number of frames."""
+    import imageio_ffmpeg
+
+    width, height = (int(v) for v in params["video_size"])
+    model = scene.model
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    model.vis.headlight.ambient[:] = 0.35  # the scene has no lights of its own: a brighter head light
+    model.vis.headlight.diffuse[:] = 0.6
+    model.geom_rgba[list(scene.geom_index.values())] = ROBOT_RGBA
+    context = gl_context(width, height)
+    try:
+        data = mujoco.MjData(model)
+        free = int(model.joint(model.body_jntadr[1]).qposadr[0])
+        joint_qpos = [int(model.joint(name).qposadr[0]) for name in plan.joint_names]
+        view = mujoco.MjvScene(model, maxgeom=2000)
+        render = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, render)
+        viewport = mujoco.MjrRect(0, 0, width, height)
+        options, perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
+        pixels = np.empty((height, width, 3), np.uint8)
+        samples = frame_samples(log, params)
+        camera = Camera(params, log.frames[0][1][0])
+        arrow = float(params["force_arrow_m_per_n"])
+        writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=float(params["video_fps"]),
+                                             codec="libx264", pix_fmt_out="yuv420p", macro_block_size=8,
+                                             output_params=["-preset", "veryfast"])
+        writer.send(None)
+        for index in samples:
+            t, xpos, xquat, points, joints = log.frames[index][:5]
+            data.qpos[free:free + 3] = xpos[0]
+            data.qpos[free + 3:free + 7] = xquat[0]
+            data.qpos[joint_qpos] = joints
+            mujoco.mj_kinematics(model, data)
+            mujoco.mjv_updateScene(model, data, options, perturb, camera.follow(xpos[0]),
+                                   mujoco.mjtCatBit.mjCAT_ALL, view)
+            add_force_arrows(view, points or [], arrow)
+            mujoco.mjr_render(viewport, view, render)
+            mujoco.mjr_overlay(mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, viewport,
+                               caption(plan, t), "", render)
+            mujoco.mjr_readPixels(pixels, None, viewport, render)
+            writer.send(np.ascontiguousarray(pixels[::-1]))
+        writer.close()
+        return len(samples)
+    finally:
+        context.free()

@@ -1,0 +1,105 @@
+"""sim.mp4: the validate stage's optional video, rendered offscreen (EGL or OSMesa) and encoded as H.264."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mcplan.config import load_config
+from mcplan.errors import StageError
+from stages.validate import handmade, validate_plan
+from stages.validate.plan import load_plan
+
+imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+
+
+def _offscreen_available() -> str | None:
+    from stages.validate.video import gl_context
+    try:
+        gl_context(8, 8).free()
+    except StageError as exc:
+        return str(exc)
+    return None
+
+
+UNAVAILABLE = _offscreen_available()
+needs_gl = pytest.mark.skipif(UNAVAILABLE is not None, reason=f"no offscreen OpenGL here: {UNAVAILABLE}")
+
+
+def _read(path):
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = reader.__next__()
+    width, height = meta["size"]
+    frames = [np.frombuffer(f, np.uint8).reshape(height, width, 3) for f in reader]
+    return meta, frames
+
+
+@needs_gl
+def test_squat_video_has_one_frame_per_sample_and_shows_the_robot_moving(tmp_path, robot):
+    from stages.validate.video import frame_samples, render_video
+
+    q = robot.home_q(x=-0.3)
+    paths = handmade.write_plan(tmp_path / "plan", handmade.squat_table(robot, duration_s=2.0, knee_max=1.1),
+                                handmade.stage_contacts_table(robot, q, {"LFoot": "floor", "RFoot": "floor"}))
+    plan = load_plan(*paths, robot.joint_names)
+    config = load_config(None, ())
+    params = dict(config["validate"], video_speed=2.0)  # 25 Hz samples at 25 fps, every second one
+    _, log, _, scene = validate_plan(plan, params, config["model"], (0.8, 1.2, 0.25))
+    path = tmp_path / "sim.mp4"
+    count = render_video(path, scene, log, plan, params)
+
+    # 2 s of squat and 2 s of final hold at 25 Hz, every second sample: 50 frames (the first at t = 0)
+    assert count == len(frame_samples(log, params)) == len(log.frames[::2])
+    assert 49 <= count <= 51
+    meta, frames = _read(path)
+    assert tuple(meta["size"]) == (640, 480)
+    assert meta["fps"] == pytest.approx(25.0)
+    assert len(frames) == count
+    # the robot is in the middle of the picture: there it differs from the corners' background
+    first = frames[0].astype(float)
+    centre, corner = first[200:280, 280:360].mean(axis=(0, 1)), first[440:, :40].mean(axis=(0, 1))
+    assert np.abs(centre - corner).max() > 10
+    # at the bottom of the squat (t = 1 s, frame 12) the picture has changed; during the final hold it has not
+    assert np.abs(frames[12].astype(float) - first).mean() > 1.0
+    assert np.abs(frames[-1].astype(float) - frames[-3].astype(float)).mean() < 0.5
+    # deterministic: the same log renders to the same bytes
+    again = tmp_path / "again.mp4"
+    render_video(again, scene, log, plan, params)
+    assert again.read_bytes() == path.read_bytes()
+
+
+def test_an_unusable_opengl_choice_is_one_clear_error(monkeypatch):
+    from stages.validate.video import gl_context
+
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    with pytest.raises(StageError, match="MUJOCO_GL must be one of egl, osmesa"):
+        gl_context(8, 8)
+
+
+@needs_gl
+def test_video_flag_writes_sim_mp4_with_the_stage(tmp_path, robot):
+    from mcplan import cli
+    from test_validate import _demo
+
+    demo, out = _demo(tmp_path, robot, duration_s=0.5)
+    assert cli.main(["stage", "validate", str(demo), "--out", str(out), "--video"]) == 0
+    stage_dir = out / "robot_h0.250" / "validate"
+    manifest = json.loads((stage_dir / "manifest.json").read_text())
+    assert manifest["params"]["validate"]["video"] is True
+    meta, frames = _read(stage_dir / "sim.mp4")
+    assert len(frames) == manifest["summary"]["video_frames"] > 0
+    assert "sim.mp4" in manifest["outputs"]
+
+
+def test_video_without_offscreen_opengl_fails_before_simulating(tmp_path, robot, monkeypatch, capsys):
+    from mcplan import cli
+    from test_validate import _demo
+
+    demo, out = _demo(tmp_path, robot, duration_s=0.5)
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    assert cli.main(["stage", "validate", str(demo), "--out", str(out), "--video"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "MUJOCO_GL must be one of egl, osmesa" in err[0]
+    assert not (out / "robot_h0.250" / "validate").exists()  # nothing half-written
