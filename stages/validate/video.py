@@ -60,14 +60,15 @@ def frame_samples(log: SimLog, params: dict) -> list[int]:
 
 
 def caption(plan: Plan, t: float) -> str:
-    instant = np.array([min(plan.time_s[0] + t, plan.time_s[-1])])
-    row = plan._sample_index(instant)[0]
-    stage = f"C{int(plan.stage[row])} {plan.phase[row]}" if t <= plan.duration_s else "final hold"
-    return f"t = {t:6.2f} s   {stage}"
+    """The corner text of the frame at log time t: time, and the plan's stage and phase (or the final hold)."""
+    if t > plan.duration_s:
+        return f"t = {t:6.2f} s   final hold"
+    row = max(int(np.searchsorted(plan.time_s, plan.time_s[0] + t, side="right")) - 1, 0)
+    return f"t = {t:6.2f} s   C{int(plan.stage[row])} {plan.phase[row]}"
 
 
 class Camera:
-    """A camera following the pelvis: it looks at the base's position, smoothed over about a second."""
+    """A camera following the pelvis: it looks at the base's position, smoothed over about a second of video."""
 
     def __init__(self, params: dict, start: np.ndarray):
         self.camera = mujoco.MjvCamera()
@@ -98,18 +99,34 @@ def add_force_arrows(scene: mujoco.MjvScene, points, metres_per_newton: float) -
         scene.ngeom += 1
 
 
-def render_video(path: Path, scene, log: SimLog, plan: Plan, params: dict) -> int:
-    """Write sim.mp4 to ``path``; returns the number of frames."""
-    import imageio_ffmpeg
-
-    width, height = (int(v) for v in params["video_size"])
+def prepare_model(scene, width: int, height: int):
+    """The scene's model set up for the video: framebuffer size, a brighter head light (the scene has no lights
+    of its own) and the robot tinted and a little transparent."""
     model = scene.model
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    model.vis.headlight.ambient[:] = 0.35  # the scene has no lights of its own: a brighter head light
+    model.vis.headlight.ambient[:] = 0.35
     model.vis.headlight.diffuse[:] = 0.6
     model.geom_rgba[list(scene.geom_index.values())] = ROBOT_RGBA
+    return model
+
+
+def h264_writer(path: Path, width: int, height: int, fps: float):
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=fps, codec="libx264",
+                                         pix_fmt_out="yuv420p", macro_block_size=8,
+                                         output_params=["-preset", "veryfast"])
+    writer.send(None)  # starts ffmpeg
+    return writer
+
+
+def render_video(path: Path, scene, log: SimLog, plan: Plan, params: dict) -> int:
+    """Write sim.mp4 to ``path``; returns the number of frames."""
+    width, height = (int(v) for v in params["video_size"])
+    model = prepare_model(scene, width, height)
     context = gl_context(width, height)
+    writer = None
     try:
         data = mujoco.MjData(model)
         free = int(model.joint(model.body_jntadr[1]).qposadr[0])
@@ -120,17 +137,13 @@ def render_video(path: Path, scene, log: SimLog, plan: Plan, params: dict) -> in
         viewport = mujoco.MjrRect(0, 0, width, height)
         options, perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
         pixels = np.empty((height, width, 3), np.uint8)
-        samples = frame_samples(log, params)
         camera = Camera(params, log.frames[0][1][0])
         arrow = float(params["force_arrow_m_per_n"])
-        writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=float(params["video_fps"]),
-                                             codec="libx264", pix_fmt_out="yuv420p", macro_block_size=8,
-                                             output_params=["-preset", "veryfast"])
-        writer.send(None)
+        samples = frame_samples(log, params)
+        writer = h264_writer(path, width, height, float(params["video_fps"]))
         for index in samples:
             t, xpos, xquat, points, joints = log.frames[index][:5]
-            data.qpos[free:free + 3] = xpos[0]
-            data.qpos[free + 3:free + 7] = xquat[0]
+            data.qpos[free:free + 3], data.qpos[free + 3:free + 7] = xpos[0], xquat[0]  # the root body's pose
             data.qpos[joint_qpos] = joints
             mujoco.mj_kinematics(model, data)
             mujoco.mjv_updateScene(model, data, options, perturb, camera.follow(xpos[0]),
@@ -140,8 +153,9 @@ def render_video(path: Path, scene, log: SimLog, plan: Plan, params: dict) -> in
             mujoco.mjr_overlay(mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, viewport,
                                caption(plan, t), "", render)
             mujoco.mjr_readPixels(pixels, None, viewport, render)
-            writer.send(np.ascontiguousarray(pixels[::-1]))
-        writer.close()
+            writer.send(np.ascontiguousarray(pixels[::-1]))  # OpenGL rows run bottom-up
         return len(samples)
     finally:
+        if writer is not None:
+            writer.close()
         context.free()
