@@ -232,12 +232,14 @@ validate:
   press_rate_hz: 10.0           # rate at which the press reads the contact forces and updates its offsets (Hz)
   log_rate_hz: 100.0            # sample rate of sim.parquet and the criteria (Hz)
   mcap_rate_hz: 25.0            # sample rate of sim.mcap (Hz); JSON encoding is most of the stage's own time
-  force_arrow_m_per_n: 0.002    # length of a contact-force arrow in sim.mcap and sim.mp4 per newton (m/N)
+  force_arrow_m_per_n: 0.002    # length of a contact-force arrow in sim.mcap per newton (m/N)
   # --- sim.mp4 (stages/validate/video.py; `--video` sets video: true) ---
   video: false                  # also render the run offscreen into sim.mp4 (EGL or OSMesa, H.264)
   video_fps: 25.0               # frames per second of sim.mp4; each frame is a sim.mcap sample (-> mcap_rate_hz)
   video_speed: 4.0              # sim.mp4 plays this many times faster than real time (-)
   video_size: [640, 480]        # width, height of sim.mp4 (pixels)
+  video_force_arrow_m_per_n: 0.005  # length of a contact-force arrow in sim.mp4 per newton (m/N): longer than
+                                    # sim.mcap's, so that a forearm's 10-20 N shows outside its capsule
   video_camera_distance_m: 1.8  # camera distance from the pelvis it follows (m)
   video_camera_azimuth_deg: 135.0   # camera azimuth about the vertical, MuJoCo's convention (deg)
   video_camera_elevation_deg: -20.0 # camera elevation, negative looks down (deg)

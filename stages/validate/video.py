@@ -2,7 +2,7 @@
 
 The video replays the samples kept for sim.mcap (log.frames, every 1 / mcap_rate_hz): the robot's
 body poses and joints are set on the scene's model, its kinematics updated and the scene rendered
-from a camera that follows the pelvis, with the contact forces as arrows (validate.force_arrow_m_per_n)
+from a camera that follows the pelvis, with the contact forces as arrows (validate.video_force_arrow_m_per_n)
 and the plan's time, stage and phase written in a corner. Every ``video_speed * mcap_rate_hz /
 video_fps``-th sample becomes a frame, so the video plays video_speed times faster than real time.
 
@@ -138,7 +138,7 @@ def render_video(path: Path, scene, log: SimLog, plan: Plan, params: dict) -> in
         options, perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
         pixels = np.empty((height, width, 3), np.uint8)
         camera = Camera(params, log.frames[0][1][0])
-        arrow = float(params["force_arrow_m_per_n"])
+        arrow = float(params["video_force_arrow_m_per_n"])
         samples = frame_samples(log, params)
         writer = h264_writer(path, width, height, float(params["video_fps"]))
         for index in samples:
