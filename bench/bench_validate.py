@@ -43,7 +43,7 @@ def make_plans(robot, folder: Path, seconds: float) -> dict[str, tuple[Path, Pat
     return {
         "standing": handmade.write_plan(folder / "standing", handmade.trajectory_table(
             robot, stand_q, seconds, ["LFoot", "RFoot"]), contacts),
-        "squat": handmade.write_plan(folder / "squat", handmade.squat_table(robot, duration_s=seconds), contacts),
+        "squat": handmade.squat_plan(folder / "squat", robot, duration_s=seconds),
     }
 
 

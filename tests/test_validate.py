@@ -364,10 +364,8 @@ def test_sliding_velocity_is_the_tangential_velocity_of_the_material_points_at_t
 
 
 def test_squat_trajectory_is_tracked_and_passes(tmp_path, robot):
-    q = robot.home_q(x=-0.3)
-    paths = handmade.write_plan(tmp_path / "plan", handmade.squat_table(robot, duration_s=2.0, knee_max=1.1),
-                                handmade.stage_contacts_table(robot, q, {"LFoot": "floor", "RFoot": "floor"}))
-    plan = load_plan(*paths, robot.joint_names)
+    plan = load_plan(*handmade.squat_plan(tmp_path / "plan", robot, duration_s=2.0, knee_max=1.1),
+                     robot.joint_names)
     config = load_config(None, ())
     from stages.validate import validate_plan
     validation, log, series, _ = validate_plan(plan, config["validate"], config["model"], (0.8, 1.2, 0.25))

@@ -40,10 +40,8 @@ def _read(path):
 def test_squat_video_has_one_frame_per_sample_and_shows_the_robot_moving(tmp_path, robot):
     from stages.validate.video import frame_samples, render_video
 
-    q = robot.home_q(x=-0.3)
-    paths = handmade.write_plan(tmp_path / "plan", handmade.squat_table(robot, duration_s=2.0, knee_max=1.1),
-                                handmade.stage_contacts_table(robot, q, {"LFoot": "floor", "RFoot": "floor"}))
-    plan = load_plan(*paths, robot.joint_names)
+    plan = load_plan(*handmade.squat_plan(tmp_path / "plan", robot, duration_s=2.0, knee_max=1.1),
+                     robot.joint_names)
     config = load_config(None, ())
     params = dict(config["validate"], video_speed=2.0)  # 25 Hz samples at 25 fps, every second one
     _, log, _, scene = validate_plan(plan, params, config["model"], (0.8, 1.2, 0.25))

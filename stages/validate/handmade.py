@@ -77,6 +77,14 @@ def standing_plan(folder: Path, robot, x: float = -0.3, duration_s: float = 3.0,
                       stage_contacts_table(robot, q, surfaces, points))
 
 
+def squat_plan(folder: Path, robot, x: float = -0.3, **squat) -> tuple[Path, Path]:
+    """COMAN squatting once on both feet at x (squat_table's ``squat`` arguments), planned on the soles where
+    the home posture puts them."""
+    q = robot.home_q(x=x)
+    return write_plan(folder, squat_table(robot, x=x, **squat),
+                      stage_contacts_table(robot, q, {"LFoot": "floor", "RFoot": "floor"}))
+
+
 def squat_table(robot, x: float = -0.3, duration_s: float = 4.0, knee_min: float = 0.5, knee_max: float = 1.0,
                 rate_hz: float = 100.0) -> pa.Table:
     """COMAN squatting once (knee flexion knee_min -> knee_max -> knee_min, cosine profile), soles flat on
