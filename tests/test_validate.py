@@ -84,6 +84,13 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     assert _value(validation, "final_base_drift") < 0.002
     assert 1e-5 < _value(validation, "max_penetration") < 0.003        # soft contacts sink a little
     assert _value(validation, "support_slip") < 0.001
+    # where it slid, per plan phase: the plan's hold and the final hold are measured apart
+    slides = validation["criteria"]["support_slip"]["detail"]["largest_slides"]
+    assert 0 < len(slides) <= load_config(None, ())["validate"]["slip_report_count"]
+    assert {s["link"] for s in slides} <= {"LFoot", "RFoot"} and {s["stage"] for s in slides} == {0}
+    assert {s["phase"] for s in slides} <= {"hold", "final_hold"}
+    assert [s["slide_m"] for s in slides] == sorted((s["slide_m"] for s in slides), reverse=True)
+    assert max(s["slide_m"] for s in slides) <= _value(validation, "support_slip") + 1e-5  # a part of its phase
     assert _value(validation, "tracking_error") < 0.01
     assert _value(validation, "servo_saturation") == 0.0
     assert validation["duration_s"] == pytest.approx(5.0)              # 3 s plan + 2 s final hold

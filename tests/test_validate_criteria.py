@@ -118,6 +118,32 @@ def test_contact_set_phases_split_where_the_planned_set_changes():
     assert C.contact_set_phases(np.zeros((0, 2), bool)) == []
 
 
+def test_runs_of_splits_where_any_label_changes():
+    stage = np.array([1, 1, 1, 2, 2, 2])
+    phase = np.array(["shift", "shift", "lift", "lift", "lift", "hold"])
+    assert C.runs_of(stage, phase) == [(0, 2), (2, 3), (3, 5), (5, 6)]
+    assert C.runs_of(stage) == [(0, 3), (3, 6)]
+    assert C.runs_of(np.zeros(0)) == []
+
+
+def test_largest_slides_measures_each_plan_phase_on_its_own():
+    n = 6
+    track = np.zeros((n, 2, 3))
+    track[:, 0, 0] = [0.0, 0.01, 0.02, 0.03, 0.02, 0.01]   # link 0: 2 cm out in phase 1, 2 cm back in phase 2
+    track[:, 1, 1] = [0.0, 0.0, 0.0, 0.0, 0.004, 0.05]     # link 1: 4 mm, then lifts off and is released
+    force = np.zeros((n, 2, len(SURFACES)))
+    force[:, :, TOP] = 20.0
+    force[5, 1, TOP] = 0.5
+    active = np.ones((n, 2), bool)
+    active[5, 1] = False
+    runs = [(0, 3), (3, 6)]
+    slides = C.largest_slides(track, force, active, 1.0, runs, count=5)
+    assert [(start, end, link) for _, start, end, link in slides] == [(0, 3, 0), (3, 6, 0), (3, 6, 1)]
+    np.testing.assert_allclose([slip for slip, *_ in slides], [0.02, 0.02, 0.004])
+    assert C.largest_slides(track, force, active, 1.0, runs, count=1) == slides[:1]
+    assert C.largest_slides(track, force, np.zeros((n, 2), bool), 1.0, runs, count=5) == []
+
+
 def test_support_slip_takes_worst_phase_per_link():
     n = 6
     frames = np.zeros((n, 2, 3))

@@ -180,15 +180,25 @@ def integrated(velocity: np.ndarray, dt: float) -> np.ndarray:
     return out
 
 
+def runs_of(*labels: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) sample ranges over which every label series (N,) keeps its value: the plan's phases
+    when given its stage and phase per sample."""
+    n = len(labels[0])
+    if n == 0:
+        return []
+    changes = np.zeros(n - 1, bool)
+    for label in labels:
+        label = np.asarray(label)
+        changes |= label[1:] != label[:-1]
+    starts = np.concatenate([[0], np.flatnonzero(changes) + 1])
+    return list(zip(starts.tolist(), np.append(starts[1:], n).tolist()))
+
+
 def contact_set_phases(planned_active: np.ndarray) -> list[tuple[int, int]]:
     """[start, end) sample ranges over which the planned contact set (N, L) stays the same: the contact
     phases of the plan. A stage's hold and its transition's shift share one; a lift or a place starts
     the next."""
-    active = np.asarray(planned_active, bool)
-    if len(active) == 0:
-        return []
-    starts = np.concatenate([[0], np.flatnonzero(np.any(active[1:] != active[:-1], axis=1)) + 1])
-    return list(zip(starts.tolist(), np.append(starts[1:], len(active)).tolist()))
+    return runs_of(*np.asarray(planned_active, bool).T)
 
 
 def support_slip(track: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray, touch_n: float,
@@ -223,6 +233,21 @@ def friction_limit_time(friction: np.ndarray, link_force: np.ndarray, planned_ac
     """
     limited = (np.linalg.norm(friction, axis=2) >= ratio * mu * link_force) & (link_force > touch_n) & planned_active
     return limited.sum(axis=0) * dt
+
+
+def largest_slides(track: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray, touch_n: float,
+                   runs: list[tuple[int, int]], count: int, max_gap: int = 0) -> list[tuple[float, int, int, int]]:
+    """Where the slip was made: the support slip (phase_slip of ``track``) of every link planned to touch
+    at the start of each of ``runs`` (the plan's phases: a shift, a lift, a hold...), measured within that
+    run alone; the ``count`` largest as (slip m, start, end, link), largest first."""
+    found = []
+    for start, end in runs:
+        for link in np.flatnonzero(planned_active[start]):
+            slip = phase_slip(track[start:end, link], link_force[start:end, link], touch_n, max_gap)
+            if slip > 0.0:
+                found.append((slip, start, end, int(link)))
+    found.sort(key=lambda item: (-item[0], item[1], item[3]))
+    return found[:count]
 
 
 def tracking_error(frame_pos: np.ndarray, plan_frame_pos: np.ndarray) -> tuple[float, np.ndarray]:

@@ -65,6 +65,9 @@ class Plan:
     def stage_at(self, t: np.ndarray) -> np.ndarray:
         return self.stage[self._sample_index(t)]
 
+    def phase_at(self, t: np.ndarray) -> np.ndarray:
+        return self.phase[self._sample_index(t)]
+
     def active_at(self, t: np.ndarray) -> np.ndarray:
         return self.active[self._sample_index(t)]
 
