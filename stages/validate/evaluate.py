@@ -138,9 +138,10 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     at_friction_limit = C.friction_limit_time(log.friction_force[:, shapes], link_force.sum(axis=2), planned,
                                               touch_n, log.friction_coefficient,
                                               float(params["friction_limit_ratio"]), log_dt)
-    phases = C.runs_of(plan.stage_at(plan_times), plan.phase_at(plan_times), log.final_hold)
-    slides = C.largest_slides(slide, link_force, planned, touch_n, phases, int(params["slip_report_count"]),
-                              slip_args[-1])
+    stage_of = plan.stage_at(plan_times)
+    phase_of = np.where(log.final_hold, "final_hold", plan.phase_at(plan_times))
+    slides = C.largest_slides(slide, link_force, planned, touch_n, C.runs_of(stage_of, phase_of),
+                              int(params["slip_report_count"]), slip_args[-1])
     worst = int(np.argmax(slip))
     start, end = phase[worst] or (0, 1)
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)
@@ -152,20 +153,14 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
             "phase_s": [round(float(log.time_s[start]), 3), round(float(log.time_s[end - 1]), 3)],
             "per_link_m": _per_link(slip), "hold_slide_m": _per_link(hold_slide),
             "frame_travel_m": _per_link(frame_travel), "friction_limit_s": _per_link(at_friction_limit),
-            "largest_slides": [_slide_entry(plan, log, plan_times, *slide) for slide in slides]}),
+            "largest_slides": [{"link": LINKS[link], "stage": int(stage_of[a]), "phase": str(phase_of[a]),
+                                "time_s": [round(float(log.time_s[a]), 3), round(float(log.time_s[b - 1]), 3)],
+                                "slide_m": round(distance, 5)} for distance, a, b, link in slides]}),
         "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
                                       _per_link(track_per_link)),
         "servo_saturation": C.criterion(saturation.max(), params["saturation_fraction_max"], "<=", "fraction",
                                         {"joint": robot.joint_names[int(np.argmax(saturation))]}),
     }
-
-
-def _slide_entry(plan: Plan, log: SimLog, plan_times: np.ndarray, distance: float, start: int, end: int,
-                 link: int) -> dict:
-    return {"link": LINKS[link], "stage": int(plan.stage_at(plan_times[start:start + 1])[0]),
-            "phase": "final_hold" if log.final_hold[start] else str(plan.phase_at(plan_times[start:start + 1])[0]),
-            "time_s": [round(float(log.time_s[start]), 3), round(float(log.time_s[end - 1]), 3)],
-            "slide_m": round(distance, 5)}
 
 
 def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
