@@ -233,7 +233,19 @@ def verdict_table(validate_dir: Path | None) -> str | None:
         f"<td>{'pass' if c.get('passed') else 'FAIL'}</td></tr>"
         for name, c in sorted(data.get("criteria", {}).items()))
     return (f"<p>Verdict: <b>{html.escape(str(data.get('verdict')))}</b></p>"
-            f"<table><tr><th>criterion</th><th>value</th><th>threshold</th><th></th></tr>{rows}</table>")
+            f"<table><tr><th>criterion</th><th>value</th><th>threshold</th><th></th></tr>{rows}</table>"
+            + slide_table(data.get("criteria", {})))
+
+
+def slide_table(criteria: dict) -> str:
+    """The slip criterion's largest_slides (the contacts that slid most within one plan phase) as a table;
+    empty when validation.json has none."""
+    slides = ((criteria.get("support_slip") or {}).get("detail") or {}).get("largest_slides") or []
+    rows = "".join(f"<tr><td>{html.escape(s['link'])}</td><td>{s['stage']} {html.escape(s['phase'])}</td>"
+                   f"<td>{s['time_s'][0]:.2f}–{s['time_s'][1]:.2f}</td><td>{1000 * s['slide_m']:.1f}</td></tr>"
+                   for s in slides)
+    return ("<p>Largest slips within one plan phase:</p><table><tr><th>contact</th><th>stage, phase</th>"
+            f"<th>time (s)</th><th>slip (mm)</th></tr>{rows}</table>") if rows else ""
 
 
 def build_report(out_dir: Path) -> str:

@@ -33,7 +33,9 @@ def _fake_outputs(out):
     validate.mkdir(parents=True)
     write_json_atomic(validate / "validation.json", {"verdict": "fail", "criteria": {
         "no_fall": {"value": 0.03, "threshold": 0.1, "passed": True},
-        "penetration_m": {"value": 0.009, "threshold": 0.005, "passed": False}}})
+        "penetration_m": {"value": 0.009, "threshold": 0.005, "passed": False},
+        "support_slip": {"value": 0.0137, "threshold": 0.01, "passed": False, "detail": {"largest_slides": [
+            {"link": "RElbow", "stage": 8, "phase": "settle", "time_s": [173.07, 186.32], "slide_m": 0.01254}]}}}})
     write_parquet(_fake_sim(), validate / "sim.parquet", metadata={"stage": "validate"})
     write_json_atomic(validate / "manifest.json", {"stage": "validate", "status": "ok", "demo": "fake"})
 
@@ -70,6 +72,9 @@ def test_report_contains_what_exists_and_says_what_is_missing(tmp_path):
     page = build_report(tmp_path)
     assert page.count("<img") == 2  # the contact timeline and the simulated contacts
     assert "Verdict: <b>fail</b>" in page and "penetration_m" in page
+    assert "<td>RElbow</td><td>8 settle</td><td>173.07–186.32</td><td>12.5</td>" in page  # where it slid
+    from mcplan.report import slide_table
+    assert slide_table({"support_slip": {"value": 0.001}}) == ""   # a validation.json from before the ranking
     assert "not available: run the postures stage" in page
 
 
