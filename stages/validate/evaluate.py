@@ -128,7 +128,8 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     link_force = log.shape_force[:, shapes, :]
     log_dt = float(log.time_s[1] - log.time_s[0]) if len(log.time_s) > 1 else 1.0
     planned, touch_n = plan.active_at(plan_times), float(params["contact_force_min_n"])
-    slip_args = (link_force, planned, touch_n, int(round(float(params["slip_regrasp_gap_s"]) / log_dt)))
+    regrasp_gap = int(round(float(params["slip_regrasp_gap_s"]) / log_dt))
+    slip_args = (link_force, planned, touch_n, regrasp_gap)
     slide = C.integrated(log.slide_velocity[:, shapes], log_dt)
     slip, phase = C.support_slip(slide, *slip_args)
     # reported only: the slide accumulated over each link's whole hold, and the travel of its contact
@@ -141,7 +142,7 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     stage_of = plan.stage_at(plan_times)
     phase_of = np.where(log.final_hold, "final_hold", plan.phase_at(plan_times))
     slides = C.largest_slides(slide, link_force, planned, touch_n, C.runs_of(stage_of, phase_of),
-                              int(params["slip_report_count"]), slip_args[-1])
+                              int(params["slip_report_count"]), regrasp_gap)
     worst = int(np.argmax(slip))
     start, end = phase[worst] or (0, 1)
     track_mean, track_per_link = C.tracking_error(log.frame_pos, plan_frames)

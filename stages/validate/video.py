@@ -63,8 +63,8 @@ def caption(plan: Plan, t: float) -> str:
     """The corner text of the frame at log time t: time, and the plan's stage and phase (or the final hold)."""
     if t > plan.duration_s:
         return f"t = {t:6.2f} s   final hold"
-    row = max(int(np.searchsorted(plan.time_s, plan.time_s[0] + t, side="right")) - 1, 0)
-    return f"t = {t:6.2f} s   C{int(plan.stage[row])} {plan.phase[row]}"
+    instant = np.array([plan.time_s[0] + t])
+    return f"t = {t:6.2f} s   C{int(plan.stage_at(instant)[0])} {plan.phase_at(instant)[0]}"
 
 
 class Camera:
