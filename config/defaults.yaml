@@ -258,7 +258,8 @@ validate:
   support_slip_m: 0.01              # largest slide of a touching contact within one contact phase, a span of constant planned contact set (m)
   slip_regrasp_gap_s: 0.2           # slip: a contact not touching for longer than this is measured afresh when it touches again (s)
   slip_report_count: 5              # reported with the slip: the (contact, plan phase) pairs with the most slip within the phase (-)
-  friction_limit_ratio: 0.95        # reported with the slip: time each planned contact spends with friction >= this x mu x normal force (-)
+  friction_limit_ratio: 0.95        # reported with the slip: time each planned contact spends with friction >= this x mu x normal force,
+                                    # and its slip split into the part slid there and the part crept below it (-)
   tracking_error_mean_m: 0.03       # mean distance of the 8 contact frames from their planned positions (m)
   saturation_fraction_max: 0.05     # largest fraction of samples a joint's servo spends at its effort limit (-)
   saturation_ratio: 0.999           # a servo counts as saturated at |torque| >= this x effort limit (-)

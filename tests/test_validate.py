@@ -91,6 +91,11 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     assert {s["phase"] for s in slides} <= {"hold", "final_hold"}
     assert [s["slide_m"] for s in slides] == sorted((s["slide_m"] for s in slides), reverse=True)
     assert max(s["slide_m"] for s in slides) <= _value(validation, "support_slip") + 1e-5  # a part of its phase
+    # standing soles never reach the friction limit: what little they slide is the soft contacts' creep
+    detail = validation["criteria"]["support_slip"]["detail"]
+    for foot in ("LFoot", "RFoot"):
+        assert detail["at_friction_limit_m"][foot] == 0.0 and detail["friction_limit_s"][foot] == 0.0
+        assert detail["below_friction_limit_m"][foot] == pytest.approx(detail["per_link_m"][foot], abs=1e-5)
     assert _value(validation, "tracking_error") < 0.01
     assert _value(validation, "servo_saturation") == 0.0
     assert validation["duration_s"] == pytest.approx(5.0)              # 3 s plan + 2 s final hold

@@ -216,5 +216,26 @@ def test_friction_limit_time_counts_planned_touching_samples_at_mu():
     friction[:, 1, 0] = 0.25
     planned = np.ones((n, 2), bool)
     planned[60:, 0] = False
-    seconds = C.friction_limit_time(friction, force, planned, touch_n=1.0, mu=0.5, ratio=0.95, dt=dt)
+    limited = C.at_friction_limit(friction, force, touch_n=1.0, mu=0.5, ratio=0.95)
+    assert limited[:, 0].sum() == 30 and not limited[:, 1].any()
+    seconds = C.friction_limit_time(limited, planned, dt=dt)
     np.testing.assert_allclose(seconds, [0.20, 0.0])
+
+
+def test_slip_split_separates_sliding_at_the_friction_limit_from_creep_below_it():
+    """One link on the obstacle top over 1 s at 100 Hz: it slides 10 mm/s along x for 0.2 s at the friction
+    limit, and creeps 2 mm/s along y over the other samples (79 of them count: the last sample's velocity
+    holds beyond the run). A second link has no slip phase."""
+    n, dt = 100, 0.01
+    velocity = np.zeros((n, 2, 3))
+    limited = np.zeros((n, 2), bool)
+    limited[20:40, 0] = True
+    velocity[20:40, 0, 0] = 0.010
+    velocity[~limited[:, 0], 0, 1] = 0.002
+    force = np.zeros((n, 2, len(SURFACES)))
+    force[:, 0, TOP] = 10.0
+    sliding, creeping = C.slip_split(velocity, limited, force, 1.0, [(0, n), None], dt)
+    np.testing.assert_allclose(sliding, [0.0020, 0.0])
+    np.testing.assert_allclose(creeping, [0.00158, 0.0])
+    total = C.phase_slip(C.integrated(velocity[:, 0], dt), force[:, 0], 1.0)
+    assert total == pytest.approx(np.hypot(0.0020, 0.00158))  # the parts are perpendicular here

@@ -224,15 +224,37 @@ def support_slip(track: np.ndarray, link_force: np.ndarray, planned_active: np.n
     return worst, where
 
 
-def friction_limit_time(friction: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray, touch_n: float,
-                        mu: float, ratio: float, dt: float) -> np.ndarray:
-    """Per link: the time (s) its planned contact touched (normal force above ``touch_n``) with a friction force
-    of at least ``ratio`` x mu x its normal force: where it was sliding, or about to.
+def at_friction_limit(friction: np.ndarray, link_force: np.ndarray, touch_n: float, mu: float,
+                      ratio: float) -> np.ndarray:
+    """(N, L) bool: the link touches (normal force above ``touch_n``) with a friction force of at least
+    ``ratio`` x mu x its normal force: where it is sliding, or about to.
 
     ``friction`` (N, L, 3); ``link_force`` (N, L) the normal force of the link's touching shape.
     """
-    limited = (np.linalg.norm(friction, axis=2) >= ratio * mu * link_force) & (link_force > touch_n) & planned_active
-    return limited.sum(axis=0) * dt
+    return (np.linalg.norm(friction, axis=2) >= ratio * mu * link_force) & (link_force > touch_n)
+
+
+def friction_limit_time(limited: np.ndarray, planned_active: np.ndarray, dt: float) -> np.ndarray:
+    """Per link: the time (s) its planned contact spent at the friction limit (``limited``, at_friction_limit)."""
+    return (limited & planned_active).sum(axis=0) * dt
+
+
+def slip_split(velocity: np.ndarray, limited: np.ndarray, link_force: np.ndarray, touch_n: float,
+               phases: list, dt: float, max_gap: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Per link, over its slip phase (``phases``, support_slip's): the slip of the sliding velocity
+    ``velocity`` (N, L, 3) integrated only over the samples at the friction limit (``limited``: sliding,
+    Coulomb), and only over those below it (the creep of soft contacts under a static tangential load).
+    Both are phase_slip measures, so they need not add up to the slip itself."""
+    at_limit = integrated(velocity * limited[..., None], dt)
+    below = integrated(velocity * ~limited[..., None], dt)
+    sliding, creeping = np.zeros(len(phases)), np.zeros(len(phases))
+    for link, phase in enumerate(phases):
+        if phase is not None:
+            start, end = phase
+            force = link_force[start:end, link]
+            sliding[link] = phase_slip(at_limit[start:end, link], force, touch_n, max_gap)
+            creeping[link] = phase_slip(below[start:end, link], force, touch_n, max_gap)
+    return sliding, creeping
 
 
 def largest_slides(track: np.ndarray, link_force: np.ndarray, planned_active: np.ndarray, touch_n: float,

@@ -130,15 +130,17 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
     planned, touch_n = plan.active_at(plan_times), float(params["contact_force_min_n"])
     regrasp_gap = int(round(float(params["slip_regrasp_gap_s"]) / log_dt))
     slip_args = (link_force, planned, touch_n, regrasp_gap)
-    slide = C.integrated(log.slide_velocity[:, shapes], log_dt)
+    velocity = log.slide_velocity[:, shapes]
+    slide = C.integrated(velocity, log_dt)
     slip, phase = C.support_slip(slide, *slip_args)
     # reported only: the slide accumulated over each link's whole hold, and the travel of its contact
     # frame (rolling and pivoting included)
     hold_slide, _ = C.support_slip(slide, *slip_args, whole_hold=True)
     frame_travel, _ = C.support_slip(log.frame_pos, *slip_args)
-    at_friction_limit = C.friction_limit_time(log.friction_force[:, shapes], link_force.sum(axis=2), planned,
-                                              touch_n, log.friction_coefficient,
-                                              float(params["friction_limit_ratio"]), log_dt)
+    limited = C.at_friction_limit(log.friction_force[:, shapes], link_force.sum(axis=2), touch_n,
+                                  log.friction_coefficient, float(params["friction_limit_ratio"]))
+    at_friction_limit = C.friction_limit_time(limited, planned, log_dt)
+    sliding, creeping = C.slip_split(velocity, limited, link_force, touch_n, phase, log_dt, regrasp_gap)
     stage_of = plan.stage_at(plan_times)
     phase_of = np.where(log.final_hold, "final_hold", plan.phase_at(plan_times))
     slides = C.largest_slides(slide, link_force, planned, touch_n, C.runs_of(stage_of, phase_of),
@@ -154,6 +156,7 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
             "phase_s": [round(float(log.time_s[start]), 3), round(float(log.time_s[end - 1]), 3)],
             "per_link_m": _per_link(slip), "hold_slide_m": _per_link(hold_slide),
             "frame_travel_m": _per_link(frame_travel), "friction_limit_s": _per_link(at_friction_limit),
+            "at_friction_limit_m": _per_link(sliding), "below_friction_limit_m": _per_link(creeping),
             "largest_slides": [{"link": LINKS[link], "stage": int(stage_of[a]), "phase": str(phase_of[a]),
                                 "time_s": [round(float(log.time_s[a]), 3), round(float(log.time_s[b - 1]), 3)],
                                 "slide_m": round(distance, 5)} for distance, a, b, link in slides]}),
