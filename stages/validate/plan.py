@@ -82,6 +82,15 @@ class Plan:
     def contacts_of(self, stage: int) -> list[PlannedContact]:
         return [c for c in self.contacts if c.stage == stage]
 
+    def active_contacts_at(self, t: float) -> dict[str, PlannedContact]:
+        """The planned contact of every link active at instant t (its stage's, or the previous stage's: a
+        contact being made belongs to the stage it leads to)."""
+        instant = np.array([t])
+        stage = int(self.stage_at(instant)[0])
+        known = {c.link: c for c in self.contacts_of(stage - 1)}
+        known.update({c.link: c for c in self.contacts_of(stage)})
+        return {link: known[link] for link, on in zip(LINKS, self.active_at(instant)[0]) if on and link in known}
+
     def mid_hold_time(self, stage: int) -> float:
         """The middle of the stage's hold phase (of all its samples if it has no hold)."""
         rows = (self.stage == stage) & (self.phase == "hold")

@@ -56,17 +56,9 @@ class ContactPress:
         self.depth = {link: 0.0 for link in LINKS}
         self.normal = {link: np.zeros(3) for link in LINKS}
 
-    def planned(self, t: float) -> dict:
-        """The planned contact of every link active at instant t (its stage's, or the previous stage's)."""
-        instant = np.array([t])
-        stage = int(self.plan.stage_at(instant)[0])
-        known = {c.link: c for c in self.plan.contacts_of(stage - 1)}
-        known.update({c.link: c for c in self.plan.contacts_of(stage)})
-        return {link: known[link] for link, on in zip(LINKS, self.plan.active_at(instant)[0]) if on and link in known}
-
     def update(self, t: float, shape_force: np.ndarray, dt: float) -> np.ndarray:
         """New depths from the measured forces ``shape_force`` (S, F); the joint offsets (J,) at instant t."""
-        active = self.planned(t)
+        active = self.plan.active_contacts_at(t)
         for link in LINKS:
             if self.is_sole[link]:
                 continue

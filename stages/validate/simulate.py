@@ -7,7 +7,9 @@
 2. Play: at every physics step the servo targets are the plan's joint angles
    interpolated linearly at that instant, plus the contact press (press.py:
    the active hand, elbow and knee contacts pressed into their surfaces until
-   each carries validate.press_force_n), updated every 1 / press_rate_hz from
+   each carries validate.press_force_n) and, in stages whose contacts are all
+   points, the internal-force distribution (distribute.py: load moved between
+   them into their friction cones), both updated every 1 / press_rate_hz from
    the forces measured and ramped linearly in between.
 3. Hold: the servos hold the final posture for ``final_hold_s``.
 
@@ -33,6 +35,7 @@ from schemas import LINKS
 from schemas.transitions import SURFACES
 from stages.ik.kinematics import cross_rows
 from stages.validate.criteria import SURFACE_NORMALS
+from stages.validate.distribute import InternalForces
 from stages.validate.plan import Plan
 from stages.validate.press import ContactPress
 
@@ -279,6 +282,14 @@ def settle(scene, q0: np.ndarray, reader: ContactReader, params: dict) -> dict:
             "base_drop_m": round(float(q0[2] - settled_z), 6)}
 
 
+def controller_offsets(press, distribute, plan: Plan, t: float, sample: ContactSample, dt: float) -> np.ndarray:
+    """The servo-target offsets (J,) of the contact press and the internal-force loop after their update at t."""
+    offsets = [press.update(t, sample.force, dt)] if press is not None else []
+    if distribute is not None:
+        offsets.append(distribute.update(plan.active_contacts_at(t), t, sample.force, sample.friction, dt))
+    return np.sum(offsets, axis=0)
+
+
 def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     """Settle, play and hold the plan; return the log."""
     model, data, robot = scene.model, scene.data, scene.robot
@@ -299,6 +310,9 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     clamped = np.minimum(step_times, plan.time_s[-1])
     targets[:, actuator_of] = plan.joints_at(clamped)
     press = ContactPress(robot, plan, reader.shape_names, params) if float(params["press_force_n"]) > 0 else None
+    distribute = (InternalForces(robot, plan, reader.shape_names, params, model.actuator_gainprm[actuator_of, 0],
+                                 float(model.geom_friction[reader.floor, 0]))
+                  if float(params["distribute_gain_per_s"]) > 0 else None)
     per_press = _steps_per(params["press_rate_hz"], dt, "press_rate_hz")
     offset_from = offset_to = np.zeros(len(actuator_of))
     ramp_fractions = np.arange(1, per_press + 1) / per_press  # the offset moves linearly between updates
@@ -332,9 +346,10 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     record(0, 0)
     with Progress("validate", total=total) as bar:
         for step in range(1, total + 1):
-            if press is not None and (step - 1) % per_press == 0:
+            if (press or distribute) is not None and (step - 1) % per_press == 0:
                 offset_from = offset_to
-                offset_to = press.update(float(clamped[step - 1]), reader.read().force, per_press * dt)
+                offset_to = controller_offsets(press, distribute, plan, float(clamped[step - 1]), reader.read(),
+                                               per_press * dt)
                 block = slice(step, min(step + per_press, total + 1))
                 ramp = ramp_fractions[:block.stop - block.start, None]
                 targets[block, actuator_of] += offset_from + (offset_to - offset_from) * ramp
