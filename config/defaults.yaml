@@ -230,12 +230,16 @@ validate:
   press_max_m: 0.02             # deepest press of a contact's servo target into its surface (m)
   press_release_mps: 0.02       # a contact leaving the plan's contact set lets go of its press this fast (m/s)
   press_rate_hz: 10.0           # rate at which the press reads the contact forces and updates its offsets (Hz)
-  # internal-force distribution (stages/validate/distribute.py), at press_rate_hz, in stages with point contacts only:
-  # the servo targets move load between the contacts until each is inside a shrunk friction cone, net wrench kept
-  distribute_gain_per_s: 4.0    # rate of the loop: fraction of the force change realised per second (1/s); 0 = off
+  # internal-force distribution (stages/validate/distribute.py), at press_rate_hz: the servo targets move load between
+  # the active contacts until each is inside a shrunk friction cone, the net force and moment kept
+  distribute_gain_per_s: 6.0    # rate of the loop: fraction of the force change realised per second (1/s); 0 = off
   distribute_friction_ratio: 0.6  # each contact's friction is brought within this x mu x its normal force (-)
   distribute_min_force_n: 5.0   # ... and its normal force to at least this (N)
   distribute_max_offset_rad: 0.15  # largest servo-target offset of the loop per joint (rad)
+  distribute_release_force_n: 15.0  # a contact the transition under way releases is unloaded to at most this (N) ...
+  distribute_release_friction_ratio: 0.9  # ... with the others' friction within this x mu (-)
+  distribute_release_hold_s: 1.0   # after a release the loop's offsets fade for this long (s)
+  distribute_touchdown_hold_s: 1.0  # after a hand or elbow touches down the loop's offsets are held for this long (s)
   log_rate_hz: 100.0            # sample rate of sim.parquet and the criteria (Hz)
   mcap_rate_hz: 25.0            # sample rate of sim.mcap (Hz); JSON encoding is most of the stage's own time
   force_arrow_m_per_n: 0.002    # length of a contact-force arrow in sim.mcap per newton (m/N)

@@ -89,7 +89,34 @@ def test_offsets_realise_the_internal_force_change_and_stay_still_inside_the_con
         torque -= pin.getFrameJacobian(robot.model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3].T @ change
     np.testing.assert_allclose(600.0 * offset / (distribute.gain * 0.1), torque[distribute.columns], atol=1e-9)
     assert np.allclose(torque[:6], 0.0, atol=1e-9)   # an internal force: nothing pushes the floating base
-    # a sole in the contact set: the loop hands over, its offsets fade at its gain
-    with_sole = {**active, "LFoot": PlannedContact(1, "LFoot", "floor", np.zeros(3), UP)}
-    faded = distribute.update(with_sole, 0.0, force, friction, 0.1)
-    np.testing.assert_allclose(faded, offset * (1.0 - distribute.gain * 0.1))
+    # a hand touching down: the offsets are held for distribute_touchdown_hold_s, then the loop goes on
+    touched = {**active, "LElbow": _contacts(robot, q, ["LElbow"])["LElbow"]}
+    force[distribute.shape_of["LElbow"], TOP] = 20.0
+    np.testing.assert_array_equal(distribute.update(touched, 0.1, force, friction, 0.1), offset)
+    assert not np.array_equal(distribute.update(touched, 0.1 + distribute.touchdown_hold, force, friction, 0.1),
+                              offset)
+    # a release: for distribute_release_hold_s the offsets fade at the loop's gain
+    before = distribute.offset.copy()
+    faded = distribute.update(active, 2.0, force, friction, 0.1)
+    np.testing.assert_allclose(faded, before * (1.0 - distribute.gain * 0.1))
+
+
+def test_a_contact_about_to_be_released_is_unloaded_onto_the_others():
+    """A sole carrying 60 N midway between two knees of 100 N, the sole to be released: the QP leaves it
+    distribute_release_force_n (15 N) and moves the other 45 N onto the knees, half each, so that the net
+    force and moment stay; with nothing to release the same forces are left as they are."""
+    qp = make_backend("daqp")
+    points = np.array([[0.0, 0.0, 0.0], [-0.3, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    measured = np.array([[0.0, 0.0, 60.0], [0.0, 0.0, 100.0], [0.0, 0.0, 100.0]])
+    normals = np.array([UP] * 3)
+    mu = 0.9 * 0.5 / np.sqrt(2.0)
+    unloaded = nearest_distribution(measured, points, normals, mu, np.array([0.0, 5.0, 5.0]), qp,
+                                    np.array([15.0, np.inf, np.inf]))
+    np.testing.assert_allclose(unloaded[:, 2], [15.0, 122.5, 122.5], atol=1e-6)
+    np.testing.assert_allclose(unloaded[:, :2], 0.0, atol=1e-6)
+    np.testing.assert_allclose(_net(unloaded, points), _net(measured, points), atol=1e-7)
+    np.testing.assert_allclose(nearest_distribution(measured, points, normals, mu, 5.0, qp), measured, atol=1e-7)
+    # a release the others cannot take (both knees ahead of where the load acts): no solution
+    lever = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.35, 0.0, 0.0]])
+    assert nearest_distribution(measured, lever, normals, mu, np.array([0.0, 5.0, 5.0]), qp,
+                                np.array([15.0, np.inf, np.inf])) is None

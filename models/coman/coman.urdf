@@ -745,12 +745,12 @@
     <child link="l_hand" />
     <origin xyz="-0.04496569159250134 3.754237190549228e-05 -0.20802295599602375" rpy="0.000529330201357199 1.0473737609001996 0.0004584600415056772" />
   </joint>
-  <!-- l_knee: front line of the shin capsule, 20 mm below its upper hemisphere centre -->
+  <!-- l_knee: front line of the shin capsule, 5 mm below its upper hemisphere centre -->
   <link name="l_knee" />
   <joint name="l_knee_joint" type="fixed">
     <parent link="LLowLeg" />
     <child link="l_knee" />
-    <origin xyz="0.061426429120558124 0.0033265872634029347 -0.01953395710105027" rpy="0.5984571506022942 1.552036046093146 -2.5432174137426253" />
+    <origin xyz="0.0616589262552799 0.0034850931699882738 -0.004536596634624061" rpy="0.5984571506022942 1.552036046093146 -2.5432174137426253" />
   </joint>
   <!-- r_elbow: lowest point of the elbow capsule with the forearm flat (Elb -x) -->
   <link name="r_elbow" />
@@ -766,11 +766,11 @@
     <child link="r_hand" />
     <origin xyz="-0.04496569159250134 3.754237190549228e-05 -0.20802295599602375" rpy="0.000529330201357199 1.0473737609001996 0.0004584600415056772" />
   </joint>
-  <!-- r_knee: front line of the shin capsule, 20 mm below its upper hemisphere centre -->
+  <!-- r_knee: front line of the shin capsule, 5 mm below its upper hemisphere centre -->
   <link name="r_knee" />
   <joint name="r_knee_joint" type="fixed">
     <parent link="RLowLeg" />
     <child link="r_knee" />
-    <origin xyz="0.061426429120590126 -0.0033265872634029347 -0.01953395710105027" rpy="-0.5984571506022942 1.552036046093146 2.543217413742626" />
+    <origin xyz="0.0616589262553119 -0.0034850931699882738 -0.004536596634624061" rpy="-0.5984571506022942 1.552036046093146 2.543217413742626" />
   </joint>
 </robot>

@@ -54,7 +54,8 @@ MESH_SCALE = 0.03937  # inch -> m, the reference meshes' unit
 FOOT_BOX_SIZE = (0.2, 0.1, 0.04)  # m, the reference's flat foot
 FOOT_BOX_XYZ = (0.03, 0.0, -0.07)  # m, in the foot link frame
 HAND_TILT = math.radians(30.0)  # forearm slope towards the table for a hand contact
-KNEE_BELOW_CENTRE = 0.02  # m along the shin axis below the upper hemisphere centre
+KNEE_BELOW_CENTRE = 0.005  # m along the shin axis below the upper hemisphere centre: a kneeling shin, its foot
+                           # raised a few degrees, touches there (at 20 mm the frame swung 2-3 cm off its point)
 
 # Fixed frames of the reference kept as they are (parent, name).
 KEPT_FIXED = ["torso_joint", "imu_joint", "LForearmPlate", "RForearmPlate",
