@@ -229,7 +229,7 @@ validate:
   press_min_m: 0.005            # every pressed contact's servo target sits at least this far into its surface (m)
   press_max_m: 0.02             # deepest press of a contact's servo target into its surface (m)
   press_release_mps: 0.02       # a contact leaving the plan's contact set lets go of its press this fast (m/s)
-  press_rate_hz: 10.0           # rate at which the press reads the contact forces and updates its offsets (Hz)
+  press_rate_hz: 10.0           # rate at which the press and the distribution below read the contact forces and update their offsets (Hz)
   # internal-force distribution (stages/validate/distribute.py), at press_rate_hz: the servo targets move load between
   # the active contacts until each is inside a shrunk friction cone, the net force and moment kept
   distribute_gain_per_s: 6.0    # rate of the loop: fraction of the force change realised per second (1/s); 0 = off

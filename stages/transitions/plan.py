@@ -55,8 +55,9 @@ class MotionBuilder:
             self.rows["transition"].append(transition)
             self.rows["moving_surface"].append(moving_surface)
 
-    def com_path(self, nodes) -> np.ndarray:
-        return np.array([pin.centerOfMass(self.model, self.data, q, False)[:2] for q in nodes])
+    def com_path(self, configurations) -> np.ndarray:
+        """The horizontal centre of mass (n, 2) of configurations (n, nq)."""
+        return np.array([pin.centerOfMass(self.model, self.data, q, False)[:2] for q in configurations])
 
     def hold(self, spec, transition: str, include_first: bool):
         n = int(round(float(self.params["hold_s"]) * self.rate))
@@ -64,7 +65,7 @@ class MotionBuilder:
         self.add(samples, spec.stage, "hold", spec.surfaces, "", transition)
 
     def segment(self, segment: Segment, lower, upper):
-        samples = time_phase(segment.nodes, self.params, lower, upper, com=self.com_path(segment.nodes))
+        samples = time_phase(segment.nodes, self.params, lower, upper, com_of=self.com_path)
         if samples is not None:
             self.add(samples, segment.stage, segment.phase, segment.contacts, segment.moving_link,
                      segment.transition, segment.moving_surface)

@@ -106,12 +106,14 @@ def com_duration(u: np.ndarray, com: np.ndarray, cap: float) -> float:
 
 
 def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
-               com: np.ndarray | None = None) -> np.ndarray | None:
+               com_of=None) -> np.ndarray | None:
     """Samples (n, nq) of one phase at the stage's rate, without its first instant (the previous sample).
 
-    ``com``: the horizontal centre of mass at the nodes (n, 2); its acceleration along the path is kept
-    below com_acceleration_cap_mps2, so that the centre of pressure stays within (CoM height / g) x cap
-    of the CoM (the quasi-static assumption: a fast shift towards a support edge tips the robot over).
+    ``com_of``: configurations (n, nq) -> their horizontal centre of mass (n, 2); the CoM's acceleration
+    along the path is kept below com_acceleration_cap_mps2, so that the centre of pressure stays within
+    (CoM height / g) x cap of the CoM (the quasi-static assumption: a fast shift towards a support edge
+    tips the robot over): bounded from the node CoMs splined like the path, then checked on the samples
+    (up to COM_RETIMINGS longer durations).
     None when the phase does not move.
     """
     reference = pin.Quaternion(nodes[0][6], nodes[0][3], nodes[0][4], nodes[0][5]).toRotationMatrix()
@@ -129,14 +131,35 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
     # |d2x/dt2| <= |x''| (s')^2 + |x'| |s''| <= (|x''| PEAK_SPEED^2 + |x'| PEAK_ACCELERATION) / T^2
     acceleration_cap = float(params["joint_acceleration_cap_rps2"])
     by_acceleration = np.sqrt(np.max((bend[6:] * PEAK_SPEED ** 2 + slope[6:] * PEAK_ACCELERATION) / acceleration_cap))
-    by_com = 0.0 if com is None else com_duration(u, np.asarray(com, float)[kept],
-                                                  float(params["com_acceleration_cap_mps2"]))
+    by_com = 0.0 if com_of is None else com_duration(u, com_of(to_configurations(x, reference)),
+                                                     float(params["com_acceleration_cap_mps2"]))
     duration = max(PEAK_SPEED * float(np.max(slope / cap)), float(by_acceleration), float(by_com),
                    float(params["min_phase_s"]))
-    n = int(np.ceil(duration * float(params["rate_hz"]) - 1e-9))
-    values = np.array(path(min_jerk(np.arange(1, n + 1) / n)))
-    values[-1] = x[-1]
-    q = to_configurations(values, reference)
-    if lower is not None:
-        q[:, 7:] = np.clip(q[:, 7:], lower[7:], upper[7:])
+    rate = float(params["rate_hz"])
+    com_cap = float(params["com_acceleration_cap_mps2"])
+    for _ in range(COM_RETIMINGS + 1):
+        n = int(np.ceil(duration * rate - 1e-9))
+        values = np.array(path(min_jerk(np.arange(1, n + 1) / n)))
+        values[-1] = x[-1]
+        q = to_configurations(values, reference)
+        if lower is not None:
+            q[:, 7:] = np.clip(q[:, 7:], lower[7:], upper[7:])
+        if com_of is None:
+            return q
+        # the node CoMs' spline misses a sharp turn of the path between nodes (a joint reaching its limit
+        # margin): check the samples themselves, and slow the phase down where they exceed the cap
+        peak = sampled_com_acceleration(com_of(q), com_of(to_configurations(x[:1], reference))[0], rate)
+        if peak <= com_cap:
+            return q
+        duration *= 1.01 * np.sqrt(peak / com_cap)
     return q
+
+
+COM_RETIMINGS = 3  # most re-timings of one phase for its sampled CoM acceleration
+
+
+def sampled_com_acceleration(com: np.ndarray, start: np.ndarray, rate: float) -> float:
+    """Largest horizontal CoM acceleration (m/s^2) by second differences of the samples ``com`` (n, 2)
+    played after the phase's start ``start`` (2,), at rest before and after."""
+    track = np.vstack([start, start, com, com[-1:]])
+    return float(np.linalg.norm(np.diff(track, 2, axis=0), axis=1).max() * rate ** 2)

@@ -7,8 +7,8 @@ gains (servo_kp, servo_kd), torque-limited to the URDF's 50 Nm, implicitfast
 integrator, model.timestep step. The plan's first posture is settled on the
 floor, the trajectory played as servo targets interpolated at the physics
 rate (with the planned hand, elbow and knee contacts pressed into their
-surfaces until they carry load: press.py; in stages of point contacts only, load moved between them into
-their friction cones: distribute.py), and the final posture held for validate.final_hold_s (simulate.py);
+surfaces until they carry load: press.py; load moved between the contacts into their friction cones:
+distribute.py), and the final posture held for validate.final_hold_s (simulate.py);
 the criteria of evaluate.py / criteria.py give the verdict.
 
 Artifacts: validation.json, sim.parquet, sim.mcap (schemas/validate.py), and with validate.video

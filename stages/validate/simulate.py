@@ -7,9 +7,9 @@
 2. Play: at every physics step the servo targets are the plan's joint angles
    interpolated linearly at that instant, plus the contact press (press.py:
    the active hand, elbow and knee contacts pressed into their surfaces until
-   each carries validate.press_force_n) and, in stages whose contacts are all
-   points, the internal-force distribution (distribute.py: load moved between
-   them into their friction cones), both updated every 1 / press_rate_hz from
+   each carries validate.press_force_n) and the internal-force distribution
+   (distribute.py: load moved between the active contacts into their friction
+   cones, the net force and moment kept), both updated every 1 / press_rate_hz from
    the forces measured and ramped linearly in between.
 3. Hold: the servos hold the final posture for ``final_hold_s``.
 
@@ -346,7 +346,7 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     record(0, 0)
     with Progress("validate", total=total) as bar:
         for step in range(1, total + 1):
-            if (press or distribute) is not None and (step - 1) % per_press == 0:
+            if (press is not None or distribute is not None) and (step - 1) % per_press == 0:
                 offset_from = offset_to
                 offset_to = controller_offsets(press, distribute, plan, float(clamped[step - 1]), reader.read(),
                                                per_press * dt)
