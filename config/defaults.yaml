@@ -157,7 +157,8 @@ postures:
 
 transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---
-  hold_s: 1.0                      # s, every stage posture is held this long (validate judges the stage there)
+  hold_s: 2.0                      # s, every stage posture is held this long (validate judges the stage in its middle,
+                                   # once the contacts made at its start have settled)
   clearance_m: 0.03                # m, the moving limb (its chain up to the hip or shoulder, and what hangs below it,
                                    # e.g. a knee's foot) keeps this far from obstacle and floor during "move"; one that
                                    # starts closer is pushed out to it while it first rises
@@ -233,12 +234,12 @@ validate:
   # internal-force distribution (stages/validate/distribute.py), at press_rate_hz: the servo targets move load between
   # the active contacts until each is inside a shrunk friction cone, the net force and moment kept
   distribute_gain_per_s: 6.0    # rate of the loop: fraction of the force change realised per second (1/s); 0 = off
-  distribute_friction_ratio: 0.6  # each contact's friction is brought within this x mu x its normal force (-)
+  distribute_friction_ratio: 0.55  # each contact's friction is brought within this x mu x its normal force (-)
   distribute_min_force_n: 5.0   # ... and its normal force to at least this (N)
   distribute_max_offset_rad: 0.15  # largest servo-target offset of the loop per joint (rad)
   distribute_release_force_n: 15.0  # a contact the transition under way releases is unloaded to at most this (N) ...
   distribute_release_friction_ratio: 0.9  # ... with the others' friction within this x mu (-)
-  distribute_release_hold_s: 1.0   # after a release the loop's offsets fade for this long (s)
+  distribute_release_hold_s: 0.5   # after a release the loop's offsets fade for this long (s)
   distribute_touchdown_hold_s: 1.0  # after a hand or elbow touches down the loop's offsets are held for this long (s)
   log_rate_hz: 100.0            # sample rate of sim.parquet and the criteria (Hz)
   mcap_rate_hz: 25.0            # sample rate of sim.mcap (Hz); JSON encoding is most of the stage's own time

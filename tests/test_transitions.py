@@ -314,7 +314,7 @@ def test_the_trajectory_holds_both_postures_and_moves_the_hand_between(outcome, 
     assert {"move", "place", "settle"} <= set(phases) <= set(PHASES)
     for stage, q in ((0, q0), (1, q1)):
         hold = trajectory[(trajectory["stage"] == stage) & (trajectory["phase"] == "hold")]
-        assert len(hold) >= 100  # hold_s = 1 s at 100 Hz
+        assert len(hold) >= 100  # hold_s >= 1 s at 100 Hz
         assert np.abs(hold[robot.joint_names].to_numpy() - robot.joint_array(q)).max() < 1e-12
     moving = trajectory[trajectory["phase"].isin(["move", "place"])]
     assert set(moving["moving_link"]) == {"LHand"}
@@ -355,7 +355,7 @@ def test_timing_is_smooth_capped_and_chosen_from_the_path(trajectory, robot, con
     assert durations.min() >= 0.3
 
 
-def test_artifacts_summary_and_recording(outcome, trajectory, robot):
+def test_artifacts_summary_and_recording(outcome, trajectory, robot, config):
     folder = outcome.stage_dir
     contacts = pd.read_parquet(folder / "stage_contacts.parquet")
     assert sorted(zip(contacts["stage"], contacts["link"])) == [(0, "LFoot"), (0, "RFoot"), (1, "LFoot"),
@@ -366,7 +366,7 @@ def test_artifacts_summary_and_recording(outcome, trajectory, robot):
     summary = pd.read_parquet(folder / "transitions.parquet")
     assert list(summary["transition"]) == ["C0->C1"]
     row = summary.iloc[0]
-    assert row["move_s"] > 0 and row["place_s"] > 0 and row["hold_s"] == pytest.approx(1.0)
+    assert row["move_s"] > 0 and row["place_s"] > 0 and row["hold_s"] == pytest.approx(config["transitions"]["hold_s"])
     assert row["min_limb_clearance_m"] >= 0.03 and row["max_torque_ratio"] <= 1.0
     assert row["max_joint_speed_rps"] <= 1.0 + 1e-6
     mcap = summarize_mcap(folder / "trajectory.mcap")
