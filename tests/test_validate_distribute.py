@@ -70,7 +70,7 @@ def test_offsets_realise_the_internal_force_change_and_stay_still_inside_the_con
         force[shapes[link], TOP] = newtons
     friction[shapes["LHand"]] = [1.0, 0.0, 0.0]
     friction[shapes["LKnee"]] = [-1.0, 0.0, 0.0]
-    assert np.abs(distribute.update(active, 0.0, force, friction, 0.1)).max() < 1e-12  # inside 0.6 mu: no change
+    assert np.abs(distribute.update(active, 0.0, force, friction, 0.1)).max() < 1e-12  # well inside the shrunk cones: no change
     friction[shapes["LHand"]] = [10.0, 0.0, 0.0]                             # the hand at mu
     friction[shapes["LKnee"]] = [-10.0, 0.0, 0.0]
     offset = distribute.update(active, 0.0, force, friction, 0.1).copy()
