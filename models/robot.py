@@ -103,6 +103,10 @@ class Robot:
     def shape(self, name: str) -> CollisionShape:
         return self._shape_by_name[name]
 
+    def is_sole(self, link: str) -> bool:
+        """Whether the contact link touches with a foot box (a flat sole) rather than a capsule (a point)."""
+        return self.shape(self.contact_links[link].shape).kind == "box"
+
     def frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
             raise KeyError(f"COMAN has no frame '{name}'")

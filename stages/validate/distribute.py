@@ -111,7 +111,6 @@ class InternalForces:
         self.release_hold = float(params["distribute_release_hold_s"])
         self.touchdown_hold = float(params["distribute_touchdown_hold_s"])
         self.kp = np.asarray(servo_kp, float)
-        self.is_sole = {link: robot.shape(c.shape).kind == "box" for link, c in robot.contact_links.items()}
         self.shape_of = {link: shape_names.index(c.shape) for link, c in robot.contact_links.items()}
         self.offset = np.zeros(len(self.columns))
         self.qp = make_backend("daqp")
@@ -122,7 +121,7 @@ class InternalForces:
                dt: float) -> np.ndarray:
         """The offsets (J,) after one update at instant t; ``active``: link -> its planned contact
         (Plan.active_contacts_at), ``shape_force`` (S, F) and ``friction`` (S, 3) measured."""
-        links = sorted(active, key=lambda link: (not self.is_sole[link], LINKS.index(link)))  # soles first
+        links = sorted(active, key=lambda link: (not self.robot.is_sole(link), LINKS.index(link)))  # soles first
         self._note_changes(set(links), t)
         if t < self.holding_until:
             return self.offset
@@ -152,7 +151,7 @@ class InternalForces:
         if self.previous is not None:
             if self.previous - links:
                 self.fading_until = t + self.release_hold
-            if any(not link.endswith("Knee") and not self.is_sole[link] for link in links - self.previous):
+            if any(not link.endswith("Knee") and not self.robot.is_sole(link) for link in links - self.previous):
                 self.holding_until = t + self.touchdown_hold
         self.previous = links
 

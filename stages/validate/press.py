@@ -51,7 +51,6 @@ class ContactPress:
         self.min_depth = float(params["press_min_m"])
         self.max_depth = float(params["press_max_m"])
         self.release = float(params["press_release_mps"])
-        self.is_sole = {link: robot.shape(c.shape).kind == "box" for link, c in robot.contact_links.items()}
         self.shape_of = {link: shape_names.index(c.shape) for link, c in robot.contact_links.items()}
         self.depth = {link: 0.0 for link in LINKS}
         self.normal = {link: np.zeros(3) for link in LINKS}
@@ -60,7 +59,7 @@ class ContactPress:
         """New depths from the measured forces ``shape_force`` (S, F); the joint offsets (J,) at instant t."""
         active = self.plan.active_contacts_at(t)
         for link in LINKS:
-            if self.is_sole[link]:
+            if self.robot.is_sole(link):
                 continue
             if link in active:
                 contact = active[link]
@@ -74,7 +73,7 @@ class ContactPress:
         pressed = [link for link in LINKS if self.depth[link] > 0.0]
         if not pressed:
             return np.zeros(len(self.columns))
-        soles = [link for link in active if self.is_sole[link]]
+        soles = [link for link in active if self.robot.is_sole(link)]
         return self.offsets(self.plan.q_at(self.robot, t), {link: self.depth[link] for link in pressed}, soles)
 
     def offsets(self, q: np.ndarray, depths: dict[str, float], soles: list[str]) -> np.ndarray:
