@@ -131,12 +131,12 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
     # |d2x/dt2| <= |x''| (s')^2 + |x'| |s''| <= (|x''| PEAK_SPEED^2 + |x'| PEAK_ACCELERATION) / T^2
     acceleration_cap = float(params["joint_acceleration_cap_rps2"])
     by_acceleration = np.sqrt(np.max((bend[6:] * PEAK_SPEED ** 2 + slope[6:] * PEAK_ACCELERATION) / acceleration_cap))
-    by_com = 0.0 if com_of is None else com_duration(u, com_of(to_configurations(x, reference)),
-                                                     float(params["com_acceleration_cap_mps2"]))
+    com_cap = float(params["com_acceleration_cap_mps2"])
+    node_com = None if com_of is None else com_of(to_configurations(x, reference))
+    by_com = 0.0 if node_com is None else com_duration(u, node_com, com_cap)
     duration = max(PEAK_SPEED * float(np.max(slope / cap)), float(by_acceleration), float(by_com),
                    float(params["min_phase_s"]))
     rate = float(params["rate_hz"])
-    com_cap = float(params["com_acceleration_cap_mps2"])
     for _ in range(COM_RETIMINGS + 1):
         n = int(np.ceil(duration * rate - 1e-9))
         values = np.array(path(min_jerk(np.arange(1, n + 1) / n)))
@@ -148,7 +148,7 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
             return q
         # the node CoMs' spline misses a sharp turn of the path between nodes (a joint reaching its limit
         # margin): check the samples themselves, and slow the phase down where they exceed the cap
-        peak = sampled_com_acceleration(com_of(q), com_of(to_configurations(x[:1], reference))[0], rate)
+        peak = sampled_com_acceleration(com_of(q), node_com[0], rate)
         if peak <= com_cap:
             return q
         duration *= 1.01 * np.sqrt(peak / com_cap)
