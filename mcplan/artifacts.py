@@ -18,6 +18,8 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mcplan.numbers import canonical_floats
+
 MANIFEST = "manifest.json"
 
 
@@ -47,7 +49,9 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    write_bytes_atomic(path, (json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n").encode())
+    """JSON text with every float at fixed precision (mcplan.numbers), so the bytes do not depend on the machine."""
+    text = json.dumps(canonical_floats(obj), indent=2, sort_keys=True, default=str)
+    write_bytes_atomic(path, (text + "\n").encode())
 
 
 @contextlib.contextmanager

@@ -1,5 +1,7 @@
 """The project's COMAN against the reference description in ../shared/reference/coman (skipped without it)."""
 
+import re
+import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -9,6 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from models.robot import URDF_PATH, _without_geometry
+from mcplan.numbers import canonical_floats, format_float
 from models.tools import make_coman_urdf as gen
 
 REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "coman"
@@ -139,3 +142,44 @@ def test_elbow_frame_matches_the_measured_contact_point(robot):
     """A flat forearm was measured to touch at about (-0.0575, 0, -0.0285) in the Elb frame."""
     frame = robot.model.frames[robot.frame_id("l_elbow")]
     assert frame.placement.translation == pytest.approx([-0.0575, 0.0, -0.0285], abs=3 * MM)
+
+
+def _nudged(text: str, counter: list) -> str:
+    """Every number of every attribute moved 1 or 2 ulp up or down (alternating), as another machine might compute it."""
+    def nudge(token: str) -> str:
+        counter[0] += 1
+        direction = np.inf if counter[0] % 2 else -np.inf
+        value = float(token)
+        for _ in range(1 + counter[0] % 3 // 2):
+            value = np.nextafter(value, direction)
+        return repr(float(value))
+
+    def attribute(match) -> str:
+        tokens = match.group(1).split()
+        try:
+            [float(t) for t in tokens]
+        except ValueError:
+            return match.group(0)
+        return '="' + " ".join(nudge(t) for t in tokens) + '"' if tokens else match.group(0)
+
+    return re.sub(r'="([^"]*)"', attribute, text)
+
+
+def test_generator_output_is_stable_under_last_bit_changes_of_its_inputs(tmp_path):
+    reference = tmp_path / "reference"
+    shutil.copytree(REFERENCE, reference)
+    counter = [0]
+    for path in sorted(reference.rglob("*")):
+        if path.suffix in (".urdf", ".xacro", ".capsule"):
+            path.write_text(_nudged(path.read_text(), counter))
+    assert counter[0] > 1000  # every joint, inertial and capsule number was moved
+    out = tmp_path / "coman.urdf"
+    gen.main(["--reference", str(reference), "--out", str(out)])
+    assert out.read_bytes() == URDF_PATH.read_bytes()
+
+
+def test_float_text_is_fixed_precision_without_negative_zero():
+    assert format_float(0.000529330201357199) == format_float(0.0005293302013571991) == "0.000529330201357"
+    assert [format_float(v) for v in (-0.0, 1e-17, -3e-16, 50.0, 4, "0.0245")] == ["0", "0", "0", "50", "4", "0.0245"]
+    assert format_float(-0.05754520000000954) == "-0.0575452"
+    assert canonical_floats({"a": [-0.0, 1.0000000000000002], "b": "x"}) == {"a": [0.0, 1.0], "b": "x"}

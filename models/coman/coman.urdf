@@ -462,14 +462,14 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
       <mass value="0.01" />
-      <inertia ixx="1e-06" ixy="0.0" ixz="0.0" iyy="1e-06" iyz="0.0" izz="1e-06" />
+      <inertia ixx="1e-06" ixy="0" ixz="0" iyy="1e-06" iyz="0" izz="1e-06" />
     </inertial>
   </link>
   <link name="LForearm">
     <inertial>
       <origin xyz="0 0 -0.085" rpy="0 0 0" />
       <mass value="0.263" />
-      <inertia ixx="0.0006913" ixy="0.0" ixz="0.0" iyy="0.0006913" iyz="0.0" izz="4.0425e-05" />
+      <inertia ixx="0.0006913" ixy="0" ixz="0" iyy="0.0006913" iyz="0" izz="4.0425e-05" />
     </inertial>
     <collision name="LForearm">
       <origin xyz="-0.000205485000032 1.45000000011e-05 -0.070934" rpy="-0.000264584310412 -0.00017627035427 -3.14159263027" />
@@ -488,7 +488,7 @@
     <inertial>
       <origin xyz="0 0 -0.085" rpy="0 0 0" />
       <mass value="0.263" />
-      <inertia ixx="0.0006913" ixy="0.0" ixz="0.0" iyy="0.0006913" iyz="0.0" izz="4.0425e-05" />
+      <inertia ixx="0.0006913" ixy="0" ixz="0" iyy="0.0006913" iyz="0" izz="4.0425e-05" />
     </inertial>
     <collision name="RForearm">
       <origin xyz="-0.000205485000032 1.45000000011e-05 -0.070934" rpy="-0.000264584310412 -0.00017627035427 -3.14159263027" />
@@ -512,189 +512,189 @@
     <child link="DWL" />
     <origin xyz="0.020281504 0 0.11912053" rpy="0 0 0" />
     <axis xyz="0.93969262078 0 0.34202014332" />
-    <limit lower="-0.5236" upper="0.5235" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <limit lower="-0.5236" upper="0.5235" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="WaistSag" type="revolute">
     <parent link="DWL" />
     <child link="DWS" />
     <origin xyz="0 0 0" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-0.3491" upper="0.8727" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-0.3491" upper="0.8727" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="WaistYaw" type="revolute">
     <parent link="DWS" />
     <child link="DWYTorso" />
     <origin xyz="0 0 0.04749999" rpy="0 0 0" />
-    <axis xyz="0 0 1.0" />
-    <limit lower="-1.3963" upper="1.3962" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 0 1" />
+    <limit lower="-1.3963" upper="1.3962" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RShSag" type="revolute">
     <parent link="DWYTorso" />
     <child link="RShp" />
-    <origin xyz="-0.014976503999999998 -0.0825 0.15770847" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-3.4034" upper="1.6581" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="-0.014976504 -0.0825 0.15770847" rpy="0 0 0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-3.4034" upper="1.6581" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RShLat" type="revolute">
     <parent link="RShp" />
     <child link="RShr" />
-    <origin xyz="0 -0.07329999999999999 0" rpy="0 0 0" />
-    <axis xyz="1.0 0 0" />
-    <limit lower="-2.094" upper="0.31415" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="0 -0.0733 0" rpy="0 0 0" />
+    <axis xyz="1 0 0" />
+    <limit lower="-2.094" upper="0.31415" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RShYaw" type="revolute">
     <parent link="RShr" />
     <child link="RShy" />
-    <origin xyz="0 0 -0.04480846999999999" rpy="0 0 0" />
-    <axis xyz="0 0 1.0" />
-    <limit lower="-1.5708" upper="1.5708" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="0 0 -0.04480847" rpy="0 0 0" />
+    <axis xyz="0 0 1" />
+    <limit lower="-1.5708" upper="1.5708" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RElbj" type="revolute">
     <parent link="RShy" />
     <child link="RElb" />
-    <origin xyz="0.015 0 -0.13519152999999998" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-2.3562" upper="0.0" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="0.015 0 -0.13519153" rpy="0 0 0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-2.3562" upper="0" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LShSag" type="revolute">
     <parent link="DWYTorso" />
     <child link="LShp" />
-    <origin xyz="-0.014976503999999998 0.0825 0.15770847" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-3.4034" upper="1.6581" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="-0.014976504 0.0825 0.15770847" rpy="0 0 0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-3.4034" upper="1.6581" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LShLat" type="revolute">
     <parent link="LShp" />
     <child link="LShr" />
-    <origin xyz="0 0.07329999999999999 0" rpy="0 0 0" />
-    <axis xyz="1.0 0 0" />
-    <limit lower="-0.31415" upper="2.094" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="0 0.0733 0" rpy="0 0 0" />
+    <axis xyz="1 0 0" />
+    <limit lower="-0.31415" upper="2.094" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LShYaw" type="revolute">
     <parent link="LShr" />
     <child link="LShy" />
-    <origin xyz="0 0 -0.04480846999999999" rpy="0 0 0" />
-    <axis xyz="0 0 1.0" />
-    <limit lower="-1.5708" upper="1.5708" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="0 0 -0.04480847" rpy="0 0 0" />
+    <axis xyz="0 0 1" />
+    <limit lower="-1.5708" upper="1.5708" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LElbj" type="revolute">
     <parent link="LShy" />
     <child link="LElb" />
-    <origin xyz="0.015 0 -0.13519152999999998" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-2.3562" upper="0.0" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <origin xyz="0.015 0 -0.13519153" rpy="0 0 0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-2.3562" upper="0" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RHipSag" type="revolute">
     <parent link="Waist" />
     <child link="RHipMot" />
     <origin xyz="0 -0.023 0" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-1.9199" upper="0.7854" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-1.9199" upper="0.7854" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RHipLat" type="revolute">
     <parent link="RHipMot" />
     <child link="RThighUpLeg" />
     <origin xyz="0 -0.0496 0" rpy="0 0 0" />
-    <axis xyz="1.0 0 0" />
-    <limit lower="-1.0472" upper="0.4363" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="1 0 0" />
+    <limit lower="-1.0472" upper="0.4363" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RHipYaw" type="revolute">
     <parent link="RThighUpLeg" />
     <child link="RThighLowLeg" />
     <origin xyz="0 0 -0.1024" rpy="0 0 0" />
-    <axis xyz="0 0 1.0" />
-    <limit lower="-0.8727" upper="0.8727" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 0 1" />
+    <limit lower="-0.8727" upper="0.8727" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RKneeSag" type="revolute">
     <parent link="RThighLowLeg" />
     <child link="RLowLeg" />
     <origin xyz="0 0 -0.1234" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-0.1745" upper="1.9199" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-0.1745" upper="1.9199" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RAnkLat" type="revolute">
     <parent link="RLowLeg" />
     <child link="RFootmot" />
     <origin xyz="0 0 -0.201" rpy="0 0 0" />
-    <axis xyz="1.0 0 0" />
-    <limit lower="-0.6109" upper="0.6109" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="1 0 0" />
+    <limit lower="-0.6109" upper="0.6109" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="RAnkSag" type="revolute">
     <parent link="RFootmot" />
     <child link="RFoot" />
     <origin xyz="0 0 0" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-1.2217" upper="1.2217" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-1.2217" upper="1.2217" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LHipSag" type="revolute">
     <parent link="Waist" />
     <child link="LHipMot" />
     <origin xyz="0 0.023 0" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-1.9199" upper="0.7854" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-1.9199" upper="0.7854" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LHipLat" type="revolute">
     <parent link="LHipMot" />
     <child link="LThighUpLeg" />
     <origin xyz="0 0.0496 0" rpy="0 0 0" />
-    <axis xyz="1.0 0 0" />
-    <limit lower="-0.4363" upper="1.0472" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="1 0 0" />
+    <limit lower="-0.4363" upper="1.0472" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LHipYaw" type="revolute">
     <parent link="LThighUpLeg" />
     <child link="LThighLowLeg" />
     <origin xyz="0 0 -0.1024" rpy="0 0 0" />
-    <axis xyz="0 0 1.0" />
-    <limit lower="-0.8727" upper="0.8727" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 0 1" />
+    <limit lower="-0.8727" upper="0.8727" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LKneeSag" type="revolute">
     <parent link="LThighLowLeg" />
     <child link="LLowLeg" />
     <origin xyz="0 0 -0.1234" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-0.1745" upper="1.9199" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-0.1745" upper="1.9199" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LAnkLat" type="revolute">
     <parent link="LLowLeg" />
     <child link="LFootmot" />
     <origin xyz="0 0 -0.201" rpy="0 0 0" />
-    <axis xyz="1.0 0 0" />
-    <limit lower="-0.6109" upper="0.6109" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="1 0 0" />
+    <limit lower="-0.6109" upper="0.6109" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="LAnkSag" type="revolute">
     <parent link="LFootmot" />
     <child link="LFoot" />
     <origin xyz="0 0 0" rpy="0 0 0" />
-    <axis xyz="0 1.0 0" />
-    <limit lower="-1.2217" upper="1.2217" velocity="4.0" effort="50.0" />
-    <dynamics damping="3.0" friction="0.0" />
+    <axis xyz="0 1 0" />
+    <limit lower="-1.2217" upper="1.2217" velocity="4" effort="50" />
+    <dynamics damping="3" friction="0" />
   </joint>
   <joint name="torso_joint" type="fixed">
     <parent link="DWYTorso" />
     <child link="torso" />
-    <origin xyz="-0.014976503999999998 0 0.15770847" rpy="0 0 0" />
+    <origin xyz="-0.014976504 0 0.15770847" rpy="0 0 0" />
   </joint>
   <joint name="imu_joint" type="fixed">
     <parent link="Waist" />
@@ -736,41 +736,41 @@
   <joint name="l_elbow_joint" type="fixed">
     <parent link="LElb" />
     <child link="l_elbow" />
-    <origin xyz="-0.05754520000000954 -0.00012931000004026734 -0.026294200000018975" rpy="0 1.5707963267948966 0" />
+    <origin xyz="-0.0575452 -0.00012931000004 -0.0262942" rpy="0 1.57079632679 0" />
   </joint>
   <!-- l_hand: forearm capsule tip, touching with the forearm sloping 30 deg down -->
   <link name="l_hand" />
   <joint name="l_hand_joint" type="fixed">
     <parent link="LElb" />
     <child link="l_hand" />
-    <origin xyz="-0.04496569159250134 3.754237190549228e-05 -0.20802295599602375" rpy="0.000529330201357199 1.0473737609001996 0.0004584600415056772" />
+    <origin xyz="-0.0449656915925 3.75423719055e-05 -0.208022955996" rpy="0.000529330201357 1.0473737609 0.000458460041506" />
   </joint>
   <!-- l_knee: front line of the shin capsule, 5 mm below its upper hemisphere centre -->
   <link name="l_knee" />
   <joint name="l_knee_joint" type="fixed">
     <parent link="LLowLeg" />
     <child link="l_knee" />
-    <origin xyz="0.0616589262552799 0.0034850931699882738 -0.004536596634624061" rpy="0.5984571506022942 1.552036046093146 -2.5432174137426253" />
+    <origin xyz="0.0616589262553 0.00348509316999 -0.00453659663462" rpy="0.598457150602 1.55203604609 -2.54321741374" />
   </joint>
   <!-- r_elbow: lowest point of the elbow capsule with the forearm flat (Elb -x) -->
   <link name="r_elbow" />
   <joint name="r_elbow_joint" type="fixed">
     <parent link="RElb" />
     <child link="r_elbow" />
-    <origin xyz="-0.05754520000000954 -0.00012931000004026734 -0.026294200000018975" rpy="0 1.5707963267948966 0" />
+    <origin xyz="-0.0575452 -0.00012931000004 -0.0262942" rpy="0 1.57079632679 0" />
   </joint>
   <!-- r_hand: forearm capsule tip, touching with the forearm sloping 30 deg down -->
   <link name="r_hand" />
   <joint name="r_hand_joint" type="fixed">
     <parent link="RElb" />
     <child link="r_hand" />
-    <origin xyz="-0.04496569159250134 3.754237190549228e-05 -0.20802295599602375" rpy="0.000529330201357199 1.0473737609001996 0.0004584600415056772" />
+    <origin xyz="-0.0449656915925 3.75423719055e-05 -0.208022955996" rpy="0.000529330201357 1.0473737609 0.000458460041506" />
   </joint>
   <!-- r_knee: front line of the shin capsule, 5 mm below its upper hemisphere centre -->
   <link name="r_knee" />
   <joint name="r_knee_joint" type="fixed">
     <parent link="RLowLeg" />
     <child link="r_knee" />
-    <origin xyz="0.0616589262553119 -0.0034850931699882738 -0.004536596634624061" rpy="-0.5984571506022942 1.552036046093146 2.543217413742626" />
+    <origin xyz="0.0616589262553 -0.00348509316999 -0.00453659663462" rpy="-0.598457150602 1.55203604609 2.54321741374" />
   </joint>
 </robot>

@@ -1,6 +1,6 @@
 """Write models/coman/coman.urdf from the reference COMAN description.
 
-    python models/tools/make_coman_urdf.py [--reference DIR] [--out FILE]
+    python -m models.tools.make_coman_urdf [--reference DIR] [--out FILE]
 
 The reference (../shared/reference/coman beside the repository) is read in
 place; only numbers are carried over:
@@ -45,6 +45,8 @@ from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+from mcplan.numbers import format_float
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_REFERENCE = REPO.parent / "shared" / "reference" / "coman"
@@ -194,7 +196,7 @@ def knee_frame(shin: Capsule):
 # ---------------------------------------------------------------- writing
 
 def fmt(values) -> str:
-    return " ".join(repr(float(v)) if abs(v) > 1e-15 else "0" for v in values)
+    return " ".join(format_float(v) for v in values)
 
 
 def origin_el(parent: ET.Element, xyz, rpy) -> None:
@@ -217,9 +219,9 @@ def copy_inertial(link: ET.Element, ref_link: ET.Element) -> None:
     origin = inertial.find("origin")
     origin_el(out, floats(origin.get("xyz") if origin is not None else None),
               floats(origin.get("rpy") if origin is not None else None))
-    ET.SubElement(out, "mass", value=repr(float(inertial.find("mass").get("value"))))
+    ET.SubElement(out, "mass", value=format_float(inertial.find("mass").get("value")))
     inertia = inertial.find("inertia")
-    ET.SubElement(out, "inertia", **{k: repr(float(inertia.get(k)))
+    ET.SubElement(out, "inertia", **{k: format_float(inertia.get(k))
                                      for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")})
 
 
@@ -232,12 +234,12 @@ def add_joint(robot: ET.Element, ref_joint: ET.Element) -> None:
     if ref_joint.get("type") == "revolute":
         ET.SubElement(joint, "axis", xyz=fmt(floats(ref_joint.find("axis").get("xyz"))))
         lim = ref_joint.find("limit")
-        ET.SubElement(joint, "limit", lower=repr(float(lim.get("lower"))), upper=repr(float(lim.get("upper"))),
-                      velocity=repr(float(lim.get("velocity"))), effort=repr(float(lim.get("effort"))))
+        ET.SubElement(joint, "limit", lower=format_float(lim.get("lower")), upper=format_float(lim.get("upper")),
+                      velocity=format_float(lim.get("velocity")), effort=format_float(lim.get("effort")))
         dyn = ref_joint.find("dynamics")
         if dyn is not None:
-            ET.SubElement(joint, "dynamics", damping=repr(float(dyn.get("damping"))),
-                          friction=repr(float(dyn.get("friction"))))
+            ET.SubElement(joint, "dynamics", damping=format_float(dyn.get("damping")),
+                          friction=format_float(dyn.get("friction")))
 
 
 def add_contact_frame(robot: ET.Element, name: str, parent: str, xyz, rpy, how: str) -> None:
@@ -269,7 +271,7 @@ def build_urdf(reference: Path) -> ET.ElementTree:
         if name in capsules:
             c = capsules[name]
             add_geometry(link, name, c.xyz, c.rpy,
-                         {"kind": "capsule", "radius": repr(c.radius), "length": repr(c.length)})
+                         {"kind": "capsule", "radius": format_float(c.radius), "length": format_float(c.length)})
         elif name.endswith("Foot"):
             add_geometry(link, name, FOOT_BOX_XYZ, (0, 0, 0), {"kind": "box", "size": fmt(FOOT_BOX_SIZE)})
     for joint in revolute + [ref_joints[j] for j in KEPT_FIXED]:
