@@ -24,7 +24,7 @@ from mcplan.errors import McplanError  # noqa: E402
 from stages.runner import available_stages, default_out_root, run_stage  # noqa: E402
 
 
-_USER_ERRORS = ("McplanError", "InputError", "ConfigError", "StageError", "UpstreamMissing")
+_USER_ERRORS = ("McplanError", "InputError", "ConfigError", "StageError", "UpstreamMissing", "FolderBusy")
 
 
 class _UserErrorFilter(logging.Filter):
@@ -63,9 +63,9 @@ def _retry_transient(task_, task_run, state) -> bool:
 @task(cache_policy=NO_CACHE, retries=2, retry_delay_seconds=1, retry_condition_fn=_retry_transient,
       task_run_name="{name}")
 def stage_task(name: str, demo_dir: str, out_root: str, config: dict, obstacle_height: float | None,
-               force: bool = False) -> dict:
+               force: bool = False, wait: bool = True) -> dict:
     outcome = run_stage(name, demo_dir, out_root=out_root, config=config,
-                        obstacle_height=obstacle_height, force=force)
+                        obstacle_height=obstacle_height, force=force, wait=wait)
     _publish(outcome)
     return {"name": name, "status": outcome.status, "dir": str(outcome.stage_dir),
             "summary": outcome.manifest.get("summary", {}),
@@ -88,15 +88,18 @@ def _publish(outcome) -> None:
 @flow(name="mcplan-demo", log_prints=True)
 def demo_flow(demo_dir: str, out_root: str | None = None, config_file: str | None = None,
               sets: list[str] | None = None, obstacle_height: float | None = None,
-              stages: list[str] | None = None, force: bool = False) -> list[dict]:
-    """Run ``demo_dir`` through ``stages`` (default: every available stage, in order)."""
+              stages: list[str] | None = None, force: bool = False, wait: bool = True) -> list[dict]:
+    """Run ``demo_dir`` through ``stages`` (default: every available stage, in order).
+
+    ``wait``: a stage folder another process is writing is waited for (else FolderBusy, exit 2).
+    """
     _quiet_user_errors()
     config = load_config(config_file, sets or ())
     out_root = out_root or str(default_out_root(Path(demo_dir)))
     logger = get_run_logger()
     results = []
     for name in stages or available_stages():
-        result = stage_task(name, demo_dir, out_root, config, obstacle_height, force)
+        result = stage_task(name, demo_dir, out_root, config, obstacle_height, force, wait)
         logger.info("%s: %s", name, result["status"])
         results.append(result)
     return results

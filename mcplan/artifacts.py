@@ -12,12 +12,17 @@ import hashlib
 import json
 import os
 import shutil
+import socket
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+from filelock import FileLock, Timeout
 
+from mcplan.errors import McplanError
 from mcplan.numbers import canonical_floats
 
 MANIFEST = "manifest.json"
@@ -104,6 +109,56 @@ def _fsync_tree(folder: Path) -> None:
         if path.is_file():
             with open(path, "rb") as fh:
                 os.fsync(fh.fileno())
+
+
+class FolderBusy(McplanError):
+    """Another process holds the lock of the folder this run would write (and the user asked not to wait)."""
+
+
+def lock_paths(final: Path) -> tuple[Path, Path]:
+    """The lock file of folder ``final`` and the file naming its holder: beside the folder, which is swapped whole."""
+    final = Path(final)
+    return final.parent / f".{final.name}.lock", final.parent / f".{final.name}.lock.holder"
+
+
+def lock_holder(final: Path) -> str:
+    """Who holds the lock of ``final``, as one phrase (pid, host, command, since when)."""
+    try:
+        h = json.loads(lock_paths(final)[1].read_text())
+        return f"pid {h['pid']} on {h['host']} ({h['command']}) since {h['since']}"
+    except (OSError, ValueError, KeyError, TypeError):
+        return "another process"
+
+
+@contextlib.contextmanager
+def folder_lock(final: Path, *, wait: bool = True, notice_after_s: float = 2.0, stage: str | None = None):
+    """Hold the lock of folder ``final`` for the block: one writer per folder across processes.
+
+    Contended: with ``wait`` the call blocks, saying on stderr after ``notice_after_s``
+    who holds the lock; without, it raises FolderBusy naming the holder.  The lock
+    is the OS's (flock), so a killed holder releases it.
+    """
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    lock_file, holder_file = lock_paths(final)
+    lock = FileLock(lock_file)
+    try:
+        lock.acquire(timeout=notice_after_s if wait else 0)
+    except Timeout:
+        if not wait:
+            raise FolderBusy(f"{final} is being written by {lock_holder(final)}; "
+                             "wait for it or run again without --no-wait", stage=stage) from None
+        print(f"waiting for {final}: it is being written by {lock_holder(final)}", file=sys.stderr, flush=True)
+        lock.acquire()
+    try:
+        write_json_atomic(holder_file, {"pid": os.getpid(), "host": socket.gethostname(),
+                                        "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+                                        "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+        yield
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            holder_file.unlink()
+        lock.release()
 
 
 def read_manifest(stage_dir: Path) -> dict | None:

@@ -65,6 +65,11 @@ CONTACT_POINTS_SCHEMA = pa.schema([
     ("samples", pa.int32()), ("spread_m", pa.float64()),
 ])
 
+CONTACTS = "contacts.parquet"
+STAGES = "stages.parquet"
+CONTACT_POINTS = "contact_points.parquet"
+MCAP = "contacts.mcap"
+
 # MCAP topics of contacts.mcap.
 TOPIC_SCENE = "/contacts/scene"        # foxglove.SceneUpdate: obstacle, floor, contact points (red when in contact)
 TOPIC_STAGE = "/contacts/stage"        # foxglove.SceneUpdate: the current stage as a text entity

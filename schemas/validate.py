@@ -58,6 +58,10 @@ CRITERIA = (
     "servo_saturation",          # fraction, <= (worst joint)
 )
 
+VALIDATION = "validation.json"
+SIM = "sim.parquet"
+MCAP = "sim.mcap"
+
 # MCAP topics of sim.mcap.
 TOPIC_TRANSFORMS = "/sim/tf"            # foxglove.FrameTransforms: world -> every robot body
 TOPIC_JOINTS = "/sim/joints"            # foxglove.JointStates: angle, velocity, servo torque

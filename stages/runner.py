@@ -2,26 +2,37 @@
 
 A stage is a module ``stages.<name>`` exposing
 
-    UPSTREAM        stages whose artifacts it reads, e.g. ("ingest",)
+    CONSUMES        upstream stage -> the files of it that it reads, e.g. {"ingest": (XSENS_SEGMENTS,)};
+                    only these files' digests are its inputs (visualisations feed nothing), and
+                    ctx.upstream_file refuses any other
     RAW_INPUTS      files of the demo folder it needs, e.g. ("scene.yaml",)
     OPTIONAL_INPUTS files of the demo folder it reads when present, e.g. ("tags.csv",)
     PARAM_SECTIONS  config sections it reads, its own first, e.g. ("postures", "model")
     run(ctx) -> dict    writes its artifacts into ctx.out_dir, returns a JSON-able summary
+
+Its code version is computed, not listed: the digest of the import closure
+of ``stages.<name>`` and of this runner inside the project, with the data
+files that code names (mcplan/code_version.py).
+
+One run at a time writes a stage folder: the cache check, the clean-up of a
+killed run's leftovers, the run and the swap happen under the folder's lock
+(mcplan.artifacts.folder_lock), so a second run waits and then finds the
+stage current, or with ``wait=False`` fails naming the holder.
 
 It imports no Prefect: flows/ wraps ``run_stage`` as one task per stage.
 """
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcplan import __version__
-from mcplan.artifacts import (MANIFEST, atomic_directory, clean_leftovers, read_manifest, sha256_file,
+from mcplan.artifacts import (MANIFEST, atomic_directory, clean_leftovers, folder_lock, read_manifest, sha256_file,
                               write_json_atomic, write_parquet)
+from mcplan.code_version import code_digest, code_files
 from mcplan.config import PROJECT_ROOT, digest, load_config
 from mcplan.errors import InputError, UpstreamMissing
 from schemas import SCHEMA_VERSION
@@ -30,8 +41,6 @@ from stages.scene import load_scene, robot_scene_name
 STAGE_ORDER = ("ingest", "contacts", "retarget", "postures", "transitions", "validate")
 # Stages from retarget on depend on the robot scene and live under robot_h<height>/.
 RECORDING_STAGES = ("ingest", "contacts")
-# Source folders whose content is part of every stage's code version.
-SHARED_CODE = ("mcplan/artifacts.py", "mcplan/config.py", "stages/runner.py", "stages/scene.py", "schemas")
 
 
 @dataclass
@@ -43,15 +52,23 @@ class StageContext:
     params: dict                       # this stage's own config section
     config: dict                       # the whole effective config (read other sections via PARAM_SECTIONS)
     scene: dict
-    upstream: dict[str, Path]          # stage name -> its final artifact folder
+    upstream_dirs: dict[str, Path]     # stage name -> its final artifact folder (read through upstream_file)
+    consumes: dict[str, tuple] = field(default_factory=dict)   # the stage's CONSUMES
     input_digests: dict[str, str] = field(default_factory=dict)
 
     def raw(self, filename: str) -> Path | None:
         path = self.demo_dir / filename
         return path if path.is_file() else None
 
+    def upstream_path(self, stage: str, filename: str) -> Path:
+        """Where upstream artifact ``filename`` of ``stage`` is (it may be absent); refused unless declared."""
+        if filename not in self.consumes.get(stage, ()):
+            raise UndeclaredInput(f"stage '{self.name}' reads {stage}/{filename} but its CONSUMES does not list it "
+                                  f"(stages/{self.name}/__init__.py); declare it so the file is part of its cache key")
+        return self.upstream_dirs[stage] / filename
+
     def upstream_file(self, stage: str, filename: str) -> Path:
-        path = self.upstream[stage] / filename
+        path = self.upstream_path(stage, filename)
         if not path.is_file():
             raise UpstreamMissing(f"artifact {filename} of stage '{stage}' is missing; run "
                                   f"'mcplan stage {stage}' first", stage=self.name, file=path)
@@ -69,6 +86,10 @@ class StageContext:
         path = self.out_dir / filename
         write_parquet(table, path, metadata=self.metadata(**extra_metadata))
         return path
+
+
+class UndeclaredInput(RuntimeError):
+    """A stage read an upstream file it does not declare in CONSUMES: a bug in the stage, not a user error."""
 
 
 @dataclass
@@ -95,20 +116,26 @@ def stage_dir(out_root: Path, name: str, scene: dict) -> Path:
     return Path(out_root) / robot_scene_name(scene) / name
 
 
-def code_version(name: str) -> str:
-    """Digest of the source this stage runs: its package, shared code, and the model files."""
-    roots = [f"stages/{name}", *SHARED_CODE, *getattr(stage_module(name), "CODE_DEPS", ())]
-    if name not in RECORDING_STAGES:
-        roots.append("models")
-    h = hashlib.sha256(__version__.encode())
-    for root in sorted(set(roots)):
-        base = PROJECT_ROOT / root
-        files = [base] if base.is_file() else sorted(p for p in base.rglob("*")
-                                                      if p.is_file() and p.suffix in (".py", ".yaml", ".urdf", ".json"))
-        for path in files:
-            h.update(str(path.relative_to(PROJECT_ROOT)).encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
+def _code_modules(name: str) -> tuple[str, str]:
+    """The modules whose import closure stage ``name`` runs: its package and this runner."""
+    if name not in STAGE_ORDER:
+        raise InputError(f"unknown stage '{name}' (stages: {', '.join(STAGE_ORDER)})")
+    return __name__, f"stages.{name}"
+
+
+def stage_code_files(name: str, root: Path = PROJECT_ROOT) -> list[Path]:
+    """The source and data files of stage ``name``'s code (mcplan/code_version.py), under project folder ``root``."""
+    return code_files(Path(root), _code_modules(name))
+
+
+def code_version(name: str, root: Path = PROJECT_ROOT) -> str:
+    """Digest of stage_code_files(name, root)."""
+    return code_digest(Path(root), _code_modules(name), salt=__version__)
+
+
+def consumed(module) -> dict[str, tuple]:
+    """The stage's CONSUMES: upstream stage -> the files of it the stage reads."""
+    return dict(getattr(module, "CONSUMES", {}))
 
 
 def _input_digests(module, demo_dir: Path, upstream: dict[str, Path], name: str) -> dict[str, str]:
@@ -127,7 +154,8 @@ def _input_digests(module, demo_dir: Path, upstream: dict[str, Path], name: str)
         if manifest is None or manifest.get("status") != "ok":
             raise UpstreamMissing(f"no artifacts of stage '{up_name}' at {up_dir}; run "
                                   f"'mcplan stage {up_name}' first", stage=name)
-        for filename in manifest.get("outputs", {}):
+        outputs = manifest.get("outputs", {})
+        for filename in (f for f in consumed(module)[up_name] if f in outputs):  # an absent optional file: no key
             path = up_dir / filename
             if not path.is_file():
                 raise UpstreamMissing(f"artifact {filename} of stage '{up_name}' is missing; run "
@@ -158,8 +186,12 @@ def _is_current(manifest: dict | None, inputs: dict, params_digest: str, code: s
 
 
 def run_stage(name: str, demo_dir, *, out_root=None, config: dict | None = None, config_file=None,
-              sets=(), obstacle_height: float | None = None, force: bool = False) -> StageOutcome:
-    """Run stage ``name`` on ``demo_dir`` (or reuse its artifacts when inputs, params and code are unchanged)."""
+              sets=(), obstacle_height: float | None = None, force: bool = False, wait: bool = True) -> StageOutcome:
+    """Run stage ``name`` on ``demo_dir`` (or reuse its artifacts when inputs, params and code are unchanged).
+
+    ``wait``: when another process is writing the same stage folder, wait for it (then, usually, reuse what it
+    wrote) rather than fail with FolderBusy.
+    """
     module = stage_module(name)
     demo_dir = Path(demo_dir)
     if not demo_dir.is_dir():
@@ -168,42 +200,43 @@ def run_stage(name: str, demo_dir, *, out_root=None, config: dict | None = None,
     scene = load_scene(demo_dir / "scene.yaml", obstacle_height=obstacle_height)
     out_root = Path(out_root) if out_root else default_out_root(demo_dir)
     final_dir = stage_dir(out_root, name, scene)
-    upstream = {up: stage_dir(out_root, up, scene) for up in getattr(module, "UPSTREAM", ())}
-
-    inputs = _input_digests(module, demo_dir, upstream, name)
+    upstream = {up: stage_dir(out_root, up, scene) for up in consumed(module)}
     params = _params(module, config, scene, name)
     params_digest = digest(params)
     code = code_version(name)
-    clean_leftovers(final_dir)  # a killed earlier run may have left its temporary folder
-    previous = read_manifest(final_dir)
-    if not force and _is_current(previous, inputs, params_digest, code, final_dir):
-        return StageOutcome(name, "cached", final_dir, previous)
+    with folder_lock(final_dir, wait=wait, stage=name):
+        inputs = _input_digests(module, demo_dir, upstream, name)
+        clean_leftovers(final_dir)  # a killed earlier run may have left its temporary folder
+        previous = read_manifest(final_dir)
+        if not force and _is_current(previous, inputs, params_digest, code, final_dir):
+            return StageOutcome(name, "cached", final_dir, previous)
+        key = {"inputs": inputs, "params": params, "params_digest": params_digest, "code_version": code}
+        started, t0 = time.time(), time.perf_counter()
+        with atomic_directory(final_dir) as tmp:
+            ctx = StageContext(name=name, demo=demo_dir.resolve().name, demo_dir=demo_dir, out_dir=tmp,
+                               params=config.get(name, {}), config=config, scene=scene,
+                               upstream_dirs=upstream, consumes=consumed(module), input_digests=inputs)
+            summary = module.run(ctx) or {}
+            manifest = _manifest(ctx, key, summary, started, time.perf_counter() - t0)
+            write_json_atomic(tmp / MANIFEST, manifest)
+        return StageOutcome(name, "ran", final_dir, manifest)
 
-    started = time.time()
-    t0 = time.perf_counter()
-    with atomic_directory(final_dir) as tmp:
-        ctx = StageContext(name=name, demo=demo_dir.resolve().name, demo_dir=demo_dir, out_dir=tmp,
-                           params=config.get(name, {}), config=config, scene=scene,
-                           upstream=upstream, input_digests=inputs)
-        summary = module.run(ctx) or {}
-        outputs = {p.name: sha256_file(p) for p in sorted(tmp.iterdir()) if p.is_file() and p.name != MANIFEST}
-        manifest = {
-            "stage": name,
-            "schema_version": SCHEMA_VERSION,
-            "demo": ctx.demo,
-            "demo_dir": str(demo_dir.resolve()),
-            "robot_scene": None if name in RECORDING_STAGES else robot_scene_name(scene),
-            "inputs": inputs,
-            "params": params,
-            "params_digest": params_digest,
-            "code_version": code,
-            "outputs": outputs,
-            "timings": {"started_unix_s": round(started, 3), "wall_s": round(time.perf_counter() - t0, 4)},
-            "status": "ok",
-            "summary": summary,
-        }
-        write_json_atomic(tmp / MANIFEST, manifest)
-    return StageOutcome(name, "ran", final_dir, manifest)
+
+def _manifest(ctx: StageContext, key: dict, summary: dict, started: float, wall_s: float) -> dict:
+    """What a finished run wrote (digests of ctx.out_dir's files), from what (key) and how long it took."""
+    return {
+        "stage": ctx.name,
+        "schema_version": SCHEMA_VERSION,
+        "demo": ctx.demo,
+        "demo_dir": str(ctx.demo_dir.resolve()),
+        "robot_scene": None if ctx.name in RECORDING_STAGES else robot_scene_name(ctx.scene),
+        **key,
+        "outputs": {p.name: sha256_file(p) for p in sorted(ctx.out_dir.iterdir())
+                    if p.is_file() and p.name != MANIFEST},
+        "timings": {"started_unix_s": round(started, 3), "wall_s": round(wall_s, 4)},
+        "status": "ok",
+        "summary": summary,
+    }
 
 
 def available_stages() -> list[str]:

@@ -36,9 +36,9 @@ def _fake_stages(calls):
         return {}
 
     return {
-        "ingest": types.SimpleNamespace(UPSTREAM=(), RAW_INPUTS=("scene.yaml", "xsens.mvnx"),
+        "ingest": types.SimpleNamespace(CONSUMES={}, RAW_INPUTS=("scene.yaml", "xsens.mvnx"),
                                         PARAM_SECTIONS=("ingest",), run=ingest_run),
-        "retarget": types.SimpleNamespace(UPSTREAM=("ingest",), RAW_INPUTS=("scene.yaml",),
+        "retarget": types.SimpleNamespace(CONSUMES={"ingest": ("xsens_segments.parquet",)}, RAW_INPUTS=("scene.yaml",),
                                           PARAM_SECTIONS=("retarget",), run=retarget_run),
     }
 
@@ -124,7 +124,7 @@ def test_failed_stage_leaves_previous_artifacts_byte_identical(setup):
         runner.run_stage("retarget", demo, out_root=out, config=config("retarget.explode=true"))
     after = {p.name: p.read_bytes() for p in good.stage_dir.iterdir()}
     assert after == before
-    assert [p.name for p in good.stage_dir.parent.iterdir()] == ["retarget"]  # no temporary folder left
+    assert [p.name for p in good.stage_dir.parent.iterdir() if p.is_dir()] == ["retarget"]  # no temporary folder left
 
 
 def test_missing_upstream_names_the_stage_to_run_first(setup):

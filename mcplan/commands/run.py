@@ -28,7 +28,7 @@ def run(args) -> int:
     out_root = Path(args.out) if args.out else default_out_root(Path(args.demo_dir))
     try:
         results = demo_flow(demo_dir=args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
-                            obstacle_height=args.obstacle_height, stages=stages, force=args.force)
+                            obstacle_height=args.obstacle_height, stages=stages, force=args.force, wait=args.wait)
     except McplanError:
         if any(out_root.rglob("manifest.json")):  # the user still gets the report of what was made
             print(f"report of the stages that ran: {write_report(out_root)}")

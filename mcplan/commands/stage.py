@@ -17,7 +17,7 @@ def configure(parser) -> None:
 
 def run(args) -> int:
     outcome = run_stage(args.name, args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
-                        obstacle_height=args.obstacle_height, force=args.force)
+                        obstacle_height=args.obstacle_height, force=args.force, wait=args.wait)
     verb = "up to date" if outcome.status == "cached" else f"done in {outcome.manifest['timings']['wall_s']:.2f} s"
     print(f"{args.name}: {verb} -> {outcome.stage_dir}")
     summary = outcome.manifest.get("summary") or {}

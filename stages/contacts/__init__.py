@@ -28,17 +28,16 @@ from stages.contacts.report import format_stage_table, write_mcap
 from stages.contacts.tags import read_tags
 from stages.contacts.tracks import Recordings, link_tracks
 
-UPSTREAM = ("ingest",)
+CONSUMES = {"ingest": (XSENS_SEGMENTS, MARKERS)}  # upstream stage -> the files of it this stage reads
 RAW_INPUTS = ("scene.yaml",)
 OPTIONAL_INPUTS = ("tags.csv",)
 PARAM_SECTIONS = ("contacts",)
-CODE_DEPS = ("models/coman/contacts.yaml",)
 
 __all__ = ["run", "format_stage_table", "analyse"]
 
 
 def _read_optional(ctx, filename: str) -> pd.DataFrame | None:
-    path = ctx.upstream["ingest"] / filename
+    path = ctx.upstream_path("ingest", filename)
     if not path.is_file():
         return None
     try:

@@ -28,7 +28,7 @@ from stages.ingest.mvnx import read_mvnx
 from stages.ingest.tables import (empty_table, markers_table, rigid_bodies_table, write_mcap,
                                   xsens_joints_table, xsens_segments_table)
 
-UPSTREAM = ()
+CONSUMES: dict = {}  # upstream stage -> the files of it this stage reads
 RAW_INPUTS = ("scene.yaml",)
 OPTIONAL_INPUTS = ("xsens.mvnx", "optitrack.csv")
 PARAM_SECTIONS = ("ingest",)

@@ -22,11 +22,12 @@ import pandas as pd
 
 from mcplan.errors import StageError
 from models import load_robot
+from schemas.contacts import STAGES
+from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 
-UPSTREAM = ("contacts", "retarget")
+CONSUMES = {"contacts": (STAGES,), "retarget": (CONTACT_REFS, POSTURE_HINTS)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("postures", "model")
-CODE_DEPS = ("stages/ik", "stages/stability")
 
 
 def build_scene(ctx):

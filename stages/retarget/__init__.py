@@ -17,16 +17,16 @@ import pyarrow.parquet as pq
 import schemas.retarget as S
 from mcplan.errors import StageError
 from schemas import BASE_COLUMNS
+from schemas.contacts import CONTACT_POINTS, STAGES
 from schemas.ingest import XSENS_SEGMENTS
 from stages.retarget.limits import apply_limits
 from stages.retarget.mapping import XsensToComan
 from stages.retarget.rotations import matrix_to_quat, quat_to_matrix
 from stages.retarget.scaling import SceneScaling, human_hip_height, robot_hip_height
 
-UPSTREAM = ("ingest", "contacts")
+CONSUMES = {"ingest": (XSENS_SEGMENTS,), "contacts": (STAGES, CONTACT_POINTS)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("retarget", "model")
-CODE_DEPS = ()
 
 
 def run(ctx) -> dict:
@@ -35,7 +35,7 @@ def run(ctx) -> dict:
     robot = load_robot(ctx.section("model"))
     joint_map = XsensToComan.from_robot(robot, params)
 
-    segments_path = ctx.upstream["ingest"] / XSENS_SEGMENTS
+    segments_path = ctx.upstream_path("ingest", XSENS_SEGMENTS)
     if not segments_path.is_file():
         raise StageError("retargeting needs the Xsens segment orientations, and ingest wrote none "
                          "(the demo folder has no xsens.mvnx)", stage="retarget", file=segments_path)

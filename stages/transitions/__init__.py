@@ -23,17 +23,18 @@ Artifacts: schemas/transitions.py.
 from __future__ import annotations
 
 from models import load_robot
+from schemas.contacts import STAGES
+from schemas.postures import POSTURES
 from schemas.transitions import MCAP, STAGE_CONTACTS, SUMMARY, TRAJECTORY
 from stages.transitions.artifacts import stage_contacts_table, summary_table, trajectory_table, write_mcap
 from stages.transitions.inputs import StageSpec, read_stage_specs
 from stages.transitions.plan import Motion, plan_motion
 
-UPSTREAM = ("contacts", "postures")
+CONSUMES = {"contacts": (STAGES,), "postures": (POSTURES,)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("transitions", "postures", "model")
-CODE_DEPS = ("stages/ik", "stages/stability")
 
-__all__ = ["UPSTREAM", "RAW_INPUTS", "PARAM_SECTIONS", "CODE_DEPS", "run", "plan_motion", "read_stage_specs",
+__all__ = ["CONSUMES", "RAW_INPUTS", "PARAM_SECTIONS", "run", "plan_motion", "read_stage_specs",
            "StageSpec", "Motion"]
 
 

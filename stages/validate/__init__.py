@@ -22,16 +22,17 @@ from pathlib import Path
 
 from mcplan.artifacts import write_json_atomic
 from models import build_mujoco_scene, load_robot
+from schemas.transitions import STAGE_CONTACTS, TRAJECTORY
 from stages.validate.evaluate import evaluate
 from stages.validate.plan import Plan, load_plan
 from stages.validate.record import sim_table, write_sim_mcap
 from stages.validate.simulate import SimLog, simulate
 
-UPSTREAM = ("transitions",)
+CONSUMES = {"transitions": (TRAJECTORY, STAGE_CONTACTS)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("validate", "model")
 
-__all__ = ["UPSTREAM", "RAW_INPUTS", "PARAM_SECTIONS", "run", "validate_plan", "Plan", "SimLog", "load_plan"]
+__all__ = ["CONSUMES", "RAW_INPUTS", "PARAM_SECTIONS", "run", "validate_plan", "Plan", "SimLog", "load_plan"]
 
 
 def validate_plan(plan: Plan, params: dict, model_params: dict, obstacle_size) -> tuple[dict, SimLog, dict, object]:

@@ -1,0 +1,173 @@
+"""What a module runs: its import closure inside the project, and the data files that code names.
+
+A stage's code version is the digest of these files, so editing any module a
+stage imports (directly or not, at module level or inside a function) re-runs
+that stage, and editing any other module does not.  Both sets are computed
+from the source with ``ast``, never listed by hand:
+
+* modules: every ``import x`` / ``from x import y`` / ``from . import y`` whose
+  target is a module of PROJECT_PACKAGES, followed recursively, with the
+  ``__init__.py`` of every enclosing package (Python runs it on import);
+* data files: a module's data files are the files its module-level path
+  constants name, e.g. ``URDF_PATH = MODEL_DIR / "coman.urdf"`` with
+  ``MODEL_DIR = Path(__file__).resolve().parent / "coman"``, or
+  ``PROJECT_ROOT / "models" / "coman" / "contacts.yaml"`` with PROJECT_ROOT
+  imported from mcplan.config.  The code that loads a file names it next to
+  the loading code, so the declaration cannot drift from the read.  Files
+  under config/ are parameters: their effective values are digested per
+  config section (PARAM_SECTIONS), not as files.
+
+Parsing is cached per process: the closure of a module is computed once.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+from pathlib import Path
+
+PROJECT_PACKAGES = ("mcplan", "stages", "schemas", "models", "flows")
+PARAMETER_FOLDER = "config"
+
+
+def module_path(root: Path, name: str) -> Path | None:
+    """The source file of project module ``name`` under ``root`` (a package's __init__.py), if any."""
+    if name.split(".")[0] not in PROJECT_PACKAGES:
+        return None
+    base = Path(root, *name.split("."))
+    for path in (base / "__init__.py", base.with_suffix(".py")):
+        if path.is_file():
+            return path
+    return None
+
+
+def _is_package(path: Path) -> bool:
+    return path.name == "__init__.py"
+
+
+@functools.lru_cache(maxsize=None)
+def _parse(path: Path) -> ast.Module:
+    return ast.parse(path.read_bytes(), filename=str(path))
+
+
+def _statements(body):
+    """Every statement in ``body`` and the blocks nested in it (imports are statements: expressions are skipped)."""
+    for node in body:
+        yield node
+        for block in ("body", "orelse", "finalbody", "handlers", "cases"):
+            yield from _statements(getattr(node, block, ()))
+
+
+def _absolute(node: ast.ImportFrom, name: str, path: Path) -> str:
+    if not node.level:
+        return node.module or ""
+    package = name.split(".") if _is_package(path) else name.split(".")[:-1]
+    base = package[: len(package) - node.level + 1]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+@functools.lru_cache(maxsize=None)
+def direct_imports(root: Path, name: str) -> frozenset[str]:
+    """The project modules that module ``name`` imports anywhere in its source, and its enclosing packages."""
+    path = module_path(root, name)
+    found = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)}
+    for node in _statements(_parse(path).body):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                found.update(".".join(parts[:i]) for i in range(1, len(parts) + 1))
+        elif isinstance(node, ast.ImportFrom):
+            base = _absolute(node, name, path)
+            parts = base.split(".")
+            found.update(".".join(parts[:i]) for i in range(1, len(parts) + 1))
+            found.update(f"{base}.{alias.name}" for alias in node.names)  # `from pkg import submodule`
+    return frozenset(m for m in found if m != name and module_path(root, m) is not None)
+
+
+@functools.lru_cache(maxsize=None)
+def import_closure(root: Path, name: str) -> frozenset[str]:
+    """Module ``name`` and every project module it imports, transitively."""
+    seen, todo = {name}, [name]
+    while todo:
+        for imported in direct_imports(root, todo.pop()):
+            if imported not in seen:
+                seen.add(imported)
+                todo.append(imported)
+    return frozenset(seen)
+
+
+def _evaluate(node: ast.expr, names: dict, path: Path):
+    """The value of a path expression built from __file__, Path(), .resolve(), .parent(s), / and str (else None)."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, (str, int)):
+        return node.value
+    if isinstance(node, ast.Name):
+        return path if node.id == "__file__" else names.get(node.id)
+    if isinstance(node, ast.Call) and not node.keywords:
+        if isinstance(node.func, ast.Name) and node.func.id == "Path" and len(node.args) == 1:
+            value = _evaluate(node.args[0], names, path)
+            return Path(value) if isinstance(value, (str, Path)) else None
+        if isinstance(node.func, ast.Attribute) and node.func.attr == "resolve" and not node.args:
+            return _evaluate(node.func.value, names, path)
+        return None
+    if isinstance(node, ast.Attribute) and node.attr == "parent":
+        value = _evaluate(node.value, names, path)
+        return value.parent if isinstance(value, Path) else None
+    if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Attribute) and node.value.attr == "parents":
+        value, index = _evaluate(node.value.value, names, path), _evaluate(node.slice, names, path)
+        return value.parents[index] if isinstance(value, Path) and isinstance(index, int) else None
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div):
+        left, right = _evaluate(node.left, names, path), _evaluate(node.right, names, path)
+        return left / right if isinstance(left, Path) and isinstance(right, (str, Path)) else None
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def path_constants(root: Path, name: str, importing: frozenset = frozenset()) -> dict[str, Path]:
+    """The module-level names of module ``name`` bound to a path (its own, or imported from a project module).
+
+    ``importing``: the modules whose constants are being computed (an import cycle is not followed).
+    """
+    path = module_path(root, name)
+    names: dict = {}
+    for node in _parse(path).body:
+        if isinstance(node, ast.ImportFrom):
+            source = _absolute(node, name, path)
+            if module_path(root, source) is not None and source != name and source not in importing:
+                constants = path_constants(root, source, importing | {name})
+                names.update({alias.asname or alias.name: constants[alias.name]
+                              for alias in node.names if alias.name in constants})
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)) and node.value is not None:
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            value = _evaluate(node.value, names, path)
+            for target in targets:
+                if isinstance(target, ast.Name):
+                    names[target.id] = value
+    return {key: value for key, value in names.items() if isinstance(value, Path)}
+
+
+def data_files(root: Path, name: str) -> frozenset[Path]:
+    """The project files, other than Python source and parameters, that module ``name``'s path constants name."""
+    root = Path(root)
+    parameters = root / PARAMETER_FOLDER
+    return frozenset(p for p in path_constants(root, name).values()
+                     if p.is_file() and p.suffix != ".py" and root in p.parents and parameters not in p.parents)
+
+
+def code_files(root: Path, modules) -> list[Path]:
+    """Sorted source and data files of ``modules`` and everything they import."""
+    root = Path(root)
+    closure = set().union(*(import_closure(root, m) for m in modules))
+    files = {module_path(root, m) for m in closure}
+    files.update(*(data_files(root, m) for m in closure))
+    return sorted(files)
+
+
+def code_digest(root: Path, modules, salt: str = "") -> str:
+    """sha256 over the project-relative name and bytes of every file in ``code_files(root, modules)``."""
+    root = Path(root)
+    h = hashlib.sha256(salt.encode())
+    for path in code_files(root, modules):
+        h.update(str(path.relative_to(root)).encode() + b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()
