@@ -148,7 +148,9 @@ def folder_lock(final: Path, *, wait: bool = True, notice_after_s: float = 2.0, 
         if not wait:
             raise FolderBusy(f"{final} is being written by {lock_holder(final)}; "
                              "wait for it or run again without --no-wait", stage=stage) from None
-        print(f"waiting for {final}: it is being written by {lock_holder(final)}", file=sys.stderr, flush=True)
+        # written, not print()ed: inside a Prefect task print goes to the run logger, which hides INFO when quiet
+        sys.stderr.write(f"waiting for {final}: it is being written by {lock_holder(final)}\n")
+        sys.stderr.flush()
         lock.acquire()
     try:
         write_json_atomic(holder_file, {"pid": os.getpid(), "host": socket.gethostname(),

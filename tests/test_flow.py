@@ -58,6 +58,16 @@ def test_a_postures_parameter_reruns_postures_and_nothing_before(prefect_harness
     manifest = read_manifest(tmp_path / "robot_h0.250" / "postures")
     assert manifest["params"]["postures"]["mcap_force_scale_m_per_n"] == 0.004
 
+    # a parameter of contacts.mcap only: contacts re-runs, and what it feeds on is the same bytes, so nothing after
+    contacts_before = read_manifest(tmp_path / "contacts")["outputs"]
+    third = demo_flow(demo_dir=str(DEMO), out_root=str(tmp_path), stages=stages,
+                      sets=["postures.mcap_force_scale_m_per_n=0.004", "contacts.mcap_sphere_radius_m=0.05"])
+    assert [r["status"] for r in third] == ["cached", "ran", "cached", "cached"]
+    contacts_after = read_manifest(tmp_path / "contacts")["outputs"]
+    assert contacts_after["contacts.mcap"] != contacts_before["contacts.mcap"]
+    assert {k: v for k, v in contacts_after.items() if k.endswith(".parquet")} == \
+        {k: v for k, v in contacts_before.items() if k.endswith(".parquet")}
+
 
 def test_flow_bad_override_fails_with_the_projects_error(prefect_harness, tmp_path):
     from flows.pipeline import demo_flow
