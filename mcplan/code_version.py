@@ -67,20 +67,24 @@ def _absolute(node: ast.ImportFrom, name: str, path: Path) -> str:
     return ".".join(base + ([node.module] if node.module else []))
 
 
+def _with_packages(dotted: str) -> list[str]:
+    """``a.b.c`` -> a, a.b, a.b.c: importing a module runs the __init__ of every package around it."""
+    parts = dotted.split(".")
+    return [".".join(parts[:i]) for i in range(1, len(parts) + 1)]
+
+
 @functools.lru_cache(maxsize=None)
 def direct_imports(root: Path, name: str) -> frozenset[str]:
     """The project modules that module ``name`` imports anywhere in its source, and its enclosing packages."""
     path = module_path(root, name)
-    found = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)}
+    found = set(_with_packages(name))
     for node in _statements(_parse(path).body):
         if isinstance(node, ast.Import):
             for alias in node.names:
-                parts = alias.name.split(".")
-                found.update(".".join(parts[:i]) for i in range(1, len(parts) + 1))
+                found.update(_with_packages(alias.name))
         elif isinstance(node, ast.ImportFrom):
             base = _absolute(node, name, path)
-            parts = base.split(".")
-            found.update(".".join(parts[:i]) for i in range(1, len(parts) + 1))
+            found.update(_with_packages(base))
             found.update(f"{base}.{alias.name}" for alias in node.names)  # `from pkg import submodule`
     return frozenset(m for m in found if m != name and module_path(root, m) is not None)
 

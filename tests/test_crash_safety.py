@@ -79,4 +79,5 @@ def test_sigkill_at_random_points_never_leaves_a_half_written_stage(demo, tmp_pa
     # the next run completes (here: finds its artifacts current) with the digests of an uninterrupted run
     outcome = run_stage("ingest", demo, out_root=out)
     assert _outputs(outcome.stage_dir) == reference
-    assert not [p.name for p in out.iterdir() if p.name.startswith(".")], "temporary folders left behind"
+    leftovers = [p.name for p in out.iterdir() if p.name.startswith(".") and p.name != ".ingest.lock"]  # lock stays
+    assert not leftovers, "temporary folders left behind"
