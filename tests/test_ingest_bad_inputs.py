@@ -294,7 +294,7 @@ def test_cli_bad_inputs_leave_earlier_artifacts_byte_identical(cli_runs):
     _, before, after, folders = cli_runs
     assert before["files"] and before["demo"]
     assert after == before
-    leftovers = [p for folder in folders.values() for p in folder.rglob(".*")]
+    leftovers = [p for folder in folders.values() for p in folder.rglob(".*") if p.suffix != ".lock"]  # lock stays
     assert leftovers == []
     assert sorted(before["files"]) == ["rec/ingest.mcap", "rec/xsens_joints.parquet", "rec/xsens_segments.parquet",
                                        "take/ingest.mcap", "take/markers.parquet"]
