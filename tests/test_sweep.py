@@ -53,4 +53,4 @@ def test_sweep_runs_recording_stages_once_and_each_height_apart(tmp_path):
         assert retarget["status"] == "ok"
         # both heights read the one ingest result
         assert retarget["inputs"]["ingest/xsens_segments.parquet"] == ingest["outputs"]["xsens_segments.parquet"]
-    assert sorted(p.name for p in out.iterdir()) == ["contacts", "ingest", "robot_h0.200", "robot_h0.250"]
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["contacts", "ingest", "robot_h0.200", "robot_h0.250"]
