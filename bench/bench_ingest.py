@@ -61,7 +61,7 @@ def mvnx_from_synth(folder: Path, seconds: float, rate: float) -> Path:
 
 
 def motive_csv(path: Path, seconds: float, rate: float, markers: int = 16) -> Path:
-    from test_ingest_support import marker_columns, write_motive
+    from helpers.ingest_files import marker_columns, write_motive
     n = int(round(seconds * rate))
     rng = np.random.default_rng(0)
     data = np.cumsum(rng.normal(0, 1.0, (n, 3 * markers)), axis=0) + 1000.0

@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_validate.py [--seconds S] [--repeat N]
 
-Plans are hand-made (stages/validate/handmade.py): COMAN standing still and
+Plans are hand-made (tests/helpers/handmade.py): COMAN standing still and
 COMAN squatting, each S seconds long, followed by the stage's final hold.
 One core: MuJoCo steps single-threaded. Prints one table; the real-time
 factor (wall clock, and process CPU time, which a machine shared with other
@@ -20,16 +20,18 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # the hand-made plans are test code: tests/helpers/handmade.py
 from bench.summary import row as summary_row  # noqa: E402
 
 import pyarrow.parquet as pq  # noqa: E402
 
+from helpers import handmade  # noqa: E402
 from mcplan.artifacts import write_parquet  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from models import build_mujoco_scene, load_robot  # noqa: E402
 from stages.validate import write_artifacts  # noqa: E402
-from stages.validate import handmade  # noqa: E402
 from stages.validate.evaluate import evaluate  # noqa: E402
 from stages.validate.plan import load_plan  # noqa: E402
 from stages.validate.simulate import simulate  # noqa: E402

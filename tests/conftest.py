@@ -43,10 +43,8 @@ class Pipeline:
         return self.root / demo
 
     def run(self, demo: str, until: str, obstacle_height: float | None = None) -> Path:
-        """The artifact folder of stage ``until`` for ``demo`` (skips the test when the demo is missing)."""
+        """The artifact folder of stage ``until`` for ``demo``; a stage that fails fails every test needing it."""
         demo_dir = RAW / demo
-        if not (demo_dir / "scene.yaml").is_file():
-            pytest.skip(f"sample demo {demo} is not in data/raw")
         for name in STAGE_ORDER[: STAGE_ORDER.index(until) + 1]:
             key = (demo, obstacle_height, name)
             if key not in self._done:  # a failure is remembered too: it is not recomputed for every test

@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 import yaml
 
+from helpers.contacts import EXPECTED
 from mcplan.config import load_config
 from mcplan.errors import StageError
 from stages.runner import run_stage
-from test_contacts_priorities import EXPECTED
 
 RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
 DEMOS = ("table_climb", "table_climb_small")
@@ -21,10 +21,7 @@ BOUNDARY_TOLERANCE_S = 0.060
 
 
 def demo_dir(name: str) -> Path:
-    folder = RAW / name
-    if not (folder / "truth" / "stages.csv").is_file():
-        pytest.skip(f"sample demo {name} (with truth/stages.csv) is not in data/raw yet")
-    return folder
+    return RAW / name
 
 
 def truth_stages(folder: Path) -> list[dict]:

@@ -2,6 +2,7 @@
 
 import pytest
 
+from helpers.contacts import EXPECTED, SEQUENCE
 from mcplan.errors import ConfigError
 from mcplan.config import load_config
 from stages.contacts.priorities import chain_table, load_chain_table, transition, transitions
@@ -45,32 +46,6 @@ def test_thesis_table_4_3_right_knee_on_top():
     assert set(t.low) == {"RKnee"}
     assert weights_of(t)["LHand"] == pytest.approx(0.1)
     assert t.reference_link == "LKnee"  # no foot left: the knee is the first support in the order
-
-
-# The sample demo's sequence, C0..C8, and the table each transition must give.
-SEQUENCE = [
-    {"LFoot", "RFoot"},
-    {"LFoot", "RFoot", "LHand"},
-    {"LFoot", "RFoot", "LHand", "RHand"},
-    {"LFoot", "RFoot", "LHand", "RHand", "LElbow"},
-    {"LFoot", "RFoot", "LHand", "RHand", "LElbow", "RElbow"},
-    {"RFoot", "LHand", "RHand", "LElbow", "RElbow"},
-    {"RFoot", "LHand", "RHand", "LElbow", "RElbow", "LKnee"},
-    {"LHand", "RHand", "LElbow", "RElbow", "LKnee"},
-    {"LHand", "RHand", "LElbow", "RElbow", "LKnee", "RKnee"},
-]
-# stage: (support, added, removed, reference, high, low)
-EXPECTED = [
-    ({"LFoot", "RFoot"}, set(), set(), "RFoot", {"LFoot", "RFoot"}, set()),
-    ({"LFoot", "RFoot"}, {"LHand"}, set(), "RFoot", {"LFoot", "RFoot"}, {"LHand"}),
-    ({"LFoot", "RFoot", "LHand"}, {"RHand"}, set(), "RFoot", {"LFoot", "RFoot", "LHand"}, {"RHand"}),
-    (SEQUENCE[2], {"LElbow"}, set(), "RFoot", {"LFoot", "RFoot", "RHand"}, {"LElbow"}),
-    (SEQUENCE[3], {"RElbow"}, set(), "RFoot", {"LFoot", "RFoot", "LElbow"}, {"RElbow"}),
-    (SEQUENCE[5], set(), {"LFoot"}, "RFoot", {"RFoot", "LElbow", "RElbow"}, set()),
-    (SEQUENCE[5], {"LKnee"}, set(), "RFoot", {"RFoot", "LElbow", "RElbow"}, {"LKnee"}),
-    (SEQUENCE[7], set(), {"RFoot"}, "LKnee", {"LElbow", "RElbow", "LKnee"}, set()),
-    (SEQUENCE[7], {"RKnee"}, set(), "LKnee", {"LElbow", "RElbow", "LKnee"}, {"RKnee"}),
-]
 
 
 def test_table_climb_sequence_stage_by_stage():

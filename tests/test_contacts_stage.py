@@ -7,6 +7,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from helpers.contacts import TRUE_BOUNDARIES, climb_tracks
 from mcplan.artifacts import parquet_metadata, sha256_file
 from mcplan.config import load_config
 from mcplan.mcap_io import read_messages, summarize_mcap
@@ -16,7 +17,6 @@ from schemas.contacts import CONTACT_POINTS_SCHEMA, CONTACTS_SCHEMA, STAGES_SCHE
 from schemas.ingest import marker_columns
 from stages.contacts import format_stage_table
 from stages.runner import run_stage
-from test_contacts_analysis import TRUE_BOUNDARIES, climb_tracks
 
 SCENE = """human:
   body_height: 1.75

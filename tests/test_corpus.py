@@ -1,4 +1,4 @@
-"""The bad-input corpus (tests/corpus.py) through the command line.
+"""The bad-input corpus (tests/helpers/corpus.py) through the command line.
 
 Every corruption must end in one clear line naming the damaged file (and the
 line or frame) with exit status 2 — no traceback — and leave the artifacts of
@@ -16,11 +16,9 @@ from pathlib import Path
 
 import pytest
 
-import corpus
+from helpers import corpus
 from mcplan.artifacts import read_manifest
 from mcplan.cli import main as mcplan_main
-
-pytestmark = pytest.mark.skipif(not (corpus.SAMPLE / "xsens.mvnx").is_file(), reason="sample demo missing")
 
 CASES = corpus.cases()
 

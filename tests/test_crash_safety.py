@@ -19,11 +19,10 @@ from pathlib import Path
 
 import pytest
 
-import corpus
+from helpers import corpus
 from mcplan.artifacts import read_manifest, sha256_file
 from stages.runner import run_stage
 
-pytestmark = pytest.mark.skipif(not (corpus.SAMPLE / "xsens.mvnx").is_file(), reason="sample demo missing")
 RECORDING = ("ingest", "contacts", "retarget")
 
 

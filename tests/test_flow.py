@@ -13,7 +13,6 @@ import pytest
 from mcplan.artifacts import read_manifest
 
 DEMO = Path(__file__).resolve().parents[1] / "data" / "raw" / "table_climb_small"
-pytestmark = pytest.mark.skipif(not (DEMO / "xsens.mvnx").is_file(), reason="sample demo not generated")
 
 
 @pytest.fixture(scope="session")

@@ -78,14 +78,12 @@ def _only_our_error(reader, path: Path, data: bytes) -> None:
         assert str(path) in str(exc)  # the one-line message names the file
 
 
-@pytest.mark.skipif(not MVNX_SEEDS, reason="no MVNX seed files")
 @FUZZ
 @given(data=st.data())
 def test_mvnx_reader_raises_only_its_own_error(tmp_path, data):
     _only_our_error(read_mvnx, tmp_path / "fuzz.mvnx", data.draw(mutated(MVNX_SEEDS)))
 
 
-@pytest.mark.skipif(not CSV_SEEDS, reason="no Motive CSV seed files")
 @FUZZ
 @given(data=st.data())
 def test_motive_reader_raises_only_its_own_error(tmp_path, data):

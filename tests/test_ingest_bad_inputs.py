@@ -20,7 +20,7 @@ from mcplan.errors import McplanError
 from stages.ingest.motive import read_motive_csv
 from stages.ingest.mvnx import read_mvnx
 from stages.runner import run_stage
-from test_ingest_support import marker_columns, write_demo, write_motive, write_mvnx
+from helpers.ingest_files import marker_columns, write_demo, write_motive, write_mvnx
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = ROOT / ".venv" / "bin" / "python"

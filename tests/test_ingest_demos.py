@@ -30,8 +30,6 @@ def ingest_demo(demo_dir: Path, out_root: Path) -> dict:
 @pytest.fixture(scope="module", params=DEMOS)
 def demo(request, tmp_path_factory):
     folder = RAW / request.param
-    if not (folder / "truth" / "transforms.yaml").is_file():
-        pytest.skip(f"sample demo {request.param} not generated yet (data/raw/{request.param} is missing)")
     return ingest_demo(folder, tmp_path_factory.mktemp(request.param))
 
 

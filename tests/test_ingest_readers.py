@@ -10,7 +10,7 @@ import pytest
 
 from stages.ingest.motive import read_motive_csv
 from stages.ingest.mvnx import read_mvnx
-from test_ingest_support import marker_columns, write_motive, write_mvnx
+from helpers.ingest_files import marker_columns, write_motive, write_mvnx
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 REAL_MVNX = REALDATA / "mvnx" / "blender-mvnx-io_test_mocap.mvnx"

@@ -1,4 +1,4 @@
-"""The ingest stage end to end on demo folders with a known truth (tests/test_ingest_support.py)."""
+"""The ingest stage end to end on demo folders with a known truth (tests/helpers/ingest_files.py)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from mcplan.errors import InputError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from stages.ingest import frames as F
 from stages.runner import run_stage
-from test_ingest_support import MARKER_SEGMENTS, SEGMENTS, write_demo
+from helpers.ingest_files import MARKER_SEGMENTS, SEGMENTS, write_demo
 
 DURATION_S, XSENS_HZ, OPTITRACK_HZ = 8.0, 100.0, 120.0
 
@@ -97,7 +97,7 @@ def test_short_gaps_filled_long_and_edge_gaps_missing(both):
 
 def test_segments_in_obstacle_frame_and_joint_angles_in_radians(both):
     truth, outcome, base = both
-    from test_ingest_support import Motion
+    from helpers.ingest_files import Motion
     segments = _table(outcome, "xsens_segments.parquet")
     pos, quat = Motion(3).pose(segments["time_s"].to_numpy())
     R = F.yaw_matrix(np.radians(truth.xsens_yaw_deg))
@@ -138,7 +138,7 @@ def test_xsens_alone_uses_the_scene_pose(tmp_path):
     assert pose["method"] == "scene.yaml" and pose["yaw_deg"] == pytest.approx(12.0)
     assert pose["translation"] == pytest.approx([-0.9, 0.1, 0.0]) and outcome.manifest["summary"]["clock_offset_s"] is None
     assert pq.read_table(outcome.stage_dir / "markers.parquet").num_rows == 0
-    from test_ingest_support import Motion
+    from helpers.ingest_files import Motion
     segments = _table(outcome, "xsens_segments.parquet")
     pos, _ = Motion(3).pose(segments["time_s"].to_numpy())
     expected = pos[:, 0] @ F.yaw_matrix(np.radians(12.0)).T + np.array([-0.9, 0.1, 0.0])

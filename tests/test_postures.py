@@ -194,8 +194,6 @@ def test_at_031_m_every_stage_solves_or_the_stage_fails_clearly(out_roots, robot
     import re
 
     folder = RAW / "table_climb_small"
-    if not (folder / "scene.yaml").is_file():
-        pytest.skip("sample demo table_climb_small is not in data/raw yet")
     out = out_roots["table_climb_small"]
     for stage in ("ingest", "contacts", "retarget"):
         run_stage(stage, folder, out_root=out, obstacle_height=0.31)

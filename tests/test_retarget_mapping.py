@@ -200,7 +200,7 @@ def test_map_file_lists_every_joint_with_a_rationale():
 
 
 def test_the_project_model_has_these_axes_and_limits():
-    models = pytest.importorskip("models")
+    import models
     from stages.retarget.mapping import joint_axes_from_model
     axes = joint_axes_from_model(models.load_robot())
     for name, (axis, lower, upper) in COMAN.items():
@@ -242,7 +242,7 @@ def test_a_limb_beyond_its_limits_is_refitted_closer_than_a_clamp(joint_map):
 def test_with_comans_bones_a_straight_hanging_arm_hangs_straight():
     """COMAN's elbow sits 15 mm in front of the upper arm's twist axis and the wrist 15 mm behind
     the elbow: the map bends COMAN's elbow by 8.7° so that both of its bones hang vertically."""
-    models = pytest.importorskip("models")
+    import models
     robot = models.load_robot()
     joint_map = XsensToComan.from_robot(robot, PARAMS)
     pose = {s: np.eye(3)[None] for s in joint_map.segments}

@@ -39,7 +39,7 @@ def recording():
 
 @pytest.fixture(scope="module")
 def robot():
-    models = pytest.importorskip("models")
+    import models
     return models.load_robot()
 
 

@@ -10,6 +10,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
+import models
 import schemas.retarget as S
 from mcplan.artifacts import parquet_metadata, sha256_file
 from mcplan.mcap_io import read_messages, summarize_mcap
@@ -18,8 +19,6 @@ from schemas.contacts import CONTACT_POINTS_SCHEMA, STAGES_SCHEMA
 from schemas.ingest import segment_columns
 from stages.retarget import rotations as rot
 from stages.runner import run_stage
-
-models = pytest.importorskip("models")
 
 SCENE = """human:
   body_height: 1.75

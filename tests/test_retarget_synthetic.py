@@ -40,9 +40,7 @@ DEMOS = ("table_climb", "table_climb_small")
 @pytest.fixture(scope="module", params=DEMOS)
 def demo(request, tmp_path_factory):
     folder = RAW / request.param
-    if not (folder / "xsens.mvnx").is_file() or not (folder / "truth" / "segments.parquet").is_file():
-        pytest.skip(f"synthetic demo {folder} (with truth/segments.parquet) is not there; run `mcplan synth`")
-    models = pytest.importorskip("models")
+    import models
     out = tmp_path_factory.mktemp(request.param)
     for stage in ("ingest", "contacts"):
         run_stage(stage, folder, out_root=out)

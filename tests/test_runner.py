@@ -11,7 +11,7 @@ from mcplan.artifacts import parquet_metadata, read_manifest, sha256_file
 from mcplan.config import load_config
 from mcplan.errors import InputError, UpstreamMissing
 from stages import runner
-from scenes import MINIMAL_SCENE
+from helpers.scenes import MINIMAL_SCENE
 
 SCENE = MINIMAL_SCENE
 

@@ -183,6 +183,6 @@ def test_short_demo_optitrack_is_the_noisy_truth_on_the_offset_clock(short_demo)
     (The 5 mm / 2 cm contact checks are run on the committed demos only: this
     coarse IK grid, chosen for speed, does not hold contacts that tightly.)
     """
-    import test_synth_demos as checks   # same folder; pytest puts it on sys.path
+    from helpers.synth_truth import assert_optitrack_is_noisy_truth
 
-    checks.test_optitrack_is_the_noisy_truth_on_the_offset_clock(checks.Demo(short_demo))
+    assert_optitrack_is_noisy_truth(short_demo)

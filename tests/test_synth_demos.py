@@ -6,7 +6,6 @@ with a few lines of independent geometry, then compared with the raw files.
 
 from __future__ import annotations
 
-import csv
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -16,17 +15,12 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
+from helpers.synth_truth import assert_optitrack_is_noisy_truth
+
 RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
 DEMOS = ["table_climb", "table_climb_small"]
 NS = "{http://www.xsens.com/mvn/mvnx}"
 BOUNDARY_S = 0.2
-
-
-def demo_path(name) -> Path:
-    path = RAW / name
-    if not (path / "truth" / "segments.parquet").exists():
-        pytest.skip(f"{path} not generated")
-    return path
 
 
 class Demo:
@@ -81,7 +75,7 @@ def surface_distance(p, surface, size):
 
 @pytest.fixture(scope="module", params=DEMOS)
 def demo(request):
-    return Demo(demo_path(request.param))
+    return Demo(RAW / request.param)
 
 
 def test_contact_points_on_their_surface_in_contact_and_clear_of_it_otherwise(demo):
@@ -143,25 +137,7 @@ def test_mvnx_is_the_truth_seen_from_the_xsens_world(demo):
 
 
 def test_optitrack_is_the_noisy_truth_on_the_offset_clock(demo):
-    truth = yaml.safe_load((demo.path / "truth" / "transforms.yaml").read_text())
-    R = np.array(truth["motive_to_obstacle"]["rotation"])
-    t = np.array(truth["motive_to_obstacle"]["translation"])
-    markers = pd.read_parquet(demo.path / "truth" / "markers.parquet")
-    with open(demo.path / "optitrack.csv", newline="") as fh:
-        rows = list(csv.reader(fh))
-    rate = float(dict(zip(rows[0][::2], rows[0][1::2]))["Export Frame Rate"])
-    np.testing.assert_allclose(markers.time_s, np.arange(len(rows) - 7) / rate + truth["clock_offset_s"],
-                               atol=1e-6)
-    names = rows[3][2::3]
-    errors = []
-    for i, name in enumerate(names):
-        cells = [r[2 + 3 * i: 5 + 3 * i] for r in rows[7:]]
-        seen = np.array([c[0] != "" for c in cells])
-        np.testing.assert_array_equal(seen, markers[f"{name}_visible"].to_numpy())
-        xyz = np.array([[float(v) for v in c] for c, s in zip(cells, seen) if s]) / 1000.0 @ R.T + t
-        errors.append(xyz - markers.loc[seen, [f"{name}_{a}" for a in "xyz"]].to_numpy())
-    sigma = np.std(np.concatenate(errors))
-    assert 0.0007 <= sigma <= 0.0013
+    assert_optitrack_is_noisy_truth(demo.path)
 
 
 def test_demo_folder_is_under_15_mb(demo):

@@ -5,50 +5,33 @@ boundary, stability every 8th).  A transition that cannot be made collision-free
 an error naming the transition and the phase (tested on the hand-made plan in test_transitions.py, with
 the runner path of the stage).
 
-The upstream stages belong to other parts of the pipeline: when one of them fails on a demo, the demo is
-skipped with its error.
+The upstream stages run through the session's pipeline fixture (shared with the postures tests): when one
+of them fails on a demo, these tests fail with its error.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
-from mcplan.config import load_config
-from mcplan.errors import McplanError
-from models import load_robot
-from stages.runner import run_stage
+from helpers.transitions_checks import verify_timing, verify_trajectory
 from stages.transitions import plan_motion, read_stage_specs
 from stages.transitions.artifacts import stage_contacts_table, trajectory_table
-from test_transitions import verify_timing, verify_trajectory
 
-RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
 DEMOS = ("table_climb", "table_climb_small")
 HEIGHT = 0.25
-UPSTREAM = ("ingest", "contacts", "retarget", "postures")
 
 
 @pytest.fixture(scope="module", params=DEMOS)
-def planned(request, tmp_path_factory):
-    """(demo name, its stage specs from the contacts and postures artifacts, the output root)."""
-    folder = RAW / request.param
-    if not (folder / "scene.yaml").is_file():
-        pytest.skip(f"sample demo {request.param} is not in data/raw")
-    out = tmp_path_factory.mktemp(f"transitions_{request.param}")
-    for stage in UPSTREAM:
-        try:
-            run_stage(stage, folder, out_root=out, obstacle_height=HEIGHT)
-        except McplanError as exc:
-            pytest.skip(f"upstream stage {stage} fails on {request.param}: {exc}")
-    robot = load_robot(load_config(None, ())["model"])
-    specs = read_stage_specs(out / "contacts" / "stages.parquet",
-                             out / f"robot_h{HEIGHT:.3f}" / "postures" / "postures.parquet", robot)
-    return request.param, specs, out
+def planned(request, pipeline, robot):
+    """(demo name, its stage specs from the contacts and postures artifacts)."""
+    postures_dir = pipeline.run(request.param, "postures", obstacle_height=HEIGHT)
+    specs = read_stage_specs(pipeline.out_root(request.param) / "contacts" / "stages.parquet",
+                             postures_dir / "postures.parquet", robot)
+    return request.param, specs
 
 
 def test_a_continuous_trajectory_through_all_stages(planned, robot, config):
-    demo, specs, _ = planned
+    demo, specs = planned
     motion = plan_motion(robot, specs, (0.8, 1.2, HEIGHT), config["transitions"], config["postures"],
                          config["model"])
     trajectory = trajectory_table(robot, motion).to_pandas()

@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 from scipy.spatial.transform import Rotation
 
+from helpers import handmade
 from mcplan import cli
 from mcplan.artifacts import parquet_metadata, sha256_file, write_json_atomic
 from mcplan.config import load_config
@@ -22,29 +23,13 @@ from schemas.transitions import SURFACES
 from schemas.validate import (CRITERIA, FORCE_COLUMNS, FRICTION_COLUMNS, SIM_METRICS, SLIDE_COLUMNS,
                               TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE, TOPIC_TRANSFORMS, TRACK_COLUMNS)
 from stages.runner import run_stage
-from stages.validate import handmade
 from stages.validate.plan import load_plan
-from scenes import MINIMAL_SCENE
 
-SCENE = MINIMAL_SCENE
 COMAN_WEIGHT_N = 28.893 * 9.81
 
 
-def _demo(tmp_path, robot, **plan_kwargs):
-    """A demo folder with scene.yaml and a fake transitions stage folder holding a hand-made plan."""
-    demo = tmp_path / "demo"
-    demo.mkdir()
-    (demo / "scene.yaml").write_text(SCENE)
-    out = tmp_path / "out"
-    upstream = out / "robot_h0.250" / "transitions"
-    paths = handmade.standing_plan(upstream, robot, **plan_kwargs)
-    write_json_atomic(upstream / "manifest.json",
-                      {"stage": "transitions", "status": "ok", "outputs": {p.name: sha256_file(p) for p in paths}})
-    return demo, out
-
-
 def _validate(tmp_path, robot, **plan_kwargs):
-    demo, out = _demo(tmp_path, robot, **plan_kwargs)
+    demo, out = handmade.standing_demo(tmp_path, robot, **plan_kwargs)
     outcome = run_stage("validate", demo, out_root=out)
     validation = json.loads((outcome.stage_dir / "validation.json").read_text())
     return outcome, validation
@@ -170,7 +155,7 @@ def test_hand_contact_never_made_fails_contact_fidelity(tmp_path, robot):
 
 def test_contact_left_out_of_plan_is_unplanned(tmp_path, robot):
     """Negative control: a plan whose stage lost its RFoot contact, played on a robot standing on both feet."""
-    demo, out = _demo(tmp_path, robot)
+    demo, out = handmade.standing_demo(tmp_path, robot)
     upstream = out / "robot_h0.250" / "transitions"
     contacts = pq.read_table(upstream / "stage_contacts.parquet").to_pandas()
     pq.write_table(pa.Table.from_pandas(contacts[contacts["link"] != "RFoot"], preserve_index=False),
@@ -184,7 +169,7 @@ def test_contact_left_out_of_plan_is_unplanned(tmp_path, robot):
 
 
 def test_falling_posture_fails_no_fall_and_cli_exits_1(tmp_path, robot, capsys):
-    demo, out = _demo(tmp_path, robot, q=_pitched_home(robot, 25.0))
+    demo, out = handmade.standing_demo(tmp_path, robot, q=_pitched_home(robot, 25.0))
     assert cli.main(["stage", "validate", str(demo), "--out", str(out)]) == 1
     validation = json.loads((out / "robot_h0.250" / "validate" / "validation.json").read_text())
     assert validation["verdict"] == "fail"

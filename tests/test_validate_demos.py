@@ -13,13 +13,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-import corpus
+from helpers import corpus
 from schemas import BASE_COLUMNS
 from stages.runner import run_stage
 from stages.validate import validate_plan
 from stages.validate.plan import load_plan
 
-pytestmark = pytest.mark.skipif(not (corpus.SAMPLE / "xsens.mvnx").is_file(), reason="sample demo missing")
 OBSTACLE = (0.8, 1.2, 0.25)
 
 

@@ -6,10 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from helpers import handmade
 from mcplan.config import load_config
 from schemas.transitions import SURFACES
 from stages.ik.qp import make_backend
-from stages.validate import handmade
 from stages.validate.distribute import InternalForces, nearest_distribution
 from stages.validate.plan import PlannedContact, load_plan
 

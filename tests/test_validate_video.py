@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import json
 
+import imageio_ffmpeg
 import numpy as np
 import pytest
 
+from helpers import handmade
 from mcplan.config import load_config
 from mcplan.errors import StageError
-from stages.validate import handmade, validate_plan
+from stages.validate import validate_plan
 from stages.validate.plan import load_plan
-
-imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
 
 
 def _offscreen_available() -> str | None:
@@ -79,9 +79,8 @@ def test_an_unusable_opengl_choice_is_one_clear_error(monkeypatch):
 @needs_gl
 def test_video_flag_writes_sim_mp4_with_the_stage(tmp_path, robot):
     from mcplan import cli
-    from test_validate import _demo
 
-    demo, out = _demo(tmp_path, robot, duration_s=0.5)
+    demo, out = handmade.standing_demo(tmp_path, robot, duration_s=0.5)
     assert cli.main(["stage", "validate", str(demo), "--out", str(out), "--video"]) == 0
     stage_dir = out / "robot_h0.250" / "validate"
     manifest = json.loads((stage_dir / "manifest.json").read_text())
@@ -93,9 +92,8 @@ def test_video_flag_writes_sim_mp4_with_the_stage(tmp_path, robot):
 
 def test_video_without_offscreen_opengl_fails_before_simulating(tmp_path, robot, monkeypatch, capsys):
     from mcplan import cli
-    from test_validate import _demo
 
-    demo, out = _demo(tmp_path, robot, duration_s=0.5)
+    demo, out = handmade.standing_demo(tmp_path, robot, duration_s=0.5)
     monkeypatch.setenv("MUJOCO_GL", "glfw")
     assert cli.main(["stage", "validate", str(demo), "--out", str(out), "--video"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -1,4 +1,4 @@
-"""Hand-made plans in the transitions stage's format, for tests and the benchmark.
+"""Hand-made plans in the transitions stage's format, for tests and the benchmark (bench/bench_validate.py).
 
 A plan here is one posture held still: COMAN's home posture (knees bent by
 model.home_knee_flexion, soles flat on the floor) standing at ``x`` in front
@@ -15,6 +15,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from helpers.scenes import MINIMAL_SCENE
+from mcplan.artifacts import sha256_file, write_json_atomic
 from schemas import BASE_COLUMNS
 from schemas.transitions import SURFACES
 from stages.validate.criteria import SURFACE_NORMALS
@@ -75,6 +77,20 @@ def standing_plan(folder: Path, robot, x: float = -0.3, duration_s: float = 3.0,
         surfaces[link], points[link] = surface, point
     return write_plan(folder, trajectory_table(robot, q, duration_s, list(surfaces)),
                       stage_contacts_table(robot, q, surfaces, points))
+
+
+def standing_demo(folder: Path, robot, **plan_kwargs) -> tuple[Path, Path]:
+    """(demo, out root): a demo folder with the minimal scene.yaml, and under the out root a transitions stage
+    folder (manifest included) holding :func:`standing_plan` ``plan_kwargs``, ready for `validate`."""
+    demo = Path(folder) / "demo"
+    demo.mkdir()
+    (demo / "scene.yaml").write_text(MINIMAL_SCENE)
+    out = Path(folder) / "out"
+    upstream = out / "robot_h0.250" / "transitions"
+    paths = standing_plan(upstream, robot, **plan_kwargs)
+    write_json_atomic(upstream / "manifest.json",
+                      {"stage": "transitions", "status": "ok", "outputs": {p.name: sha256_file(p) for p in paths}})
+    return demo, out
 
 
 def squat_plan(folder: Path, robot, x: float = -0.3, **squat) -> tuple[Path, Path]:
