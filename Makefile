@@ -1,5 +1,7 @@
 # The two commands of the quick start: `make demo` and `make test`.
 # Both create .venv on first use and install the project into it.
+# `make test` is the whole suite, as CI runs it (.ci/run); `make test-fast` leaves out the tests marked slow
+# (whole-demo pipelines, the sweep, video, the browser: pyproject's pytest markers) and takes under 2 minutes.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -9,7 +11,7 @@ STAMP  := $(VENV)/.installed-$(shell $(PYTHON) -c "import hashlib,sys; print(has
 export PREFECT_HOME := $(CURDIR)/.prefect
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 
-.PHONY: setup system demo test bench clean
+.PHONY: setup system demo test test-fast bench clean
 
 setup: $(STAMP)
 
@@ -37,6 +39,9 @@ demo: setup
 
 test: setup system
 	$(BIN)/python -m pytest -q
+
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: setup
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,bench]'

@@ -78,6 +78,7 @@ def test_bad_input_is_one_clear_error_and_leaves_artifacts_intact(baseline, case
     assert not [p for p in out.rglob(".*") if p.is_dir()], "a temporary folder was left behind"
 
 
+@pytest.mark.slow  # a Prefect flow in a new process
 @pytest.mark.parametrize("name", ["csv unknown unit", "mvnx NaN"])
 def test_bad_input_through_mcplan_run_is_one_line_without_prefect_tracebacks(baseline, name, tmp_path):
     """The Prefect flow reports a user's error once, as the CLI's one line (its own copies are filtered)."""

@@ -23,6 +23,7 @@ from helpers import corpus
 from mcplan.artifacts import read_manifest, sha256_file
 from stages.runner import run_stage
 
+pytestmark = pytest.mark.slow  # the recording stages of the sample demo, run again and again
 RECORDING = ("ingest", "contacts", "retarget")
 
 

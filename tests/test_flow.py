@@ -13,6 +13,7 @@ import pytest
 from mcplan.artifacts import read_manifest
 
 DEMO = Path(__file__).resolve().parents[1] / "data" / "raw" / "table_climb_small"
+pytestmark = pytest.mark.slow  # Prefect flows over the sample demo
 
 
 @pytest.fixture(scope="session")

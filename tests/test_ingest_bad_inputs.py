@@ -265,6 +265,7 @@ def cli_runs(tmp_path_factory, goods):
     return results, before, after, {"files": out_files, "demo": out_demo}
 
 
+@pytest.mark.slow  # cli_runs: every case through the CLI, four as real processes
 def test_cli_bad_inputs_exit_2_with_one_line_and_no_traceback(cli_runs, goods):
     results, _, _, _ = cli_runs
     expected = {**{k: v[1] for k, v in mvnx_cases(goods[0]).items()},
@@ -280,6 +281,7 @@ def test_cli_bad_inputs_exit_2_with_one_line_and_no_traceback(cli_runs, goods):
         assert expected[name] in lines[0], f"{label}: {lines[0]}"
 
 
+@pytest.mark.slow  # cli_runs: every case through the CLI, four as real processes
 def test_cli_bad_inputs_name_the_file(cli_runs):
     results, _, _, _ = cli_runs
     for label, (_, _, err) in results.items():
@@ -290,6 +292,7 @@ def test_cli_bad_inputs_name_the_file(cli_runs):
             assert ("rec.mvnx:" if name.startswith("mvnx") else "take.csv:") in err, f"{name}: {err}"
 
 
+@pytest.mark.slow  # cli_runs: every case through the CLI, four as real processes
 def test_cli_bad_inputs_leave_earlier_artifacts_byte_identical(cli_runs):
     _, before, after, folders = cli_runs
     assert before["files"] and before["demo"]

@@ -30,6 +30,7 @@ DEMOS = ("table_climb", "table_climb_small")
 CONFIG = load_config(None, [])
 P = CONFIG["postures"]
 HEIGHT = 0.25
+pytestmark = pytest.mark.slow  # whole-demo pipelines up to postures
 
 
 @pytest.fixture(scope="module")

@@ -89,6 +89,7 @@ def test_placed_posture_reaches_it_and_holds_the_feet(scene, badly_placed_hand):
     assert np.all(q >= robot.lower - 1e-9) and np.all(q <= robot.upper + 1e-9)
 
 
+@pytest.mark.slow  # every foot advance is tried before the stage gives up
 def test_unreachable_contact_fails_naming_stage_and_constraint(scene):
     # a hand on top of a 1.5 m wall: COMAN (about 1 m tall) cannot reach it
     tall = PostureScene(scene.robot, scene.params, scene.model_params, (0.8, 1.2, 1.5), 0.22)

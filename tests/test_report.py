@@ -78,6 +78,7 @@ def test_report_contains_what_exists_and_says_what_is_missing(tmp_path):
     assert "not available: run the postures stage" in page
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (make test installs it)")
 def test_report_renders_every_figure_in_headless_chromium(tmp_path):
     _fake_outputs(tmp_path)

@@ -35,6 +35,7 @@ def test_summary_names_the_largest_height_that_validates():
     assert "C6 cannot be solved" in text
 
 
+@pytest.mark.slow
 def test_sweep_runs_recording_stages_once_and_each_height_apart(tmp_path):
     env = {**os.environ, "CI": "true", "PREFECT_HOME": str(tmp_path / "prefect")}
     env.pop("PREFECT_API_URL", None)

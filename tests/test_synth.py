@@ -142,6 +142,7 @@ def test_truth_clock_offset_and_stage_table(short_demo):
     assert float(stages[0]["t_start"]) == 0.0 and float(stages[-1]["t_end"]) == pytest.approx(10.0)
 
 
+@pytest.mark.slow  # two more demos synthesized
 def test_same_arguments_give_identical_files_and_other_seeds_differ(short_demo, tmp_path):
     again = synth(tmp_path / "again", "--seed", "5", "--duration", "10", "--rate-xsens", "30",
                   "--rate-optitrack", "40", "--clock-offset", "-0.5")
@@ -153,6 +154,7 @@ def test_same_arguments_give_identical_files_and_other_seeds_differ(short_demo, 
     assert d_other["xsens.mvnx"] != d_short["xsens.mvnx"]
 
 
+@pytest.mark.slow  # a 40 s demo synthesized
 def test_duration_scales_the_demo(short_demo, tmp_path):
     long = synth(tmp_path / "d40", "--duration", "40", "--rate-xsens", "10", "--rate-optitrack", "10",
                  "--set", "synth.motion_rate_hz=8")

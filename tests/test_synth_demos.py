@@ -78,6 +78,7 @@ def demo(request):
     return Demo(RAW / request.param)
 
 
+@pytest.mark.slow  # every contact point of the full sample demos, every frame
 def test_contact_points_on_their_surface_in_contact_and_clear_of_it_otherwise(demo):
     in_margin = demo.near_boundary(demo.t)
     for link in ["LFoot", "RFoot", "LHand", "RHand", "LElbow", "RElbow", "LKnee", "RKnee"]:

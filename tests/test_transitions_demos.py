@@ -17,6 +17,7 @@ from helpers.transitions_checks import verify_timing, verify_trajectory
 from stages.transitions import plan_motion, read_stage_specs
 from stages.transitions.artifacts import stage_contacts_table, trajectory_table
 
+pytestmark = pytest.mark.slow  # whole-demo pipelines
 DEMOS = ("table_climb", "table_climb_small")
 HEIGHT = 0.25
 

@@ -36,6 +36,7 @@ def _read(path):
     return meta, frames
 
 
+@pytest.mark.slow  # renders a video
 @needs_gl
 def test_squat_video_has_one_frame_per_sample_and_shows_the_robot_moving(tmp_path, robot):
     from stages.validate.video import frame_samples, render_video
@@ -76,6 +77,7 @@ def test_an_unusable_opengl_choice_is_one_clear_error(monkeypatch):
         gl_context(8, 8)
 
 
+@pytest.mark.slow  # renders a video
 @needs_gl
 def test_video_flag_writes_sim_mp4_with_the_stage(tmp_path, robot):
     from mcplan import cli
