@@ -5,7 +5,7 @@
 demos through the stages once per test session (the stage runner's
 content-digest cache makes a second request for the same stage a cheap check),
 so every acceptance test reads the same artifacts instead of recomputing its
-upstream.
+upstream.  Code shared by test modules (not fixtures) is in tests/helpers.
 """
 
 from __future__ import annotations
