@@ -35,6 +35,7 @@ BONES = {
     "left shin": (("LeftLowerLeg", "LeftFoot"), ("LLowLeg", "LFoot"), ["LHipSag", "LHipLat", "LHipYaw", "LKneeSag"]),
 }
 DEMOS = ("table_climb", "table_climb_small")
+pytestmark = pytest.mark.slow  # ingest, contacts and retarget on both full sample demos
 
 
 @pytest.fixture(scope="module", params=DEMOS)

@@ -244,6 +244,7 @@ def test_a_transition_that_cannot_be_made_stable_names_transition_and_phase(hand
         plan_motion(robot, specs, BOX, params, config["postures"], config["model"])
 
 
+@pytest.mark.slow  # plans the transitions and simulates the plan twice
 def test_transitions_and_validate_from_scratch_are_byte_identical(hand_plan, outcome, robot, tmp_path):
     """Determinism: the same upstream artifacts planned and simulated again in a fresh output folder give
     byte-identical trajectory, summary, recording, validation and simulation artifacts (times in them come
