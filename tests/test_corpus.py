@@ -1,4 +1,4 @@
-"""The bad-input corpus (tests/corpus.py) through the command line.
+"""The bad-input corpus (tests/helpers/corpus.py) through the command line.
 
 Every corruption must end in one clear line naming the damaged file (and the
 line or frame) with exit status 2 — no traceback — and leave the artifacts of
@@ -16,11 +16,9 @@ from pathlib import Path
 
 import pytest
 
-import corpus
+from helpers import corpus
 from mcplan.artifacts import read_manifest
 from mcplan.cli import main as mcplan_main
-
-pytestmark = pytest.mark.skipif(not (corpus.SAMPLE / "xsens.mvnx").is_file(), reason="sample demo missing")
 
 CASES = corpus.cases()
 
@@ -80,6 +78,7 @@ def test_bad_input_is_one_clear_error_and_leaves_artifacts_intact(baseline, case
     assert not [p for p in out.rglob(".*") if p.is_dir()], "a temporary folder was left behind"
 
 
+@pytest.mark.slow  # a Prefect flow in a new process
 @pytest.mark.parametrize("name", ["csv unknown unit", "mvnx NaN"])
 def test_bad_input_through_mcplan_run_is_one_line_without_prefect_tracebacks(baseline, name, tmp_path):
     """The Prefect flow reports a user's error once, as the CLI's one line (its own copies are filtered)."""

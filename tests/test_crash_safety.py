@@ -19,11 +19,11 @@ from pathlib import Path
 
 import pytest
 
-import corpus
+from helpers import corpus
 from mcplan.artifacts import read_manifest, sha256_file
 from stages.runner import run_stage
 
-pytestmark = pytest.mark.skipif(not (corpus.SAMPLE / "xsens.mvnx").is_file(), reason="sample demo missing")
+pytestmark = pytest.mark.slow  # the recording stages of the sample demo, run again and again
 RECORDING = ("ingest", "contacts", "retarget")
 
 

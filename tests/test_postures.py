@@ -30,6 +30,7 @@ DEMOS = ("table_climb", "table_climb_small")
 CONFIG = load_config(None, [])
 P = CONFIG["postures"]
 HEIGHT = 0.25
+pytestmark = pytest.mark.slow  # whole-demo pipelines up to postures
 
 
 @pytest.fixture(scope="module")
@@ -194,8 +195,6 @@ def test_at_031_m_every_stage_solves_or_the_stage_fails_clearly(out_roots, robot
     import re
 
     folder = RAW / "table_climb_small"
-    if not (folder / "scene.yaml").is_file():
-        pytest.skip("sample demo table_climb_small is not in data/raw yet")
     out = out_roots["table_climb_small"]
     for stage in ("ingest", "contacts", "retarget"):
         run_stage(stage, folder, out_root=out, obstacle_height=0.31)
