@@ -46,7 +46,9 @@ def test_closure_equals_modulefinder_and_holds_every_module_python_loads(name, m
               "print(json.dumps([getattr(m, '__file__', None) for m in list(sys.modules.values())]))" % name)
     out = subprocess.run([sys.executable, "-c", script], cwd=PROJECT_ROOT, capture_output=True, text=True,
                          env={"PYTHONPATH": str(PROJECT_ROOT), "PATH": "/usr/bin:/bin"}, check=True).stdout
-    loaded = {Path(f).resolve() for f in json.loads(out) if f and PROJECT_ROOT in Path(f).resolve().parents}
+    package_dirs = [PROJECT_ROOT / package for package in PROJECT_PACKAGES]  # not a .venv inside the project
+    loaded = {Path(f).resolve() for f in json.loads(out)
+              if f and any(folder in Path(f).resolve().parents for folder in package_dirs)}
     assert loaded <= _stage_sources(name)
     assert len(loaded) >= 5
 

@@ -12,7 +12,7 @@ import pytest
 
 from mcplan.artifacts import MANIFEST, folder_lock, lock_holder, read_manifest
 from mcplan.config import PROJECT_ROOT
-from test_ingest_support import write_demo
+from helpers.ingest_files import write_demo
 
 
 @pytest.fixture(scope="module")
