@@ -14,7 +14,8 @@ models/coman/contacts.yaml.
 - pink: one weighted QP per iteration (soles cost 1e3, hands 1, posture
   1e-2), DAQP through qpsolvers, configuration and velocity limits, its
   self-collision barrier on the same 40 pairs (Pinocchio/coal distances);
-  pink has no hierarchy, so the comparison is per iteration and per solve.
+  pink has no hierarchy, so the comparison is per iteration and per solve
+  (skipped when pink, the `bench` extra, is not installed).
 Timings: median and 95th percentile over all iterations of `repeats` solves.
 The machine is shared; the minimum is printed too.
 """
@@ -22,9 +23,11 @@ The machine is shared; the minimum is printed too.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,13 +38,25 @@ from bench.summary import row as summary_row  # noqa: E402
 
 from mcplan.config import load_config  # noqa: E402
 from models import load_robot  # noqa: E402
-from stages.ik import (CollisionModel, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds,  # noqa: E402
-                       Kinematics, PointTask, PostureTask, box_obstacle, floor_obstacle, robot_shapes)
+from stages.ik import (CollisionDamper, CollisionModel, ConfigurationLimit, DamperSettings, FrameTask,  # noqa: E402
+                       Kinematics, Limit, PointTask, PostureTask, Task, VelocityLimit, box_obstacle, floor_obstacle,
+                       make_backend, robot_damper, robot_shapes, step, task_errors)
 from stages.stability import StabilityEvaluator, point_contacts_on_frame, rectangle_corners  # noqa: E402
 
 BOX = (0.8, 1.2, 0.25)
 HAND_TARGETS = {"l_hand": np.array([0.05, 0.12, 0.25]), "r_hand": np.array([0.05, -0.12, 0.25])}
 CONTACT_PAIRS = [("LFoot", "floor"), ("RFoot", "floor"), ("LForearm", "box"), ("RForearm", "box")]
+
+
+@dataclass
+class Problem:
+    levels: list[list[Task]]
+    limits: list[Limit]
+    joints: ConfigurationLimit
+    damper: CollisionDamper
+    dt: float
+    damping: float
+    solver: object
 
 
 def build_ik(robot, params, self_influence=None):
@@ -61,32 +76,39 @@ def build_ik(robot, params, self_influence=None):
                                    col_p["self_safety_distance"], col_p["self_gain"])
     obstacle_settings = DamperSettings(col_p["obstacle_influence_distance"], col_p["obstacle_safety_distance"],
                                        col_p["obstacle_gain"])
-    damper = Damper(collision, self_settings, obstacle_settings, CONTACT_PAIRS,
-                    allowed_penetration=col_p["contact_penetration"], contact_gain=col_p["contact_gain"])
-    bounds = JointBounds(model, base_velocity_limit=ik_p["base_velocity_limit"])
-    ik = HierarchicalIK(model, [feet, hands, posture], bounds, damper, dt=ik_p["dt"], damping=ik_p["damping"],
-                        backend=ik_p["backend"])
-    return ik, q0
+    damper = robot_damper(collision, self_settings, obstacle_settings, CONTACT_PAIRS,
+                          allowed_penetration=col_p["contact_penetration"], contact_gain=col_p["contact_gain"])
+    joints = ConfigurationLimit(model)
+    limits = [joints, VelocityLimit(model, base_velocity_limit=ik_p["base_velocity_limit"]), damper]
+    problem = Problem([feet, hands, posture], limits, joints, damper, ik_p["dt"], ik_p["damping"],
+                      make_backend(ik_p["backend"]))
+    return problem, q0
 
 
-def time_ik(ik, q0, max_iterations, step_tolerance, repeats):
+def time_ik(problem, q0, max_iterations, step_tolerance, repeats):
+    """The caller's loop around stages.ik.step (step, integrate, clip), each iteration timed."""
+    model = problem.joints.model
+    kin = Kinematics(model)
     step_times, solve_times, rows = [], [], []
-    result = None
     for _ in range(repeats):
-        q = q0.copy()
+        q, exact = q0.copy(), False
         start = time.perf_counter()
         for _ in range(max_iterations):
             t = time.perf_counter()
-            step = ik.step(q)
-            q = ik.bounds.clip(pin.integrate(ik.model, q, step.v * ik.dt))
+            result = step(kin.update(q), problem.levels, problem.limits, problem.dt, problem.damping,
+                          problem.solver, exact)
+            exact = result.first_level_exact
+            q = problem.joints.clip(pin.integrate(model, q, result.v * problem.dt))
             step_times.append(time.perf_counter() - t)
-            if np.max(np.abs(step.v)) * ik.dt < step_tolerance:
+            if np.max(np.abs(result.v)) * problem.dt < step_tolerance:
                 break
         solve_times.append(time.perf_counter() - start)
-        rows.append(len(ik.damper.rows(ik.kin.update(q0), ik.dt)[1]))
-        rows.append(len(ik.damper.rows(ik.kin.update(q), ik.dt)[1]))
-        result = ik.report(q, 0, True, "", step)
-    return np.array(step_times), np.array(solve_times), (min(rows), max(rows)), result
+        for x in (q0, q):
+            constraint = problem.damper.compute_qp_inequalities(kin.update(x), problem.dt)
+            rows.append(0 if constraint.inactive else len(constraint.h))
+    errors = task_errors(kin.update(q), problem.levels)
+    return np.array(step_times), np.array(solve_times), (min(rows), max(rows)), (q, errors,
+                                                                                   problem.damper.distances(kin))
 
 
 def pink_problem(robot, q0, gain, posture_gain):
@@ -178,17 +200,20 @@ def main():
     rows_out = []
     results = {}
     for label, influence in (("all pairs active", 1.0), ("defaults", None)):
-        ik, q0 = build_ik(robot, params, self_influence=influence)
-        steps, solves, n_rows, result = time_ik(ik, q0, ik_p["max_iterations"], ik_p["step_tolerance"], args.repeats)
+        problem, q0 = build_ik(robot, params, self_influence=influence)
+        steps, solves, n_rows, result = time_ik(problem, q0, ik_p["max_iterations"], ik_p["step_tolerance"],
+                                                args.repeats)
         results[label] = (steps, solves, result)
         rows_out.append((f"IK iteration, {label} ({n_rows[0]}-{n_rows[1]} damper rows)", steps))
         rows_out.append((f"IK solve, {label} ({len(steps) // args.repeats} iterations)", solves))
-    ours_steps, ours_solves, ours_result = results["all pairs active"]
+    ours_steps, ours_solves, (ours_q, ours_errors, ours_distances) = results["all pairs active"]
     iterations = len(ours_steps) // args.repeats
-    pink_steps, pink_solves, pink_errors = time_pink(robot, q0, params, iterations, args.repeats)
-    rows_out.append((f"pink iteration ({len(robot.self_collision_pairs)} barrier pairs)", pink_steps))
-    rows_out.append((f"pink solve ({iterations} iterations)", pink_solves))
-    stability, n_contacts = time_stability(robot, ours_result.q, params, config["model"]["friction"])
+    has_pink = importlib.util.find_spec("pink") is not None
+    if has_pink:
+        pink_steps, pink_solves, pink_errors = time_pink(robot, q0, params, iterations, args.repeats)
+        rows_out.append((f"pink iteration ({len(robot.self_collision_pairs)} barrier pairs)", pink_steps))
+        rows_out.append((f"pink solve ({iterations} iterations)", pink_solves))
+    stability, n_contacts = time_stability(robot, ours_q, params, config["model"]["friction"])
     rows_out.append((f"stability evaluation, daqp ({n_contacts} contact points)", stability["daqp"][0]))
     rows_out.append((f"stability evaluation, clarabel one LP ({n_contacts} points)", stability["clarabel"][0]))
 
@@ -197,18 +222,22 @@ def main():
     for label, values in rows_out:
         print(f"{label:62s} {ms(values)} {ms(values, 95)} {ms(values, 0)}")
     print()
-    ratio = np.median(ours_steps) / np.median(pink_steps)
-    print(f"time ratio ours / pink per iteration (all pairs active): {ratio:.2f}   (target <= 0.5)")
-    print(f"time ratio ours / pink per solve:                        "
-          f"{np.median(ours_solves) / np.median(pink_solves):.2f}")
+    if has_pink:
+        ratio = np.median(ours_steps) / np.median(pink_steps)
+        print(f"time ratio ours / pink per iteration (all pairs active): {ratio:.2f}   (target <= 0.5)")
+        print(f"time ratio ours / pink per solve:                        "
+              f"{np.median(ours_solves) / np.median(pink_solves):.2f}")
+    else:
+        print("pink not installed (the `bench` extra): no comparison")
     print(f"IK per iteration median {np.median(ours_steps) * 1e3:.3f} ms (target <= 0.5 ms); "
           f"stability median {np.median(stability['daqp'][0]) * 1e3:.3f} ms (target <= 0.2 ms)")
-    print("ours: task errors (mm)", {k: round(v * 1e3, 3) for k, v in ours_result.task_errors.items()
-                                     if k != "posture"},
-          f"min self distance {ours_result.min_self_distance * 1e3:.1f} mm")
-    print("pink: hand errors (mm)", {k: round(v * 1e3, 3) for k, v in pink_errors.items()})
+    print("ours: task errors (mm)", {k: round(v * 1e3, 3) for k, v in ours_errors.items() if k != "posture"},
+          f"min self distance {ours_distances['self'].minimum() * 1e3:.1f} mm")
+    if has_pink:
+        print("pink: hand errors (mm)", {k: round(v * 1e3, 3) for k, v in pink_errors.items()})
     summary_row("IK iteration (all pairs active), median", f"{np.median(ours_steps) * 1e3:.3f} ms", "<= 0.5 ms")
-    summary_row("IK time per iteration, ours / pink", f"{ratio:.2f}", "<= 0.5")
+    if has_pink:
+        summary_row("IK time per iteration, ours / pink", f"{ratio:.2f}", "<= 0.5")
     summary_row("stability + torque evaluation (daqp), median", f"{np.median(stability['daqp'][0]) * 1e3:.3f} ms",
                 "<= 0.2 ms")
     s = stability["daqp"][1]

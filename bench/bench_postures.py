@@ -33,7 +33,7 @@ from bench.summary import row as summary_row  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import StageError  # noqa: E402
 from models import load_robot  # noqa: E402
-from stages.ik import HierarchicalIK, JointBounds  # noqa: E402
+from stages.ik import ConfigurationLimit, Kinematics, VelocityLimit, make_backend, step  # noqa: E402
 from stages.postures import formulation as F  # noqa: E402
 from stages.postures.geometry import stability_contacts  # noqa: E402
 from stages.postures.sequence import (PostureScene, StageFailure, solve_all, solve_sequence,  # noqa: E402
@@ -128,11 +128,11 @@ def timing(demo_dir: Path, config, quick: bool) -> dict:
     wide = dict(params["collision"], self_influence_distance=10.0, obstacle_influence_distance=10.0)
     levels = F.build_levels(robot, stage.problem, dict(params["ik"], stage_com_weight=params["stage_com_weight"]))
     damper = F.make_damper(robot, scene.collision, stage.problem, wide, params["stage_adjacent_safety_distance_m"])
-    ik = HierarchicalIK(robot.model, levels, JointBounds(robot.model), damper=damper, dt=params["ik"]["dt"],
-                        backend=params["ik"]["backend"])
+    limits = [ConfigurationLimit(robot.model), VelocityLimit(robot.model), damper]
+    dt, solver, kin = params["ik"]["dt"], make_backend(params["ik"]["backend"]), Kinematics(robot.model)
     q = stage.solution.q
-    rows_active = len(damper.rows(ik.kin.update(q), params["ik"]["dt"])[0])
-    iteration = _times(lambda: ik.step(q), 50 if quick else 300)
+    rows_active = len(damper.compute_qp_inequalities(kin.update(q), dt).G)
+    iteration = _times(lambda: step(kin.update(q), levels, limits, dt, solver=solver), 50 if quick else 300)
     # plain stage solves (no approach, no placement) of every final stage problem from the stage before
     solve_times = []
     for before, result in zip(results[:-1], results[1:]):

@@ -6,9 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from stages.ik import (ClarabelQP, CollisionModel, ComTask, Damper, DamperSettings, DaqpQP, FrameTask,
-                       HierarchicalIK, JointBounds, Kinematics, NormalAlignmentTask, PointTask, PostureTask,
-                       RelativeFrameTask, RelativePointTask, box_obstacle, floor_obstacle, robot_shapes)
+from stages.ik import (ClarabelQP, CollisionModel, ComTask, ConfigurationLimit, DamperSettings, DaqpQP, FallbackQP,
+                       FrameTask, Kinematics, NormalAlignmentTask, PointTask, PostureTask, QPResult,
+                       RelativeFrameTask, RelativePointTask, VelocityLimit, box_obstacle, floor_obstacle,
+                       level_rows, robot_damper, robot_shapes, step, task_errors)
 
 
 def random_q(robot, seed):
@@ -204,10 +205,30 @@ def test_collision_distance_gradient(robot, collision):
 # -- the cascade ------------------------------------------------------------------------------------------------
 
 
-def wide_bounds(model):
-    """Bounds that never bind (so a single step can be compared with a closed-form least-squares solution)."""
-    return JointBounds(model, lower=np.full(model.nq, -1e9), upper=np.full(model.nq, 1e9),
-                       velocity_limit=np.full(model.nv, 1e6), base_velocity_limit=1e6)
+def wide_limits(model):
+    """Limits that never bind (so a single step can be compared with a closed-form least-squares solution)."""
+    return [ConfigurationLimit(model, lower=np.full(model.nq, -1e9), upper=np.full(model.nq, 1e9)),
+            VelocityLimit(model, velocity_limit=np.full(model.nv, 1e6), base_velocity_limit=1e6)]
+
+
+def default_limits(model, damper=None):
+    return [ConfigurationLimit(model), VelocityLimit(model)] + ([damper] if damper is not None else [])
+
+
+def iterate(model, levels, limits, q0, max_iterations, dt=0.05, step_tolerance=1e-5):
+    """The caller's loop around stages.ik.step: step, integrate, clip the position limits, stop at a fixed
+    point (the largest joint step below step_tolerance) or when the first level fails."""
+    kin, joints = Kinematics(model), limits[0]
+    q, exact = np.array(q0, float), False
+    for _ in range(max_iterations):
+        result = step(kin.update(q), levels, limits, dt, first_level_exact=exact)
+        if result.failed_level == 0:
+            break
+        exact = result.first_level_exact
+        q = joints.clip(pin.integrate(model, q, result.v * dt))
+        if np.max(np.abs(result.v)) * dt < step_tolerance:
+            break
+    return q
 
 
 def constrained_least_squares(A, b, damping, C=None, d=None):
@@ -245,15 +266,14 @@ def test_two_levels_with_conflicting_tasks(robot, backend):
               # solver's answer is defined to 1e-6 and not only its cost
               PostureTask("posture", q_hint=q, gain=1.0, weight=0.01)]
     damping = 1e-10
-    ik = HierarchicalIK(model, [level1, level2], wide_bounds(model), dt=1.0, damping=damping, backend=backend)
-    step = ik.step(q)
-    A1, b1 = ik.level_rows(level1)
-    A2, b2 = ik.level_rows(level2)
-    assert np.abs(A1 @ step.v - b1).max() < 1e-6                  # level 1 satisfied
+    result = step(kin, [level1, level2], wide_limits(model), 1.0, damping, backend)
+    A1, b1 = level_rows(kin, level1, 1.0)
+    A2, b2 = level_rows(kin, level2, 1.0)
+    assert np.abs(A1 @ result.v - b1).max() < 1e-6                  # level 1 satisfied
     v1 = constrained_least_squares(A1, b1, damping)
     expected = constrained_least_squares(A2, b2, damping, A1, A1 @ v1)
-    assert np.abs(step.v - expected).max() < 1e-6 * max(1.0, np.abs(expected).max())
-    assert step.level_residuals[1] > 0.01                           # the conflict is real: level 2 not met
+    assert np.abs(result.v - expected).max() < 1e-6 * max(1.0, np.abs(expected).max())
+    assert result.level_residuals[1] > 0.01                           # the conflict is real: level 2 not met
 
 
 @pytest.mark.parametrize("weights", [(1.0, 1.0), (1.0, 0.1), (0.2, 3.0)])
@@ -267,8 +287,7 @@ def test_weights_inside_a_level_are_weighted_least_squares(robot, weights):
     w1, w2 = weights
     tasks = [PointTask("a", frame_id=elbow, target=start + [0.04, 0, 0], gain=1.0, weight=w1),
              PointTask("b", frame_id=elbow, target=start + [0, 0.02, -0.03], gain=1.0, weight=w2)]
-    ik = HierarchicalIK(model, [tasks], wide_bounds(model), dt=1.0, damping=1e-12)
-    v = ik.step(q).v
+    v = step(kin, [tasks], wide_limits(model), 1.0, 1e-12).v
     _, J = tasks[0].error_and_jacobian(kin)
     r1, r2 = -tasks[0].error(kin), -tasks[1].error(kin)
     assert np.abs(J @ v - (w1 * r1 + w2 * r2) / (w1 + w2)).max() < 1e-6
@@ -285,12 +304,12 @@ def test_joint_limits_never_violated(robot):
     hand = robot.frame_id("r_hand")
     tasks = [[PointTask("reach", frame_id=hand, target=np.array([0.6, -0.6, 1.2]))],
              [PostureTask("hint", q_hint=hint, gain=0.5)]]
-    bounds = JointBounds(model)
-    ik = HierarchicalIK(model, tasks, bounds, dt=0.05)
+    limits = default_limits(model)
+    kin = Kinematics(model)
     lower, upper = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
     at_limit = 0
     for _ in range(60):
-        q = bounds.clip(pin.integrate(model, q, ik.step(q).v * ik.dt))
+        q = limits[0].clip(pin.integrate(model, q, step(kin.update(q), tasks, limits, 0.05).v * 0.05))
         assert np.all(q[7:] >= lower - 1e-9) and np.all(q[7:] <= upper + 1e-9)
         at_limit = max(at_limit, int(np.sum(np.isclose(q[7:], upper, atol=1e-6))))
     assert at_limit >= 3  # the hint really pushed joints onto their limits
@@ -305,19 +324,18 @@ def test_velocity_damper_keeps_a_pair_apart(robot, collision):
     settings = DamperSettings(influence_distance=0.05, safety_distance=0.01, gain=0.5)
     forearms = CollisionModel(robot_shapes(robot.shapes), [], [("LForearm", "RForearm")])
     results = {}
-    for name, damper in (("free", None), ("damped", Damper(forearms, settings, settings))):
+    for name, damper in (("free", None), ("damped", robot_damper(forearms, settings, settings))):
         feet = [FrameTask(f, frame_id=robot.frame_id(f), target=kin.frame_pose(robot.frame_id(f)).copy())
                 for f in ("l_sole", "r_sole")]
         together = RelativePointTask("hands together", frame_id=robot.frame_id("l_hand"),
                                      reference_id=robot.frame_id("r_hand"), target=np.zeros(3))
         tasks = [feet, [together],
                  [PostureTask("posture", q_hint=q0, gain=0.1)]]
-        results[name] = HierarchicalIK(model, tasks, JointBounds(model), damper=damper).solve(q0, max_iterations=150)
-    forearms.place(kin.update(results["free"].q))
+        results[name] = iterate(model, tasks, default_limits(model, damper), q0, 150)
+    forearms.place(kin.update(results["free"]))
     assert forearms.self_distances().distance[0] < 0.0      # the task alone drives them into each other
-    forearms.place(kin.update(results["damped"].q))
+    forearms.place(kin.update(results["damped"]))
     assert forearms.self_distances().distance[0] > 0.01 - 2e-4
-    assert results["damped"].min_self_distance > 0.01 - 2e-4
 
 
 def test_contact_shape_may_touch_but_not_sink(robot, collision):
@@ -330,13 +348,13 @@ def test_contact_shape_may_touch_but_not_sink(robot, collision):
     target.translation = target.translation - [0, 0, 0.03]
     floor_only = CollisionModel(robot_shapes(robot.shapes), [floor_obstacle()], [],
                                 obstacle_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
-    damper = Damper(floor_only, contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")], allowed_penetration=0.005,
-                    contact_gain=0.5)
+    damper = robot_damper(floor_only, contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")],
+                          allowed_penetration=0.005, contact_gain=0.5)
     tasks = [[FrameTask("sink", frame_id=sole, target=target)], [PostureTask("posture", q_hint=q0)]]
-    result = HierarchicalIK(model, tasks, JointBounds(model), damper=damper).solve(q0, max_iterations=100)
-    depth = -damper.groups(Kinematics(model).update(result.q))["contact"].minimum()
+    q = iterate(model, tasks, default_limits(model, damper), q0, 100)
+    depth = -damper.distances(kin.update(q))["contact"].minimum()
     assert 0.004 < depth < 0.005 + 1e-4
-    assert result.task_errors["sink"] > 0.02
+    assert task_errors(kin, tasks)["sink"] > 0.02
 
 
 def test_backends_agree_on_random_problems():
@@ -368,9 +386,8 @@ def test_backends_agree_on_a_coman_cascade(robot, collision):
     levels = stance_levels(robot, kin, q0)
     steps = {}
     for backend in ("daqp", "clarabel"):
-        damper = Damper(collision, settings, settings,
-                        contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
-        steps[backend] = HierarchicalIK(model, levels, JointBounds(model), damper=damper, backend=backend).step(q0)
+        damper = robot_damper(collision, settings, settings, contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
+        steps[backend] = step(kin, levels, default_limits(model, damper), 0.05, solver=backend)
     # Clarabel's interior point stops at a relative accuracy of about 1.5e-5 on this 3-level stack (the
     # shapes near the obstacle box give nearly parallel rows: FCL's nearest pair and their support points)
     assert np.abs(steps["daqp"].v - steps["clarabel"].v).max() < 5e-5 * np.abs(steps["daqp"].v).max()
@@ -396,11 +413,10 @@ def test_levels_sharing_directions(robot, backend):
     reach = PointTask("reach", frame_id=hand, target=kin.frame_pose(hand).translation + [0.03, 0.0, 0.02], gain=1.0)
     levels = [[reach], [reach, ComTask("com", target=kin.com() + [0.01, 0, 0], gain=1.0)],
               [PostureTask("posture", q_hint=q, gain=1.0)]]
-    ik = HierarchicalIK(model, levels, wide_bounds(model), dt=1.0, backend=backend)
-    step = ik.step(q)
-    assert step.failed_level is None, step.status
-    A1, b1 = ik.level_rows(levels[0])
-    assert np.abs(A1 @ step.v - b1).max() < 1e-6
+    result = step(kin, levels, wide_limits(model), 1.0, solver=backend)
+    assert result.failed_level is None, result.status
+    A1, b1 = level_rows(kin, levels[0], 1.0)
+    assert np.abs(A1 @ result.v - b1).max() < 1e-6
 
 
 def test_exact_first_level_shortcut_gives_the_cascade_solution(robot, collision):
@@ -408,12 +424,35 @@ def test_exact_first_level_shortcut_gives_the_cascade_solution(robot, collision)
     the velocity is the strict cascade's (same configuration, dampers active)."""
     model = robot.model
     q0 = robot.home_q(x=-0.22)
-    levels = stance_levels(robot, Kinematics(model).update(q0), q0)
+    kin = Kinematics(model).update(q0)
+    levels = stance_levels(robot, kin, q0)
     settings = DamperSettings(0.2, 0.01, 0.5)
-    damper = Damper(collision, settings, settings, contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")])
-    ik = HierarchicalIK(model, levels, JointBounds(model), damper=damper)
-    strict = ik.step(q0)
-    assert ik._first_level_exact                       # the soles were held exactly
-    shortcut = ik.step(q0)
+    limits = default_limits(model, robot_damper(collision, settings, settings,
+                                                contact_pairs=[("LFoot", "floor"), ("RFoot", "floor")]))
+    strict = step(kin, levels, limits, 0.05)
+    assert strict.first_level_exact                    # the soles were held exactly
+    shortcut = step(kin, levels, limits, 0.05, first_level_exact=True)
     assert np.abs(shortcut.v - strict.v).max() < 1e-6 * max(1.0, np.abs(strict.v).max())
     assert shortcut.level_residuals[0] < 1e-6
+    assert shortcut.first_level_exact
+
+
+class FailingQP:
+    name = "failing"
+
+    def solve(self, *args):
+        return QPResult(None, False, "failing: always")
+
+
+def test_fallback_backend_asks_the_next_one_when_one_fails(robot):
+    """FallbackQP composes backends: a failing first one is replaced by the second's solution; when all fail,
+    the step reports the first level failed and keeps v = 0."""
+    model = robot.model
+    q = robot.home_q()
+    kin = Kinematics(model).update(q)
+    levels = stance_levels(robot, kin, q)
+    alone = step(kin, levels, default_limits(model), 0.05, solver=DaqpQP())
+    rescued = step(kin, levels, default_limits(model), 0.05, solver=FallbackQP([FailingQP(), DaqpQP()]))
+    assert rescued.failed_level is None and np.array_equal(rescued.v, alone.v)
+    failed = step(kin, levels, default_limits(model), 0.05, solver=FallbackQP([FailingQP(), FailingQP()]))
+    assert failed.failed_level == 0 and not failed.v.any() and "failing" in failed.status

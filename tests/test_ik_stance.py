@@ -4,13 +4,17 @@ home posture as hint (level 3), every self-collision pair and the obstacle dampe
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from mcplan.config import load_config
 from models import load_robot
-from stages.ik import (CollisionModel, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds, Kinematics,
-                       PointTask, PostureTask, box_obstacle, floor_obstacle, robot_shapes)
+from stages.ik import (CollisionModel, ConfigurationLimit, DamperSettings, FrameTask, Kinematics, PointTask,
+                       PostureTask, VelocityLimit, box_obstacle, floor_obstacle, robot_damper, robot_shapes, step,
+                       task_errors)
 from stages.stability import StabilityEvaluator, point_contacts_on_frame, rectangle_corners
 
 BOX = (0.8, 1.2, 0.25)
@@ -33,29 +37,45 @@ def solved():
     collision = CollisionModel(robot_shapes(robot.shapes),
                                [floor_obstacle("floor"), box_obstacle("box", BOX, (BOX[0] / 2, 0.0, BOX[2] / 2))],
                                robot.self_collision_pairs)
-    damper = Damper(collision,
-                    DamperSettings(col_p["self_influence_distance"], col_p["self_safety_distance"], col_p["self_gain"]),
-                    DamperSettings(col_p["obstacle_influence_distance"], col_p["obstacle_safety_distance"],
-                                   col_p["obstacle_gain"]),
-                    contact_pairs=[("LFoot", "floor"), ("RFoot", "floor"), ("LForearm", "box"), ("RForearm", "box")],
-                    allowed_penetration=col_p["contact_penetration"], contact_gain=col_p["contact_gain"])
-    ik = HierarchicalIK(model, [feet, hands, posture], JointBounds(model, base_velocity_limit=ik_p["base_velocity_limit"]),
-                        damper, dt=ik_p["dt"], damping=ik_p["damping"], backend=ik_p["backend"])
-    result = ik.solve(q0, max_iterations=ik_p["max_iterations"], step_tolerance=ik_p["step_tolerance"])
-    return robot, params, config, result, damper
+    damper = robot_damper(
+        collision, DamperSettings(col_p["self_influence_distance"], col_p["self_safety_distance"], col_p["self_gain"]),
+        DamperSettings(col_p["obstacle_influence_distance"], col_p["obstacle_safety_distance"], col_p["obstacle_gain"]),
+        contact_pairs=[("LFoot", "floor"), ("RFoot", "floor"), ("LForearm", "box"), ("RForearm", "box")],
+        allowed_penetration=col_p["contact_penetration"], contact_gain=col_p["contact_gain"])
+    joints = ConfigurationLimit(model)
+    limits = [joints, VelocityLimit(model, base_velocity_limit=ik_p["base_velocity_limit"]), damper]
+    levels, dt = [feet, hands, posture], ik_p["dt"]
+    q, result, converged = q0.copy(), None, False
+    for _ in range(ik_p["max_iterations"]):   # the caller's loop: step, integrate, stop at a fixed point
+        result = step(kin.update(q), levels, limits, dt, ik_p["damping"], ik_p["backend"],
+                      result is not None and result.first_level_exact)
+        assert result.failed_level != 0, result.status
+        q = joints.clip(pin.integrate(model, q, result.v * dt))
+        if np.max(np.abs(result.v)) * dt < ik_p["step_tolerance"]:
+            converged = True
+            break
+    return robot, params, config, Solved(q, converged, task_errors(kin.update(q), levels), joints.violation(q)), damper
+
+
+@dataclass
+class Solved:
+    q: np.ndarray
+    converged: bool
+    task_errors: dict[str, float]
+    limit_violation: float
 
 
 def test_stance_reaches_its_contacts(solved):
     robot, params, _, result, damper = solved
     tol = params["tolerances"]
-    assert result.converged, result.status
+    assert result.converged
     assert result.task_errors["l_sole"] <= tol["support_m"] and result.task_errors["r_sole"] <= tol["support_m"]
     assert result.task_errors["l_hand"] <= tol["new_contact_m"] and result.task_errors["r_hand"] <= tol["new_contact_m"]
     assert result.limit_violation == 0.0
     col = params["collision"]
-    assert result.min_self_distance >= col["self_safety_distance"] - 1e-3
-    assert result.min_obstacle_distance >= col["obstacle_safety_distance"] - 1e-3
-    groups = damper.groups(Kinematics(robot.model).update(result.q))
+    groups = damper.distances(Kinematics(robot.model).update(result.q))
+    assert groups["self"].minimum() >= col["self_safety_distance"] - 1e-3
+    assert groups["obstacle"].minimum() >= col["obstacle_safety_distance"] - 1e-3
     assert groups["contact"].minimum() >= -col["contact_penetration"] - 1e-4   # forearms touch, do not sink
 
 

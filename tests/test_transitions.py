@@ -23,8 +23,9 @@ from mcplan.mcap_io import read_messages, summarize_mcap
 from schemas import BASE_COLUMNS, LINKS
 from schemas.contacts import STAGES_SCHEMA
 from schemas.transitions import PHASES, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_LINKS, TOPIC_SCENE
-from stages.ik import (CollisionModel, Damper, FrameTask, HierarchicalIK, JointBounds, NormalAlignmentTask,
-                       PointTask, PostureTask, box_obstacle, floor_obstacle, robot_shapes)
+from stages.ik import (CollisionModel, ConfigurationLimit, FrameTask, Kinematics, NormalAlignmentTask, PointTask,
+                       PostureTask, VelocityLimit, box_obstacle, floor_obstacle, robot_damper, robot_shapes, step,
+                       task_errors)
 from stages.runner import run_stage
 from stages.stability import ContactPoint, StabilityEvaluator, rectangle_corners
 from stages.transitions import plan_motion
@@ -206,11 +207,18 @@ def _solve_hand_posture(robot, q0):
     posture = PostureTask("posture", gain=0.1, weight=0.01, q_hint=q0)
     shapes = robot_shapes(robot.shapes)
     obstacles = [floor_obstacle("floor"), box_obstacle("obstacle", BOX, (BOX[0] / 2, 0.0, BOX[2] / 2))]
-    damper = Damper(CollisionModel(shapes, obstacles, robot.self_collision_pairs),
-                    contact_pairs=[("LFoot", "floor"), ("RFoot", "floor"), ("LForearm", "obstacle")])
-    result = HierarchicalIK(model, [feet, hand, [posture]], JointBounds(model), damper=damper).solve(q0, 400)
-    assert result.task_errors["hand"] < 1e-6
-    return result.q
+    damper = robot_damper(CollisionModel(shapes, obstacles, robot.self_collision_pairs),
+                          contact_pairs=[("LFoot", "floor"), ("RFoot", "floor"), ("LForearm", "obstacle")])
+    joints = ConfigurationLimit(model)
+    levels, limits = [feet, hand, [posture]], [joints, VelocityLimit(model), damper]
+    kin, q, exact = Kinematics(model), q0, False
+    for _ in range(400):   # the caller's loop around stages.ik.step, to a fixed point
+        result = step(kin.update(q), levels, limits, 0.05, first_level_exact=exact)
+        exact, q = result.first_level_exact, joints.clip(pin.integrate(model, q, result.v * 0.05))
+        if np.max(np.abs(result.v)) * 0.05 < 1e-5:
+            break
+    assert task_errors(kin.update(q), levels)["hand"] < 1e-6
+    return q
 
 
 def _write_upstream(out_root, robot, postures, contacts_of, surfaces_of):
@@ -285,11 +293,11 @@ def test_a_released_foot_keeps_free_clearance_only_while_its_leg_is_free(robot, 
     settle = PhaseSpec("settle", "C7->C8", supports={}, touching={**arms_and_left_knee, "RKnee": "obstacle_top"})
     assert tracker.free_limbs(settle) == set()
     # its damper keeps the leg free_clearance_m clear: 2.5 cm, beside the 1 cm of every other shape
-    dampers = tracker.damper(shift).dampers
-    free = [d for d in dampers if {p[0] for p in d._plan.names} == set(world.limb_shapes("RFoot"))]
-    assert len(free) == 1 and np.allclose(free[0]._safety, config["transitions"]["free_clearance_m"])
+    dampers, _ = tracker.dampers(shift)
+    free = [d for d in dampers if {p[0] for p in d.pairs} == set(world.limb_shapes("RFoot"))]
+    assert len(free) == 1 and np.allclose(free[0].safety, config["transitions"]["free_clearance_m"])
     scene = {o.name for o in world.obstacles}
-    assert not any(("RFoot", o) in d._plan.names for d in dampers if d is not free[0] for o in scene)
+    assert not any(("RFoot", o) in d.pairs for d in dampers if d is not free[0] for o in scene)
 
 
 def test_a_moving_knee_carries_its_foot_in_its_limb(robot):

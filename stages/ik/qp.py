@@ -6,6 +6,7 @@
 `ClarabelQP` calls Clarabel directly (the reference interior-point solver);
 `DaqpQP` calls DAQP (a dual active-set solver, about ten times faster at this
 size).  Both return a `QPResult`; tests check that they agree to 1e-6.
+`FallbackQP` composes backends: the next one is asked when one reports failure.
 """
 
 from __future__ import annotations
@@ -95,9 +96,35 @@ class ClarabelQP:
         return QPResult(np.array(solution.x) if ok else None, ok, f"clarabel {status}")
 
 
-def make_backend(name: str):
-    if name == "daqp":
-        return DaqpQP()
-    if name == "clarabel":
-        return ClarabelQP()
-    raise ValueError(f"unknown QP backend {name!r} (daqp or clarabel)")
+class FallbackQP:
+    """Backends tried in order until one solves.
+
+    With many supports the stacked equalities of the levels above are linearly
+    dependent (two points on one forearm) and dampers sit exactly at their
+    safety distance; DAQP then occasionally reports infeasibility where the
+    interior-point solver finds the solution.
+    """
+
+    def __init__(self, backends):
+        self.backends = list(backends)
+        self.name = "+".join(b.name for b in self.backends)
+
+    def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None) -> QPResult:
+        for backend in self.backends:
+            result = backend.solve(H, f, lb, ub, G, h, A, b)
+            if result.ok:
+                break
+        return result
+
+
+BACKENDS = {"daqp": DaqpQP, "clarabel": ClarabelQP}
+
+
+def make_backend(name: str, fallback: str | None = None):
+    """The backend `name`; with `fallback` (another name), that one is asked when `name` fails."""
+    for n in (name, fallback):
+        if n is not None and n not in BACKENDS:
+            raise ValueError(f"unknown QP backend {n!r} (daqp or clarabel)")
+    if fallback is None or fallback == name:
+        return BACKENDS[name]()
+    return FallbackQP([BACKENDS[name](), BACKENDS[fallback]()])

@@ -6,8 +6,8 @@ One iteration at configuration q:
        A_k = sqrt(w) J,   b_k = -sqrt(w) gain e / dt
 2. level k solves
        min_v |A_k v - b_k|^2 + damping |v|^2
-       s.t.  lb <= v <= ub                  (joint position and velocity limits)
-             G v <= h                       (velocity dampers)
+       s.t.  lb <= v <= ub                  (every BoxLimit: joint position and velocity limits)
+             G v <= h                       (every other Limit's rows: velocity dampers, ...)
              A_j v = A_j v_j*   for j < k   (keep the optimum of every level above)
    Soft priorities are the weights inside a level; hard priorities are the
    equalities.  Tasks of different levels may share directions, so the
@@ -22,24 +22,24 @@ One iteration at configuration q:
    exactly at the previous step, it is held as an equality inside the second
    level's QP (one QP fewer; the same solution up to the damping) and solved
    on its own again as soon as that QP fails.
-3. q <- pin.integrate(model, q, v dt)   (position-limit overshoot of the QP
-   tolerance is clipped).
+3. the caller steps q <- pin.integrate(model, q, v dt) (and clips the QP
+   tolerance's overshoot of a position limit: ConfigurationLimit.clip).
 
-Stopping rules (`solve`): stop when the largest joint step |v dt|_inf falls below
-`step_tolerance` (a fixed point: the levels cannot improve further under the
-constraints), or after `max_iterations`.  Convergence of the targets themselves
-is judged by the caller from the reported task errors.
+The loop is the caller's: it updates a `Kinematics` at q, calls `step`, integrates
+the step and decides when to stop.  `step` keeps no state: whether the first level
+was met exactly (the shortcut above) is returned in the StepResult and passed to the
+next call.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from stages.ik.kinematics import Kinematics
-from stages.ik.limits import Damper, JointBounds
+from stages.ik.limits import BoxLimit, Limit
 from stages.ik.qp import make_backend
 from stages.ik.tasks import Task
 
@@ -50,20 +50,7 @@ class StepResult:
     level_residuals: list[float]      # |A_k v - b_k| per level, weighted rows
     failed_level: int | None          # first level whose QP failed, None when all solved
     status: str
-
-
-@dataclass
-class IKResult:
-    q: np.ndarray
-    iterations: int
-    converged: bool
-    status: str
-    task_errors: dict[str, float]          # |e| of each task at the final configuration
-    level_errors: list[float]              # max task error per level
-    level_residuals: list[float]           # QP residual per level at the last step
-    min_self_distance: float
-    min_obstacle_distance: float
-    limit_violation: float                 # rad, largest position-limit excess (0 when within)
+    first_level_exact: bool = False   # the first level was met exactly: pass it to the next step
 
 
 def _independent_rows(A: np.ndarray, b: np.ndarray, rtol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
@@ -73,112 +60,90 @@ def _independent_rows(A: np.ndarray, b: np.ndarray, rtol: float = 1e-9) -> tuple
     return Vt[keep], (U[:, keep].T @ b) / S[keep]
 
 
-class HierarchicalIK:
-    """A stack of priority levels (lists of tasks) under joint bounds and velocity dampers."""
+def level_rows(kin: Kinematics, tasks: Sequence[Task], dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """A level's least-squares rows (A, b): sqrt(w) J and -sqrt(w) gain e / dt of every task, stacked."""
+    jacs, rhs = [], []
+    for task in tasks:
+        error, jac = task.error_and_jacobian(kin)
+        root_w = np.sqrt(task.row_weights(len(error)))
+        jacs.append(root_w[:, None] * jac)
+        rhs.append(-root_w * task.gain * error / dt)
+    return np.vstack(jacs), np.concatenate(rhs)
 
-    def __init__(self, model: pin.Model, levels: list[list[Task]], bounds: JointBounds,
-                 damper: Damper | None = None, dt: float = 0.05, damping: float = 1e-6,
-                 backend: str = "daqp", data: pin.Data | None = None):
-        self.model = model
-        self.levels = [list(level) for level in levels]
-        self.bounds = bounds
-        self.damper = damper
-        self.dt = dt
-        self.damping = damping
-        self.backend = make_backend(backend) if isinstance(backend, str) else backend
-        self.kin = Kinematics(model, data)
-        self._first_level_exact = False  # see `step`
 
-    # -- one iteration -------------------------------------------------------------
-    def level_rows(self, level: list[Task]) -> tuple[np.ndarray, np.ndarray]:
-        jacs, rhs = [], []
-        for task in level:
-            error, jac = task.error_and_jacobian(self.kin)
-            root_w = np.sqrt(task.row_weights(len(error)))
-            jacs.append(root_w[:, None] * jac)
-            rhs.append(-root_w * task.gain * error / self.dt)
-        return np.vstack(jacs), np.concatenate(rhs)
+def limit_constraints(kin: Kinematics, limits: Sequence[Limit], dt: float):
+    """(lb, ub, G, h): the boxes of the BoxLimits intersected, the rows of the others stacked (None: none)."""
+    nv = kin.model.nv
+    lb, ub = np.full(nv, -np.inf), np.full(nv, np.inf)
+    G, h = [], []
+    for limit in limits:
+        if isinstance(limit, BoxLimit):
+            lower, upper = limit.velocity_bounds(kin, dt)
+            lb, ub = np.maximum(lb, lower), np.minimum(ub, upper)
+        else:
+            constraint = limit.compute_qp_inequalities(kin, dt)
+            if not constraint.inactive:
+                G.append(constraint.G)
+                h.append(constraint.h)
+    if not G:
+        return lb, ub, None, None
+    return lb, ub, np.vstack(G), np.concatenate(h)
 
-    def constraints(self, q: np.ndarray):
-        lb, ub = self.bounds.bounds(q, self.dt)
-        if self.damper is None:
-            return lb, ub, None, None
-        G, h = self.damper.rows(self.kin, self.dt)
-        return lb, ub, G, h
 
-    def _solve_level(self, A, b, lb, ub, G, h, eq_A, eq_b):
-        H, f = A.T @ A + self.damping * np.eye(self.model.nv), -A.T @ b
-        result = self.backend.solve(H, f, lb, ub, G, h, eq_A, eq_b)
+def step(kin: Kinematics, levels: Sequence[Sequence[Task]], limits: Sequence[Limit], dt: float,
+         damping: float = 1e-6, solver="daqp", first_level_exact: bool = False) -> StepResult:
+    """One velocity of the cascade at the configuration `kin` was updated to (see the module docstring).
+
+    levels: task lists, highest priority first (empty levels are skipped); limits: applied in every level;
+    solver: a QP backend (stages.ik.qp) or its name; first_level_exact: the previous step's
+    `StepResult.first_level_exact` (False for a first step).
+    """
+    qp = make_backend(solver) if isinstance(solver, str) else solver
+    lb, ub, G, h = limit_constraints(kin, limits, dt)
+    nv = kin.model.nv
+    eye = np.eye(nv)
+
+    def solve_level(A, b, eq_A, eq_b):
+        H, f = A.T @ A + damping * eye, -A.T @ b
+        result = qp.solve(H, f, lb, ub, G, h, eq_A, eq_b)
         if not result.ok and eq_A is not None and len(eq_A):  # retry with an independent set of equalities
-            result = self.backend.solve(H, f, lb, ub, G, h, *_independent_rows(eq_A, eq_b))
+            result = qp.solve(H, f, lb, ub, G, h, *_independent_rows(eq_A, eq_b))
         return result
 
-    def step(self, q: np.ndarray) -> StepResult:
-        self.kin.update(q)
-        lb, ub, G, h = self.constraints(q)
-        nv = self.model.nv
-        rows = [self.level_rows(level) if level else None for level in self.levels]
-        order = [k for k, r in enumerate(rows) if r is not None]
-        v = np.zeros(nv)
-        eq_A, eq_b = np.zeros((0, nv)), np.zeros(0)
-        failed, status = None, "ok"
-        i = 0
-        if len(order) > 1 and self._first_level_exact:
-            # Shortcut: when the first level was met exactly at the last step (supports usually are),
-            # hold it as A_1 v = b_1 inside level 2's QP instead of solving it first; its optimum is then
-            # A_1 v = b_1 (up to the damping), so the cascade is the same with one QP fewer.
-            (A1, b1), (A2, b2) = rows[order[0]], rows[order[1]]
-            result = self._solve_level(A2, b2, lb, ub, G, h, A1, b1)
-            if result.ok:
-                v = result.x
-                eq_A, eq_b = np.vstack([A1, A2]), np.concatenate([b1, A2 @ v])
-                i = 2
-            else:
-                self._first_level_exact = False
-        while i < len(order) and failed is None:
-            k = order[i]
-            A, b = rows[k]
-            result = self._solve_level(A, b, lb, ub, G, h, eq_A, eq_b)
-            if not result.ok:
-                failed, status = k, f"level {k + 1}: {result.status}; kept level {k}"
-                break
+    rows = [level_rows(kin, level, dt) if level else None for level in levels]
+    order = [k for k, r in enumerate(rows) if r is not None]
+    v = np.zeros(nv)
+    eq_A, eq_b = np.zeros((0, nv)), np.zeros(0)
+    failed, status = None, "ok"
+    i = 0
+    if len(order) > 1 and first_level_exact:
+        # Shortcut: when the first level was met exactly at the last step (supports usually are), hold it
+        # as A_1 v = b_1 inside level 2's QP instead of solving it first; its optimum is then A_1 v = b_1
+        # (up to the damping), so the cascade is the same with one QP fewer.
+        (A1, b1), (A2, b2) = rows[order[0]], rows[order[1]]
+        result = solve_level(A2, b2, A1, b1)
+        if result.ok:
             v = result.x
-            if i == 0:
-                self._first_level_exact = bool(np.linalg.norm(A @ v - b) <= 1e-6 * (1.0 + np.linalg.norm(b)))
-            eq_A, eq_b = np.vstack([eq_A, A]), np.concatenate([eq_b, A @ v])
-            i += 1
-        residuals = [0.0 if r is None else float(np.linalg.norm(r[0] @ v - r[1])) for r in rows]
-        return StepResult(v, residuals, failed, status)
+            eq_A, eq_b = np.vstack([A1, A2]), np.concatenate([b1, A2 @ v])
+            i = 2
+        else:
+            first_level_exact = False
+    while i < len(order):
+        k = order[i]
+        A, b = rows[k]
+        result = solve_level(A, b, eq_A, eq_b)
+        if not result.ok:
+            failed, status = k, f"level {k + 1}: {result.status}; kept level {k}"
+            break
+        v = result.x
+        if i == 0:
+            first_level_exact = bool(np.linalg.norm(A @ v - b) <= 1e-6 * (1.0 + np.linalg.norm(b)))
+        eq_A, eq_b = np.vstack([eq_A, A]), np.concatenate([eq_b, A @ v])
+        i += 1
+    residuals = [0.0 if r is None else float(np.linalg.norm(r[0] @ v - r[1])) for r in rows]
+    return StepResult(v, residuals, failed, status, first_level_exact)
 
-    # -- iterate -----------------------------------------------------------------------
-    def solve(self, q0: np.ndarray, max_iterations: int = 200, step_tolerance: float = 1e-5) -> IKResult:
-        q = np.array(q0, float)
-        step = None
-        converged, iterations = False, 0
-        for iterations in range(1, max_iterations + 1):
-            step = self.step(q)
-            if step.failed_level == 0:
-                break
-            q = self.bounds.clip(pin.integrate(self.model, q, step.v * self.dt))
-            if np.max(np.abs(step.v)) * self.dt < step_tolerance:
-                converged = True
-                break
-        status = "converged" if converged else ("failed" if step and step.failed_level == 0 else "max_iterations")
-        if step is not None and step.failed_level is not None:
-            status += f" ({step.status})"
-        return self.report(q, iterations, converged, status, step)
 
-    def report(self, q, iterations, converged, status, step) -> IKResult:
-        self.kin.update(q)
-        task_errors, level_errors = {}, []
-        for level in self.levels:
-            errors = [float(np.linalg.norm(task.error(self.kin))) for task in level]
-            task_errors.update({task.name: e for task, e in zip(level, errors)})
-            level_errors.append(max(errors, default=0.0))
-        min_self, min_obstacle = np.inf, np.inf
-        if self.damper is not None:
-            groups = self.damper.groups(self.kin)
-            min_self, min_obstacle = groups["self"].minimum(), groups["obstacle"].minimum()
-        return IKResult(q, iterations, converged, status, task_errors, level_errors,
-                        step.level_residuals if step else [], float(min_self), float(min_obstacle),
-                        self.bounds.violation(q))
+def task_errors(kin: Kinematics, levels: Sequence[Sequence[Task]]) -> dict[str, float]:
+    """|e| of every task at the configuration `kin` was updated to, by task name."""
+    return {task.name: float(np.linalg.norm(task.error(kin))) for level in levels for task in level}

@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stages.postures.formulation import StageProblem, contact_error, make_damper, orientation_error
+from stages.postures.formulation import (StageProblem, adjacent_pairs, contact_error, make_damper, orientation_error,
+                                        touching_pairs)
 from stages.postures.geometry import stability_contacts
 from stages.ik import Kinematics
 
@@ -65,9 +66,10 @@ class PostureJudge:
         data = kin.data
         damper = make_damper(robot, self.collision, problem, params["collision"],
                              float(params["stage_adjacent_safety_distance_m"]))
-        groups = damper.groups(kin)
+        groups = damper.distances(kin)
         obstacle = groups["obstacle"]
-        next_to_contact = np.array([p in damper.adjacent_pairs for p in obstacle.pairs], bool)
+        adjacent = set(adjacent_pairs(robot, self.collision, touching_pairs(robot, problem)))
+        next_to_contact = np.array([p in adjacent for p in obstacle.pairs], bool)
         groups["adjacent"], groups["obstacle_far"] = obstacle.subset(next_to_contact), obstacle.subset(~next_to_contact)
         lower, upper = robot.lower, robot.upper
         joints = robot.joint_array(q)

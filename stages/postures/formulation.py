@@ -21,12 +21,12 @@ For stage k with contact set Ck, support set Csup and reference link l in Csup
   A posture found without static equilibrium is solved again with that CoM
   task raised into level 2 (beside the new contacts, under the supports).
 
-Constraints at every level (stages.ik): joint limits as velocity bounds,
-velocity limits, self-collision dampers, obstacle/floor dampers for every
-shape except the touching shapes of Ck's links, which get the
-non-penetration row instead (they may sink at most `contact_penetration`).
+Limits at every level (stages.ik): joint position limits, velocity limits,
+and one damper: self-collision, obstacle/floor avoidance for every shape
+except the touching shapes of Ck's links, which get the non-penetration row
+instead (they may sink at most `contact_penetration`).
 
-`solve_levels` iterates HierarchicalIK.step with a trust region (no
+`solve_levels` iterates stages.ik.step with a trust region (no
 coordinate moves more than `stage_max_step` per iteration) and its own stopping
 rule: it stops as soon as every contact task is within a tenth of its
 tolerance and the joint step has fallen below `stage_step_tolerance`, so a
@@ -40,8 +40,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from stages.ik import (ComTask, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds, PointTask,
-                       PostureTask, RelativeFrameTask, RelativePointTask, Task)
+from stages.ik import (CollisionDamper, ComTask, ConfigurationLimit, DamperSettings, FrameTask, Kinematics,
+                       PointTask, PostureTask, RelativeFrameTask, RelativePointTask, Task, VelocityLimit,
+                       make_backend, robot_damper, step, task_errors)
 from stages.postures.geometry import FEET, Surface, contact_pairs
 
 
@@ -187,27 +188,6 @@ def com_task(problem: StageProblem, ik_params: dict) -> ComTask:
     return ComTask("com", float(ik_params["posture_gain"]), weight, target=target)
 
 
-class StageDamper(Damper):
-    """stages.ik.Damper with a smaller safety distance for the shapes next to a touching shape.
-
-    With a forearm flat on the table and the elbow at its flexion limit, the upper arm passes a few
-    millimetres above the table's surface; a shin on a knee contact does the same with the thigh.  Holding
-    those shapes at the full delta_s is only possible by lifting the held contacts (the dampers are hard
-    constraints, the supports a task), so they keep `adjacent_safety` instead.
-    """
-
-    def __init__(self, *args, adjacent_pairs=(), adjacent_safety: float = 0.0, **kwargs):
-        self.adjacent_pairs = {tuple(p) for p in adjacent_pairs}
-        self.adjacent_safety = float(adjacent_safety)
-        super().__init__(*args, **kwargs)
-
-    def __post_init__(self):
-        super().__post_init__()
-        for k, pair in enumerate(self._plan.names):
-            if pair in self.adjacent_pairs and self._group_of[pair] == "obstacle":
-                self._safety[k] = self.adjacent_safety
-
-
 def adjacent_pairs(robot, collision, touching: list[tuple[str, str]]) -> list[tuple[str, str]]:
     """(shape, obstacle) pairs of the shapes on a touching shape's body or on its parent body."""
     model = robot.model
@@ -221,8 +201,12 @@ def adjacent_pairs(robot, collision, touching: list[tuple[str, str]]) -> list[tu
 
 
 def make_damper(robot, collision, problem: StageProblem, collision_params: dict,
-                adjacent_safety: float | None = None) -> Damper:
-    links_on = {link: t.surface for link, t in problem.targets.items()}
+                adjacent_safety: float | None = None) -> CollisionDamper:
+    """The stage's damper.  The shapes next to a touching shape keep `adjacent_safety` from the obstacles
+    (default the obstacle safety distance): with a forearm flat on the table and the elbow at its flexion
+    limit, the upper arm passes a few millimetres above the table's surface, and a shin on a knee contact
+    does the same with the thigh; holding them at the full delta_s is only possible by lifting the held
+    contacts (the dampers are hard constraints, the supports a task)."""
     self_settings = DamperSettings(float(collision_params["self_influence_distance"]),
                                    float(collision_params["self_safety_distance"]),
                                    float(collision_params["self_gain"]))
@@ -230,13 +214,17 @@ def make_damper(robot, collision, problem: StageProblem, collision_params: dict,
                                        float(collision_params["obstacle_safety_distance"]),
                                        float(collision_params["obstacle_gain"]))
     extra = {"contact_gain": float(collision_params["contact_gain"])} if "contact_gain" in collision_params else {}
-    touching = contact_pairs(robot, links_on)
-    if adjacent_safety is None:
-        adjacent_safety = obstacle_settings.safety_distance
-    return StageDamper(collision, self_settings, obstacle_settings, contact_pairs=touching,
-                       allowed_penetration=float(collision_params["contact_penetration"]),
-                       adjacent_pairs=adjacent_pairs(robot, collision, touching),
-                       adjacent_safety=adjacent_safety, **extra)
+    touching = touching_pairs(robot, problem)
+    damper = robot_damper(collision, self_settings, obstacle_settings, contact_pairs=touching,
+                          allowed_penetration=float(collision_params["contact_penetration"]), **extra)
+    damper.set_safety_distance(adjacent_pairs(robot, collision, touching),
+                               obstacle_settings.safety_distance if adjacent_safety is None else adjacent_safety)
+    return damper
+
+
+def touching_pairs(robot, problem: StageProblem) -> list[tuple[str, str]]:
+    """(touching shape, surface) of every contact of the stage."""
+    return contact_pairs(robot, {link: t.surface for link, t in problem.targets.items()})
 
 
 @dataclass
@@ -258,12 +246,13 @@ def solve_levels(robot, collision, problem: StageProblem, q_start: np.ndarray, p
                                                stage_release_com_weight=params["stage_release_com_weight"]))
     if not with_posture:
         levels[-1] = []
-    bounds = JointBounds(model, base_velocity_limit=float(ik_params["base_velocity_limit"]))
-    damper = make_damper(robot, collision, problem, params["collision"],
-                         float(params["stage_adjacent_safety_distance_m"]))
-    dt = float(ik_params["dt"])
-    ik = HierarchicalIK(model, levels, bounds, damper=damper, dt=dt, damping=float(ik_params["damping"]),
-                        backend=str(ik_params["backend"]))
+    joints = ConfigurationLimit(model)
+    limits = [joints, VelocityLimit(model, base_velocity_limit=float(ik_params["base_velocity_limit"])),
+              make_damper(robot, collision, problem, params["collision"],
+                          float(params["stage_adjacent_safety_distance_m"]))]
+    dt, damping = float(ik_params["dt"]), float(ik_params["damping"])
+    solver = make_backend(str(ik_params["backend"]))
+    kin = Kinematics(model)
     tolerances = params["tolerances"]
     close_enough = 0.1 * min(float(tolerances["support_m"]), float(tolerances["new_contact_m"]))
     step_tolerance = float(params["stage_step_tolerance"])
@@ -271,22 +260,23 @@ def solve_levels(robot, collision, problem: StageProblem, q_start: np.ndarray, p
     cap = int(max_iterations or params["stage_max_iterations"])
     contact_tasks = [t for t in levels[0] + levels[1][len(problem.extra_level2):] if t.name != "com"]
     q = np.array(q_start, float)
-    step, converged, iterations = None, False, 0
+    result, converged, iterations = None, False, 0
     for iterations in range(1, cap + 1):
-        step = ik.step(q)
-        if step.failed_level == 0:
+        result = step(kin.update(q), levels, limits, dt, damping, solver,
+                      result is not None and result.first_level_exact)
+        if result.failed_level == 0:
             break
-        largest = np.max(np.abs(step.v)) * dt
+        largest = np.max(np.abs(result.v)) * dt
         # a trust region: a long step leaves the held contacts by its second-order error (a 0.1 rad turn of
         # the base moves a foot 0.5 m away by 2.5 mm), so long steps are shortened, direction kept
         scale = min(1.0, max_step / largest) if largest > 0 else 1.0
-        q = bounds.clip(pin.integrate(model, q, step.v * dt * scale))
+        q = joints.clip(pin.integrate(model, q, result.v * dt * scale))
         if largest < step_tolerance:
-            ik.kin.update(q)
-            if all(np.linalg.norm(t.error(ik.kin)[:3]) < close_enough for t in contact_tasks):
+            kin.update(q)
+            if all(np.linalg.norm(t.error(kin)[:3]) < close_enough for t in contact_tasks):
                 converged = True
                 break
-    status = "converged" if converged else ("qp_failed" if step is not None and step.failed_level == 0
+    status = "converged" if converged else ("qp_failed" if result is not None and result.failed_level == 0
                                             else "max_iterations")
-    result = ik.report(q, iterations, converged, status, step)
-    return LevelSolution(result.q, iterations, converged, status, result.level_residuals, result.task_errors)
+    return LevelSolution(q, iterations, converged, status, result.level_residuals if result else [],
+                         task_errors(kin.update(q), levels))

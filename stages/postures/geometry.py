@@ -11,7 +11,7 @@ Contact geometry.  A foot is a 6D contact: its sole frame flat on the
 surface, and four point forces at the sole's corners for the stability
 measure.  Hands, elbows and knees are 3D points (their contact frame's
 origin) with one point force.  A contact link's touching shape may touch its
-surface (the non-penetration row of stages.ik.Damper); every other shape
+surface (the non-penetration rows of stages.ik.non_penetration); every other shape
 keeps clear of the floor and the obstacle.
 """
 

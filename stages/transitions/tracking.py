@@ -15,9 +15,8 @@ Constraints at every level: joint position and velocity limits, self-collision
 dampers, obstacle dampers for every shape (the shapes next to a touching shape
 with the postures stage's smaller safety distance), the non-penetration rows of the
 touching shapes of active contacts, and in the "move" phase a second obstacle
-damper that keeps the moving limb `clearance_m` (+ buffer) clear.  The IK
-library's Damper takes one setting per pair group; `CompositeDamper` stacks
-two of them, which is what the limb margin needs.
+damper that keeps the moving limb `clearance_m` (+ buffer) clear.  Each is a
+limit of the IK library (stages.ik.limits), all applied in every level.
 """
 
 from __future__ import annotations
@@ -28,92 +27,9 @@ import numpy as np
 import pinocchio as pin
 
 from mcplan.errors import StageError
-from stages.ik import (CollisionModel, ComTask, Damper, DamperSettings, FrameTask, HierarchicalIK, JointBounds,
-                       Kinematics,
-                       NormalAlignmentTask, PointTask, PostureTask, make_backend)
-
-
-class SoftLimitBounds(JointBounds):
-    """Joint bounds whose position-limit part lets a joint cover only `limit_gain` of its remaining range
-    per step: it slows down exponentially towards a limit instead of stopping in one step, so the
-    tracked path has no kink there (a kink would make the timing spline bend sharply)."""
-
-    def __init__(self, *args, limit_gain: float = 1.0, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.limit_gain = float(limit_gain)
-
-    def bounds(self, q, dt):
-        lb, ub = -self.vmax.copy(), self.vmax.copy()
-        q_now = q[self.q_idx]
-        to_lower = self.limit_gain * (self.lower[self.q_idx] - q_now) / dt
-        to_upper = self.limit_gain * (self.upper[self.q_idx] - q_now) / dt
-        lb[self.v_idx] = np.maximum(lb[self.v_idx], np.minimum(to_lower, 0.0))
-        ub[self.v_idx] = np.minimum(ub[self.v_idx], np.maximum(to_upper, 0.0))
-        return lb, ub
-
-
-class CompositeDamper:
-    """Several Dampers (each with its own pair settings) as one constraint block G v <= h."""
-
-    def __init__(self, dampers: list[Damper], margin: Damper | None = None):
-        self.dampers = dampers
-        self.margin = margin  # the moving limb's clearance damper, one of ``dampers``
-
-    def rows(self, kin, dt):
-        parts = [d.rows(kin, dt) for d in self.dampers]
-        return np.vstack([G for G, _ in parts]), np.concatenate([h for _, h in parts])
-
-    def pair_minimum(self, kin) -> list[np.ndarray]:
-        return [d.pair_minimum(kin) for d in self.dampers]
-
-    def guaranteed(self, before: list[np.ndarray]) -> list[np.ndarray]:
-        return [d.guaranteed(b) for d, b in zip(self.dampers, before)]
-
-    def groups(self, kin):
-        from stages.ik import Distances
-        merged = {}
-        for damper in self.dampers:
-            for name, distances in damper.groups(kin).items():
-                merged.setdefault(name, []).append(distances)
-        return {name: Distances.concatenate(parts) for name, parts in merged.items()}
-
-
-class FallbackQP:
-    """The configured QP backend, and Clarabel when it reports failure.
-
-    With many supports the stacked equalities of the levels above are linearly
-    dependent (two points on one forearm) and dampers sit exactly at their
-    safety distance; DAQP then occasionally reports infeasibility where the
-    interior-point solver finds the solution.
-    """
-
-    def __init__(self, name: str):
-        self.first = make_backend(name)
-        self.second = make_backend("clarabel") if name != "clarabel" else None
-        self.name = name
-
-    def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None):
-        result = self.first.solve(H, f, lb, ub, G, h, A, b)
-        if result.ok or self.second is None:
-            return result
-        return self.second.solve(H, f, lb, ub, G, h, A, b)
-
-
-def relax_to_start(composite: CompositeDamper, kin, floors: dict[str, float]) -> None:
-    """Lower the safety distance of every avoidance pair already closer than it at the phase's start to that
-    distance, but not below ``floors[group]`` (the checked distance of the pair's group plus a small
-    headroom).  A stage posture may sit inside a damper's safety distance (the postures stage checks with
-    its own slack); a damper demanding all of it would push the held supports off their contacts, while one
-    holding a pair exactly at its checked distance lets the pair dip below it as the motion slides along
-    it (the rows are first order).  Reads the Damper's per-pair arrays (stages.ik keeps them private)."""
-    for damper in composite.dampers:
-        nearest = damper.pair_minimum(kin)
-        group = [damper._group_of[p] for p in damper._plan.names]
-        floor = np.array([floors.get(g, -np.inf) for g in group])
-        avoid = np.array([g != "contact" for g in group], bool)
-        closer = avoid & (nearest < damper._safety)
-        damper._safety[closer] = np.minimum(np.maximum(nearest[closer] - 1e-7, floor[closer]),
-                                            damper._safety[closer])
+from stages.ik import (CollisionDamper, CollisionModel, ComTask, ConfigurationLimit, DamperSettings, FrameTask,
+                       Kinematics, Limit, NormalAlignmentTask, PointTask, PostureTask, Task, VelocityLimit,
+                       make_backend, robot_damper, step)
 
 
 @dataclass
@@ -143,6 +59,22 @@ class PhaseSpec:
     end: np.ndarray | None = None          # the posture the phase must reach exactly (converge), None: free end
 
 
+@dataclass
+class PhaseIK:
+    """One phase's IK: its levels and limits, and the state the tracker carries from step to step."""
+
+    levels: list[list[Task]]
+    joints: ConfigurationLimit            # the phase's joint range (clips the QP's overshoot)
+    dampers: list[CollisionDamper]        # the collision limits, in the order their rows are stacked
+    speeds: VelocityLimit
+    kin: Kinematics
+    first_level_exact: bool = False       # stages.ik.step's shortcut, carried to the next step
+
+    @property
+    def limits(self) -> list[Limit]:
+        return [self.joints, self.speeds, *self.dampers]
+
+
 class Tracker:
     """Builds the IK of a phase and runs it along the phase's targets."""
 
@@ -157,8 +89,7 @@ class Tracker:
         self.task_gain = float(ik["task_gain"])
         self.posture_gain = float(ik["posture_gain"])
         speed = np.minimum(np.asarray(self.model.velocityLimit, float), float(params["ik_joint_speed_rps"]))
-        self.speed = speed
-        self.bounds = self.phase_bounds(None)
+        self.speeds = VelocityLimit(self.model, speed, base_velocity_limit=float(params["ik_base_speed"]))
         buffer = float(params["damper_buffer_m"])
         self.self_settings = DamperSettings(float(col["self_influence_distance"]),
                                             float(col["self_safety_distance"]) + float(params["self_buffer_m"]),
@@ -180,12 +111,15 @@ class Tracker:
         self.penetration = float(col["contact_penetration"])
         self.contact_gain = float(col["contact_gain"])
         self.self_safety = float(col["self_safety_distance"])
-        self.backend = FallbackQP(str(ik["backend"]))
+        self.solver = make_backend(str(ik["backend"]), fallback="clarabel")
         self.probe = Kinematics(self.model)  # the kinematics of a trial step (Tracker.step)
 
-    def phase_bounds(self, q_start: np.ndarray | None) -> SoftLimitBounds:
-        """Joint bounds limit_margin_rad inside the limits (so the timing spline cannot overshoot them),
-        but never tighter than the phase's start: a stage posture at a limit is not moved off it."""
+    def joint_limits(self, q_start: np.ndarray | None) -> ConfigurationLimit:
+        """Joint limits limit_margin_rad inside the model's (so the timing spline cannot overshoot them), but
+        never tighter than the phase's start: a stage posture at a limit is not moved off it.  A joint covers
+        only `limit_gain` of its remaining range per step: it slows down exponentially towards a limit instead
+        of stopping in one step, so the tracked path has no kink there (a kink would make the timing spline
+        bend sharply)."""
         margin = float(self.params["limit_margin_rad"])
         lower, upper = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
         lower[7:] += margin
@@ -193,9 +127,7 @@ class Tracker:
         if q_start is not None:
             lower[7:] = np.minimum(lower[7:], q_start[7:])
             upper[7:] = np.maximum(upper[7:], q_start[7:])
-        return SoftLimitBounds(self.model, lower=lower, upper=upper, velocity_limit=self.speed,
-                               base_velocity_limit=float(self.params["ik_base_speed"]),
-                               limit_gain=float(self.params["limit_gain"]))
+        return ConfigurationLimit(self.model, lower, upper, gain=float(self.params["limit_gain"]))
 
     # -- building ----------------------------------------------------------------------------
     def adjacent_pairs(self, touching: list[tuple[str, str]]) -> set[tuple[str, str]]:
@@ -218,7 +150,8 @@ class Tracker:
         limbs = [set(self.world.limb_shapes(link)) for link in self.free_links]
         return set().union(*[limb for limb in limbs if not limb & engaged])
 
-    def damper(self, spec: PhaseSpec):
+    def dampers(self, spec: PhaseSpec) -> tuple[list[CollisionDamper], CollisionDamper | None]:
+        """The phase's collision limits, and among them the moving limb's clearance damper (None: none)."""
         world = self.world
         names = [o.name for o in world.obstacles]
         margin_shapes = {s for link in spec.margin_links for s in world.limb_shapes(link)}
@@ -230,25 +163,25 @@ class Tracker:
         others = [(s.name, o) for s in world.shapes if s.name not in own for o in names
                   if (s.name, o) not in adjacent]
         main = CollisionModel(world.shapes, world.obstacles, self.robot.self_collision_pairs, others)
-        dampers = [Damper(main, self.self_settings, self.obstacle_settings, contact_pairs=touching,
-                          allowed_penetration=self.penetration, contact_gain=self.contact_gain)]
+        dampers = [robot_damper(main, self.self_settings, self.obstacle_settings, contact_pairs=touching,
+                                allowed_penetration=self.penetration, contact_gain=self.contact_gain)]
         if adjacent:
             near = CollisionModel(world.shapes, world.obstacles, [], sorted(adjacent))
-            dampers.append(Damper(near, self.self_settings, self.adjacent_settings, check_self=False))
+            dampers.append(robot_damper(near, self.self_settings, self.adjacent_settings, check_self=False))
         if free:
             limbs = CollisionModel(world.shapes, world.obstacles, [], [(s, o) for s in sorted(free) for o in names])
-            damper = Damper(limbs, self.self_settings, self.free_settings, check_self=False)
+            damper = robot_damper(limbs, self.self_settings, self.free_settings, check_self=False)
             if spec.end is not None:  # a phase ending at a posture whose free limb sits closer must reach it
-                relax_to_start(CompositeDamper([damper]), Kinematics(self.model).update(spec.end),
-                               {"obstacle": float(self.params["relax_headroom_m"])})
+                damper.relax_to(Kinematics(self.model).update(spec.end),
+                                {"obstacle": float(self.params["relax_headroom_m"])})
             dampers.append(damper)
         margin = None
         if margin_shapes:
             limb = CollisionModel(world.shapes, world.obstacles, [],
                                   [(s, o) for s in sorted(margin_shapes) for o in names])
-            margin = Damper(limb, self.self_settings, self.margin_settings, check_self=False)
+            margin = robot_damper(limb, self.self_settings, self.margin_settings, check_self=False)
             dampers.append(margin)
-        return CompositeDamper(dampers, margin)
+        return dampers, margin
 
     def is_sole(self, link: str) -> bool:
         return len(self.world.local_contact_points(link)) > 1
@@ -278,7 +211,7 @@ class Tracker:
                                                weight=float(self.params["rotation_weight"]), frame_id=frame,
                                                target_direction=pose.rotation[:, 2].copy()))
 
-    def build(self, spec: PhaseSpec, q_start: np.ndarray | None = None) -> tuple[HierarchicalIK, dict]:
+    def build(self, spec: PhaseSpec, q_start: np.ndarray | None = None) -> tuple[PhaseIK, dict]:
         moving = {l: (self.moving_task(l, p) if self.is_sole(l) else self.moving_point(l, p))
                   for l, p in spec.moving.items()}
         tasks = {"supports": [self.support_task(l, p) for l, p in spec.supports.items()], "moving": moving}
@@ -300,41 +233,41 @@ class Tracker:
                                            weight=float(self.params["posture_weight"]), q_hint=spec.posture.copy())
             lowest.append(tasks["posture"])
         levels.append(lowest)
-        damper = self.damper(spec)
+        dampers, margin = self.dampers(spec)
         if q_start is not None:
             headroom = float(self.params["relax_headroom_m"])
             kin = Kinematics(self.model).update(q_start)
-            relax_to_start(CompositeDamper([d for d in damper.dampers if d is not damper.margin]), kin,
-                           {"self": self.self_safety + headroom, "obstacle": headroom})
-            if damper.margin is not None:  # a limb starting inside the checked clearance is pushed out to it
-                relax_to_start(CompositeDamper([damper.margin]), kin,
-                               {"obstacle": float(self.params["clearance_m"]) + headroom})
-        ik = HierarchicalIK(self.model, [lvl for lvl in levels if lvl], self.phase_bounds(q_start),
-                            damper=damper,
-                            dt=self.dt, damping=float(self.params["ik_damping"]), backend=self.backend)
+            for damper in dampers:
+                if damper is not margin:
+                    damper.relax_to(kin, {"self": self.self_safety + headroom, "obstacle": headroom})
+            if margin is not None:  # a limb starting inside the checked clearance is pushed out to it
+                margin.relax_to(kin, {"obstacle": float(self.params["clearance_m"]) + headroom})
+        ik = PhaseIK([lvl for lvl in levels if lvl], self.joint_limits(q_start), dampers, self.speeds,
+                     Kinematics(self.model))
         return ik, tasks
 
     # -- running -----------------------------------------------------------------------------
-    def step(self, ik: HierarchicalIK, q: np.ndarray, spec: PhaseSpec) -> tuple[np.ndarray, float]:
+    def step(self, ik: PhaseIK, q: np.ndarray, spec: PhaseSpec) -> tuple[np.ndarray, float]:
         """One IK step, shortened (halved, at most `step_halvings` times) while it brings a damped pair more
         than `linearisation_tolerance_m` closer than its rows allow: the rows are first order, and a
         long step that turns a box about its nearest point, or crosses an obstacle edge where the nearest
         feature changes, can otherwise sink a shape into the obstacle within one step."""
-        result = ik.step(q)
+        result = step(ik.kin.update(q), ik.levels, ik.limits, self.dt, float(self.params["ik_damping"]),
+                      self.solver, ik.first_level_exact)
         if result.failed_level == 0:
             raise StageError(f"transition {spec.transition}, phase {spec.name}: the supports cannot be held "
                              f"under the collision constraints ({result.status})", stage="transitions")
+        ik.first_level_exact = result.first_level_exact
         v = result.v
-        damper = ik.damper
-        floors = damper.guaranteed(damper.pair_minimum(ik.kin))  # ik.step left its kinematics at q
+        floors = [d.guaranteed(d.pair_minimum(ik.kin)) for d in ik.dampers]
         tolerance = float(self.params["linearisation_tolerance_m"])
         halvings = int(self.params["step_halvings"])
         for halving in range(halvings + 1):
-            q_next = ik.bounds.clip(pin.integrate(self.model, q, v * self.dt))
+            q_next = ik.joints.clip(pin.integrate(self.model, q, v * self.dt))
             if halving == halvings:
                 break
-            after = damper.pair_minimum(self.probe.update(q_next))
-            if all(np.all(a >= f - tolerance) for a, f in zip(after, floors)):
+            self.probe.update(q_next)
+            if all(np.all(d.pair_minimum(self.probe) >= f - tolerance) for d, f in zip(ik.dampers, floors)):
                 break
             v = 0.5 * v
         return q_next, float(np.max(np.abs(v)) * self.dt)
