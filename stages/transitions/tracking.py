@@ -235,6 +235,10 @@ class Tracker:
         levels.append(lowest)
         dampers, margin = self.dampers(spec)
         if q_start is not None:
+            # A stage posture may sit inside a damper's safety distance (the postures stage checks with its own
+            # slack): a damper demanding all of it would push the held supports off their contacts, one holding
+            # a pair exactly at its checked distance would let it dip below as the motion slides along it (the
+            # rows are first order).  So such pairs keep their start distance, down to checked + headroom.
             headroom = float(self.params["relax_headroom_m"])
             kin = Kinematics(self.model).update(q_start)
             for damper in dampers:
