@@ -456,3 +456,22 @@ def test_fallback_backend_asks_the_next_one_when_one_fails(robot):
     assert rescued.failed_level is None and np.array_equal(rescued.v, alone.v)
     failed = step(kin, levels, default_limits(model), 0.05, solver=FallbackQP([FailingQP(), FailingQP()]))
     assert failed.failed_level == 0 and not failed.v.any() and "failing" in failed.status
+
+
+def test_large_gram_matrices_are_summed_in_blocks():
+    from stages.ik.solver import GRAM_BLOCK, gram
+    rng = np.random.default_rng(3)
+    small, large = rng.normal(size=(40, 29)), rng.normal(size=(200, 72))
+    assert 200 * 72 * 72 > GRAM_BLOCK
+    assert np.array_equal(gram(small), small.T @ small)             # one block at robot sizes: the same bits
+    assert np.allclose(gram(large), large.T @ large, rtol=0, atol=1e-11)
+
+
+def test_soft_rows_give_a_solution_where_hard_rows_are_infeasible():
+    """x0 <= -1 and -x0 <= -1 cannot both hold: hard DAQP fails, with soft rows it returns a compromise."""
+    H, f = np.eye(2), np.zeros(2)
+    lb, ub = np.full(2, -10.0), np.full(2, 10.0)
+    G, h = np.array([[1.0, 0.0], [-1.0, 0.0]]), np.array([-1.0, -1.0])
+    assert not DaqpQP().solve(H, f, lb, ub, G, h).ok
+    soft = DaqpQP(soft_rows=True).solve(H, f, lb, ub, G, h)
+    assert soft.ok and abs(soft.x[0]) <= 1.0 + 1e-9

@@ -10,7 +10,7 @@ import pytest
 from stages.ik import (CollisionDamper, CollisionModel, ConfigurationLimit, DamperSettings, Kinematics, PairGroup,
                        VelocityLimit, box_obstacle, floor_obstacle, non_penetration, obstacle_avoidance,
                        robot_damper, robot_shapes, self_collision)
-from stages.ik.limits import one_dof_joints
+from stages.ik.limits import vector_joints
 
 DT = 0.05
 WIDE = DamperSettings(influence_distance=10.0, safety_distance=0.01, gain=0.5)  # every pair gives a row
@@ -44,7 +44,7 @@ def test_configuration_limit_rows_are_the_joint_rates(robot, gain):
     over dt, so a step v dt that obeys the rows moves each joint at most `gain` of the way to its limit."""
     model = robot.model
     limit = ConfigurationLimit(model, gain=gain)
-    q_idx, v_idx, _ = one_dof_joints(model)
+    q_idx, v_idx, _ = vector_joints(model)
     for seed in range(4):
         q, v = random_state(robot, seed)
         kin = Kinematics(model).update(q)
@@ -64,7 +64,7 @@ def test_configuration_limit_rows_are_the_joint_rates(robot, gain):
 
 def test_configuration_limit_lets_a_joint_past_its_limit_come_back_only(robot):
     model = robot.model
-    q_idx, v_idx, _ = one_dof_joints(model)
+    q_idx, v_idx, _ = vector_joints(model)
     q = robot.home_q()
     q[q_idx[0]] = model.upperPositionLimit[q_idx[0]] + 0.1     # beyond its upper limit
     limit = ConfigurationLimit(model, gain=0.5)
@@ -79,7 +79,7 @@ def test_configuration_limit_lets_a_joint_past_its_limit_come_back_only(robot):
 def test_configuration_limit_with_its_own_bounds(robot):
     """A phase's narrowed range (any bounds, not the model's) is what the rows hold."""
     model = robot.model
-    q_idx, v_idx, _ = one_dof_joints(model)
+    q_idx, v_idx, _ = vector_joints(model)
     q = robot.home_q()
     lower, upper = q - 0.01, q + 0.02
     limit = ConfigurationLimit(model, lower, upper, gain=1.0)
@@ -98,7 +98,7 @@ def test_velocity_limit_rows_bound_the_tangent_velocity(robot):
     constraint = limit.compute_qp_inequalities(kin, DT)
     rate = rate_along(model, lambda x: pin.difference(model, q, x), q, v, 1e-6)
     assert np.abs(constraint.G @ v - np.concatenate([rate, -rate])).max() < 1e-6
-    _, v_idx, base = one_dof_joints(model)
+    _, v_idx, base = vector_joints(model)
     assert np.allclose(constraint.h[base], 0.7)
     assert np.allclose(constraint.h[v_idx], np.minimum(model.velocityLimit[v_idx], 1e6))
 
@@ -202,3 +202,26 @@ def test_relax_to_lowers_only_the_named_groups_down_to_their_floor(robot, collis
     assert np.array_equal(damper.safety[closer], expected[closer])
     assert np.array_equal(damper.safety[~closer], before[~closer])
     assert damper.safety[closer].min() == 0.05          # the soles (at 0 m) stop at the floor
+
+
+def test_configuration_limit_covers_composite_joints():
+    """A ball joint as a composite of three revolute axes is a vector joint: its three coordinates get position
+    limits (the free-flyer none), and the rows are its coordinates' rates."""
+    model = pin.Model()
+    root = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    ball = pin.JointModelComposite(3)
+    for axis in (pin.JointModelRX(), pin.JointModelRY(), pin.JointModelRZ()):
+        ball.addJoint(axis)
+    shoulder = model.addJoint(root, ball, pin.SE3(np.eye(3), np.array([0.0, 0.2, 0.4])), "shoulder")
+    model.addJoint(shoulder, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.0, 0.3, 0.0])), "elbow")
+    model.lowerPositionLimit = np.r_[np.full(7, -np.inf), -1.0, -0.5, -0.7, 0.0]
+    model.upperPositionLimit = np.r_[np.full(7, np.inf), 1.0, 0.4, 0.7, 2.5]
+    q_idx, v_idx, base = vector_joints(model)
+    assert list(q_idx) == [7, 8, 9, 10] and list(v_idx) == [6, 7, 8, 9] and list(base) == [0, 1, 2, 3, 4, 5]
+    q = pin.neutral(model)
+    q[7:] = [0.2, -0.1, 0.3, 1.0]
+    v = np.random.default_rng(4).normal(size=model.nv)
+    constraint = ConfigurationLimit(model).compute_qp_inequalities(Kinematics(model).update(q), DT)
+    rate = rate_along(model, lambda x: x[q_idx], q, v, 1e-6)
+    assert np.abs(constraint.G @ v - np.concatenate([rate, -rate])).max() < 1e-6
+    assert np.allclose(constraint.h, np.r_[model.upperPositionLimit[7:] - q[7:], q[7:] - model.lowerPositionLimit[7:]] / DT)

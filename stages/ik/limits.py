@@ -6,7 +6,8 @@ when it does not bind.  Limits that are boxes on v (`BoxLimit`) also give
 their bounds lb <= v <= ub directly: the solver hands those to the QP as
 simple bounds, which DAQP treats much faster than rows.
 
-- ConfigurationLimit  position limits q_min <= q <= q_max of the 1-dof joints:
+- ConfigurationLimit  position limits q_min <= q <= q_max of the vector joints
+                      (revolute, prismatic, composites of them):
                       a joint may cover at most `gain` of its remaining range per
                       step,  gain (q_min - q) / dt <= v <= gain (q_max - q) / dt
                       (gain 1: it may stop at the limit in one step; smaller: it
@@ -78,21 +79,22 @@ class BoxLimit(Limit):
         return Constraint(np.vstack([eye[up], -eye[low]]), np.concatenate([upper[up], -lower[low]]))
 
 
-def one_dof_joints(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(q indices, v indices) of the joints with one configuration and one velocity coordinate, and the
-    velocity indices of every other joint (the free-flyer)."""
+def vector_joints(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q indices, v indices) of the joints whose configuration is a vector (nq == nv: revolute, prismatic,
+    composites of them), coordinate by coordinate, and the velocity indices of every other joint (the
+    free-flyer)."""
     q_idx, v_idx, other_v = [], [], []
     for joint in model.joints[1:]:
-        if joint.nq == 1 and joint.nv == 1:
-            q_idx.append(joint.idx_q)
-            v_idx.append(joint.idx_v)
+        if joint.nq == joint.nv:
+            q_idx.extend(range(joint.idx_q, joint.idx_q + joint.nq))
+            v_idx.extend(range(joint.idx_v, joint.idx_v + joint.nv))
         else:
             other_v.extend(range(joint.idx_v, joint.idx_v + joint.nv))
     return np.array(q_idx, int), np.array(v_idx, int), np.array(other_v, int)
 
 
 class ConfigurationLimit(BoxLimit):
-    """Position limits of the 1-dof joints as velocity bounds for one step (see the module docstring).
+    """Position limits of the vector joints as velocity bounds for one step (see the module docstring).
 
     lower, upper: nq, default the model's limits (a phase may narrow or widen them: any bounds);
     gain in (0, 1]: the fraction of the remaining range a joint may cover per step.
@@ -106,7 +108,7 @@ class ConfigurationLimit(BoxLimit):
         self.lower = np.array(model.lowerPositionLimit if lower is None else lower, float)
         self.upper = np.array(model.upperPositionLimit if upper is None else upper, float)
         self.gain = float(gain)
-        self.q_idx, self.v_idx, _ = one_dof_joints(model)
+        self.q_idx, self.v_idx, _ = vector_joints(model)
 
     def velocity_bounds(self, kin, dt):
         lb, ub = np.full(self.model.nv, -np.inf), np.full(self.model.nv, np.inf)
@@ -135,7 +137,7 @@ class VelocityLimit(BoxLimit):
                  base_velocity_limit: float = 2.0):
         vmax = np.array(model.velocityLimit if velocity_limit is None else velocity_limit, float)
         self.vmax = np.minimum(vmax, SPEED_CAP)
-        self.vmax[one_dof_joints(model)[2]] = base_velocity_limit
+        self.vmax[vector_joints(model)[2]] = base_velocity_limit
 
     def velocity_bounds(self, kin, dt):
         return -self.vmax, self.vmax.copy()

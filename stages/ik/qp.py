@@ -29,11 +29,14 @@ class QPResult:
 
 
 class DaqpQP:
+    """DAQP; with `soft_rows`, the G rows are soft (DAQP relaxes those it cannot meet, at a cost)."""
+
     name = "daqp"
 
-    def __init__(self, primal_tol: float = 1e-9, iter_limit: int = 2000):
+    def __init__(self, primal_tol: float = 1e-9, iter_limit: int = 2000, soft_rows: bool = False):
         self.primal_tol = primal_tol
         self.iter_limit = iter_limit
+        self.soft_rows = soft_rows
 
     def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None) -> QPResult:
         n = H.shape[0]
@@ -48,6 +51,8 @@ class DaqpQP:
         if has_g:
             rows[:m_g] = G
             upper[n:n + m_g], lower[n:n + m_g] = h, -INFINITY
+            if self.soft_rows:
+                sense[n:n + m_g] = 8  # soft
         if has_a:
             rows[m_g:] = A
             upper[n + m_g:], lower[n + m_g:] = b, b

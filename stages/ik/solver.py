@@ -60,6 +60,19 @@ def _independent_rows(A: np.ndarray, b: np.ndarray, rtol: float = 1e-9) -> tuple
     return Vt[keep], (U[:, keep].T @ b) / S[keep]
 
 
+# OpenBLAS runs a product of more multiply-adds than this on several threads; on shared cores those threads cost
+# milliseconds per product, so a large Gram matrix is summed from row blocks below it
+GRAM_BLOCK = 262144
+
+
+def gram(A: np.ndarray) -> np.ndarray:
+    """A' A, in row blocks of at most GRAM_BLOCK multiply-adds each (one block at robot sizes)."""
+    rows = max(1, GRAM_BLOCK // max(A.shape[1] ** 2, 1))
+    if len(A) <= rows:
+        return A.T @ A
+    return sum(A[k:k + rows].T @ A[k:k + rows] for k in range(0, len(A), rows))
+
+
 def level_rows(kin: Kinematics, tasks: Sequence[Task], dt: float) -> tuple[np.ndarray, np.ndarray]:
     """A level's least-squares rows (A, b): sqrt(w) J and -sqrt(w) gain e / dt of every task, stacked."""
     jacs, rhs = [], []
@@ -104,7 +117,7 @@ def step(kin: Kinematics, levels: Sequence[Sequence[Task]], limits: Sequence[Lim
     eye = np.eye(nv)
 
     def solve_level(A, b, eq_A, eq_b):
-        H, f = A.T @ A + damping * eye, -A.T @ b
+        H, f = gram(A) + damping * eye, -A.T @ b
         result = qp.solve(H, f, lb, ub, G, h, eq_A, eq_b)
         if not result.ok and eq_A is not None and len(eq_A):  # retry with an independent set of equalities
             result = qp.solve(H, f, lb, ub, G, h, *_independent_rows(eq_A, eq_b))
