@@ -224,4 +224,5 @@ def test_configuration_limit_covers_composite_joints():
     constraint = ConfigurationLimit(model).compute_qp_inequalities(Kinematics(model).update(q), DT)
     rate = rate_along(model, lambda x: x[q_idx], q, v, 1e-6)
     assert np.abs(constraint.G @ v - np.concatenate([rate, -rate])).max() < 1e-6
-    assert np.allclose(constraint.h, np.r_[model.upperPositionLimit[7:] - q[7:], q[7:] - model.lowerPositionLimit[7:]] / DT)
+    upper, lower = model.upperPositionLimit[7:], model.lowerPositionLimit[7:]
+    assert np.allclose(constraint.h, np.r_[upper - q[7:], q[7:] - lower] / DT)

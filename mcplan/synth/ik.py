@@ -1,23 +1,31 @@
-"""Whole-body inverse kinematics for the synthetic demonstrator (one QP per iteration, daqp).
+"""Whole-body inverse kinematics for the synthetic demonstrator, on the IK core of stages/ik.
 
-Hard equalities: the points (and, for feet, orientations) of the links in
-contact.  Soft tasks (weighted least squares): moving links along their
-paths, segment orientations, the posture reference.  Inequalities: joint
-range of motion, no collision sphere below the floor or inside the table,
-and contact points of links not in contact kept a clearance away from every
-surface (so that contact is unambiguous in the ground truth).
+One priority level (one weighted QP per iteration) with a step of length 1, so
+a velocity is the displacement of one iteration.  Tasks: the points (and, for
+feet, orientations) of the links in contact, weighted far above everything else
+(`ik_contact_weight`, their correction per iteration capped at
+`ik_max_task_step`); moving links along their paths, segment orientations and
+the posture reference, with their own weights.  Limits: every coordinate moves
+at most `ik_max_step` per iteration, the joints' range of motion, an optional
+bound on the travel from the start configuration, no collision sphere below
+the floor or inside the table, and the contact points of links not in contact
+kept a clearance away from every surface (so that contact is unambiguous in
+the ground truth).  When the rows cannot all be met in one step, they are
+relaxed (soft), and as a last resort ignored.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import daqp
 import numpy as np
 import pinocchio as pin
 
 from mcplan.synth.geometry import TableScene
 from mcplan.synth.skeleton import Skeleton
+from stages.ik import (BoxLimit, ConfigurationLimit, Constraint, DaqpQP, FallbackQP, Kinematics, Limit,
+                       QPResult, Task, VelocityLimit, step)
+from stages.ik import PointTask as FramePointTask
 
 
 @dataclass
@@ -36,15 +44,105 @@ class RotationTask:
     free_axis: np.ndarray | None = None   # world axis about which rotation is left free
 
 
-def _cross(a, b):
-    """Row-wise cross product of (N,3) arrays (np.cross is slow for small arrays)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+def _capped(error: np.ndarray, limit: float | None) -> np.ndarray:
+    """An error shortened to `limit` (None: as it is), so that one step stays within the linearisation."""
+    n = float(np.linalg.norm(error))
+    return error if limit is None or n <= limit else error * (limit / n)
 
 
-def _skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+@dataclass
+class HeldPoint(FramePointTask):
+    """A segment point to its world target, its correction per step capped at `max_error` (None: not)."""
+
+    max_error: float | None = None
+
+    def error_and_jacobian(self, kin):
+        error, jac = super().error_and_jacobian(kin)
+        return _capped(error, self.max_error), jac
+
+    def full_error(self, kin) -> float:
+        return float(np.linalg.norm(super().error_and_jacobian(kin)[0]))
+
+
+@dataclass
+class Orientation(Task):
+    """A segment's world rotation R towards R*: e = log3(R R*^T) (world axes), J = the angular Jacobian;
+    with `free_axis`, the rotation about that world axis is left free (both projected off it)."""
+
+    frame_id: int = 0
+    target: np.ndarray | None = None
+    free_axis: np.ndarray | None = None
+    max_error: float | None = None
+
+    def _raw(self, kin):
+        error = -pin.log3(self.target @ kin.frame_pose(self.frame_id).rotation.T)
+        jac = kin.frame_jacobian(self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:]
+        if self.free_axis is not None:
+            projection = np.eye(3) - np.outer(self.free_axis, self.free_axis)
+            error, jac = projection @ error, projection @ jac
+        return error, jac
+
+    def error_and_jacobian(self, kin):
+        error, jac = self._raw(kin)
+        return _capped(error, self.max_error), jac
+
+    def full_error(self, kin) -> float:
+        return float(np.linalg.norm(self._raw(kin)[0]))
+
+
+@dataclass
+class Posture(Task):
+    """Every coordinate (the pelvis too) towards a reference: e = q (-) q_ref, J = I, one weight each."""
+
+    q_ref: np.ndarray | None = None
+
+    def error_and_jacobian(self, kin):
+        return -pin.difference(kin.model, kin.q, self.q_ref), np.eye(kin.model.nv)
+
+
+class TravelLimit(BoxLimit):
+    """No coordinate moves more than max_change (nv) from q_start in total: the motion cannot jump."""
+
+    def __init__(self, model: pin.Model, q_start: np.ndarray, max_change: np.ndarray):
+        self.model, self.q_start, self.max_change = model, q_start.copy(), np.asarray(max_change, float)
+
+    def velocity_bounds(self, kin, dt):
+        moved = pin.difference(self.model, self.q_start, kin.q)
+        return np.minimum(-self.max_change - moved, 0.0) / dt, np.maximum(self.max_change - moved, 0.0) / dt
+
+
+class SceneClearance(Limit):
+    """Points of the body kept `clearance` (each its own, m: a sphere's radius for its centre) away from the
+    floor and the table: for the points closer than clearance + activation, d' >= -(d - clearance) / dt
+    along the surface's normal."""
+
+    def __init__(self, scene: TableScene, joints: np.ndarray, local_points, frames: np.ndarray,
+                 clearance: np.ndarray, activation: float):
+        self.scene, self.joints, self.frames = scene, np.asarray(joints, int), np.asarray(frames, int)
+        self.local_points = np.asarray(local_points, float).reshape(-1, 3)
+        self.clearance, self.activation = np.asarray(clearance, float), activation
+
+    def points(self, kin: Kinematics) -> np.ndarray:
+        poses = [kin.frame_pose(int(f)) for f in self.frames]
+        return np.array([M.rotation @ p + M.translation for M, p in zip(poses, self.local_points)]).reshape(-1, 3)
+
+    def compute_qp_inequalities(self, kin, dt):
+        points = self.points(kin)
+        distance, normal = self.scene.distance(points)
+        near = np.flatnonzero(distance < self.clearance + self.activation)
+        if not len(near):
+            return Constraint()
+        rows = kin.point_jacobian_rows(self.joints[near], points[near], normal[near])
+        return Constraint(-rows, (distance[near] - self.clearance[near]) / dt)
+
+
+class BoxedLeastSquares:
+    """The last resort: the unconstrained optimum clipped to the box (rows and equalities ignored)."""
+
+    name = "boxed least squares"
+
+    def solve(self, H, f, lb, ub, G=None, h=None, A=None, b=None) -> QPResult:
+        return QPResult(np.clip(np.linalg.solve(H, -f), lb, ub), True, self.name)
 
 
 class BodyIK:
@@ -52,47 +150,60 @@ class BodyIK:
         self.sk = sk
         self.scene = scene
         self.model = sk.model
-        self.data = sk.model.createData()
+        self.kin = Kinematics(sk.model)
         self.p = params
-        self.sphere_seg = [sp.segment for sp in sk.spheres]
-        self.sphere_local = np.array([sp.center for sp in sk.spheres])
-        self.sphere_radius = np.array([sp.radius for sp in sk.spheres])
-        self.segment_order = list(sk.frame_id)
-        seg_index = {s: i for i, s in enumerate(self.segment_order)}
-        self.sphere_seg_index = np.array([seg_index[s] for s in self.sphere_seg])
-        self._jac = {}
+        self.joints = ConfigurationLimit(sk.model)
+        nv = sk.model.nv
+        self.step_limit = VelocityLimit(sk.model, np.full(nv, params["ik_max_step"]),
+                                        base_velocity_limit=params["ik_max_step"])
+        frames = np.array([sk.frame_id[sp.segment] for sp in sk.spheres])
+        self.spheres = SceneClearance(scene, [sk.model.frames[int(f)].parentJoint for f in frames],
+                                      [sp.center for sp in sk.spheres], frames,
+                                      np.array([sp.radius for sp in sk.spheres]), params["ik_activation_m"])
+        self.solver = FallbackQP([DaqpQP(), DaqpQP(soft_rows=True), BoxedLeastSquares()])
 
     # -- kinematics helpers -------------------------------------------------
     def _update(self, q):
-        pin.forwardKinematics(self.model, self.data, q)
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        self._jac = {}
+        self.kin.update(q)
 
     def placement(self, segment) -> pin.SE3:
-        return self.data.oMf[self.sk.frame_id[segment]]
-
-    def _frame_jacobian(self, segment):
-        if segment not in self._jac:
-            self._jac[segment] = pin.getFrameJacobian(
-                self.model, self.data, self.sk.frame_id[segment], pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return self._jac[segment]
+        return self.kin.frame_pose(self.sk.frame_id[segment])
 
     def point_world(self, segment, local):
         M = self.placement(segment)
         return M.rotation @ local + M.translation
 
-    def point_jacobian(self, segment, local):
-        M = self.placement(segment)
-        J = self._frame_jacobian(segment)
-        r = M.rotation @ local
-        return J[:3] - _skew(r) @ J[3:]
+    # -- the problem --------------------------------------------------------
+    def tasks(self, points, rotations, q_ref, posture_weights) -> tuple[list[Task], list[Task]]:
+        """(every task, the hard ones): hard tasks get the contact weight and a capped correction."""
+        p = self.p
+        hard = p["ik_max_task_step"]
+        tasks, held = [], []
+        for task in points:
+            frame = self.sk.frame_id[task.segment]
+            held_point = HeldPoint(task.segment, 1.0, task.weight or p["ik_contact_weight"], frame_id=frame,
+                                   target=np.asarray(task.target, float), offset=np.asarray(task.local, float),
+                                   max_error=None if task.weight else hard)
+            tasks.append(held_point)
+            if not task.weight:
+                held.append(held_point)
+        for task in rotations:
+            orientation = Orientation(task.segment, 1.0, task.weight or p["ik_contact_weight"],
+                                      frame_id=self.sk.frame_id[task.segment], target=task.target,
+                                      free_axis=task.free_axis, max_error=None if task.weight else hard)
+            tasks.append(orientation)
+            if not task.weight:
+                held.append(orientation)
+        if q_ref is not None:
+            tasks.append(Posture("posture", 1.0, np.asarray(posture_weights, float), q_ref=q_ref))
+        return tasks, held
 
-    def sphere_centers(self):
-        R = np.array([self.placement(s).rotation for s in self.segment_order])
-        T = np.array([self.placement(s).translation for s in self.segment_order])
-        idx = self.sphere_seg_index
-        return np.einsum("nij,nj->ni", R[idx], self.sphere_local) + T[idx]
+    def clearance(self, clear) -> SceneClearance:
+        """The contact points of links not in contact, `clearance_m` from every surface."""
+        frames = np.array([self.sk.frame_id[segment] for segment, _ in clear], int)
+        return SceneClearance(self.scene, [self.model.frames[int(f)].parentJoint for f in frames],
+                              [local for _, local in clear], frames, np.full(len(clear), self.p["clearance_m"]),
+                              self.p["ik_activation_m"])
 
     # -- the solver ---------------------------------------------------------
     def solve(self, q, points=(), rotations=(), q_ref=None, posture_weights=None,
@@ -103,47 +214,18 @@ class BodyIK:
         (a velocity limit times the time step), so the motion cannot jump.
         """
         p = self.p
-        q_start = q.copy()
-        iterations = iterations or p["ik_iterations"]
-        nv = self.model.nv
+        tasks, held = self.tasks(points, rotations, q_ref, posture_weights)
+        limits = [self.step_limit, self.joints, self.spheres]
+        if clear:
+            limits.append(self.clearance(clear))
+        if max_change is not None:
+            limits.append(TravelLimit(self.model, q, max_change))
         err = np.inf
         trust, v_prev = 1.0, None
-        for _ in range(iterations):
-            self._update(q)
-            H = np.eye(nv) * p["ik_damping"]
-            f = np.zeros(nv)
-            err = 0.0
-
-            def add(task, J, e):
-                nonlocal H, f, err
-                if not task.weight:   # a contact: weighted far above everything else
-                    err = max(err, float(np.linalg.norm(e)))
-                    e = self._limited(e)
-                w = task.weight or p["ik_contact_weight"]
-                H += w * J.T @ J
-                f -= w * J.T @ e
-
-            for task in points:
-                add(task, self.point_jacobian(task.segment, task.local),
-                    task.target - self.point_world(task.segment, task.local))
-            for task in rotations:
-                M = self.placement(task.segment)
-                e = pin.log3(task.target @ M.rotation.T)      # world-frame rotation error
-                J = self._frame_jacobian(task.segment)[3:]
-                if task.free_axis is not None:
-                    P = np.eye(3) - np.outer(task.free_axis, task.free_axis)
-                    e, J = P @ e, P @ J
-                add(task, J, e)
-            if q_ref is not None:
-                e = pin.difference(self.model, q, q_ref)
-                H += np.diag(posture_weights)
-                f -= posture_weights * e
-            A_in, lo_in = self._inequalities(q, clear)
-            bounds = None
-            if max_change is not None:
-                moved = pin.difference(self.model, q_start, q)
-                bounds = (-max_change - moved, max_change - moved)
-            v = self._qp(q, H, f, A_in, lo_in, bounds)
+        for _ in range(iterations or p["ik_iterations"]):
+            self.kin.update(q)
+            err = max((task.full_error(self.kin) for task in held), default=0.0)
+            v = step(self.kin, [tasks], limits, 1.0, p["ik_damping"], self.solver).v
             # a step that undoes the last one means the linearisation is too coarse: shrink
             if v_prev is not None and v @ v_prev < -0.5 * np.linalg.norm(v) * np.linalg.norm(v_prev):
                 trust *= 0.5
@@ -154,62 +236,5 @@ class BodyIK:
             q = pin.integrate(self.model, q, v)
             if err < p["ik_tolerance_m"] and np.linalg.norm(v) < p["ik_step_tolerance"]:
                 break
-        self._update(q)
+        self.kin.update(q)
         return q, err
-
-    def _limited(self, e):
-        """A hard task's error, shortened so that one step stays within the linearisation."""
-        n = float(np.linalg.norm(e))
-        limit = self.p["ik_max_task_step"]
-        return e if n <= limit else e * (limit / n)
-
-    def _inequalities(self, q, clear):
-        """Rows A v >= lo: spheres out of floor and table, clearance of free contact points."""
-        p = self.p
-        rows, lows = [], []
-        centers = self.sphere_centers()
-        dist, normal = self.scene.distance(centers)
-        dist = dist - self.sphere_radius
-        active = np.flatnonzero(dist < p["ik_activation_m"])
-        for seg_i in np.unique(self.sphere_seg_index[active]):
-            mine = active[self.sphere_seg_index[active] == seg_i]
-            segment = self.segment_order[seg_i]
-            J = self._frame_jacobian(segment)
-            r = centers[mine] - self.placement(segment).translation
-            n = normal[mine]
-            # n . (v_origin + w x r) = n . v_origin + (r x n) . w
-            rows.extend(n @ J[:3] + _cross(r, n) @ J[3:])
-            lows.extend(-dist[mine])
-        for segment, local in clear:
-            x = self.point_world(segment, local)
-            d, n = self.scene.distance(x[None])
-            if d[0] < p["clearance_m"] + p["ik_activation_m"]:
-                rows.append(n[0] @ self.point_jacobian(segment, local))
-                lows.append(p["clearance_m"] - d[0])
-        return rows, lows
-
-    def _qp(self, q, H, f, A_in, lo_in, bounds=None):
-        nv = self.model.nv
-        step = self.p["ik_max_step"]
-        lo_b = np.full(nv, -step)
-        hi_b = np.full(nv, step)
-        lo_b[6:] = np.maximum(lo_b[6:], self.model.lowerPositionLimit[7:] - q[7:])
-        hi_b[6:] = np.minimum(hi_b[6:], self.model.upperPositionLimit[7:] - q[7:])
-        if bounds is not None:
-            lo_b = np.maximum(lo_b, np.minimum(bounds[0], 0.0))
-            hi_b = np.minimum(hi_b, np.maximum(bounds[1], 0.0))
-        hi_b = np.maximum(hi_b, lo_b)   # a joint pushed past its limit may only come back
-        if not A_in:
-            x, _, flag, _ = daqp.solve(H, f, np.zeros((0, nv)), hi_b, lo_b)
-            return np.asarray(x)
-        A = np.vstack(A_in)
-        upper = np.concatenate([hi_b, np.full(len(A_in), 1e9)])
-        lower = np.concatenate([lo_b, np.array(lo_in, float)])
-        x, _, flag, _ = daqp.solve(H, f, A, upper, lower)
-        if flag < 1:   # cannot clear everything in one step: clear what it can
-            sense = np.zeros(len(upper), dtype=np.int32)
-            sense[nv:] = 8
-            x, _, flag, _ = daqp.solve(H, f, A, upper, lower, sense)
-        if flag < 1:
-            x = np.clip(np.linalg.solve(H, -f), lo_b, hi_b)
-        return np.asarray(x)
