@@ -116,9 +116,9 @@ class SceneClearance(Limit):
     floor and the table: for the points closer than clearance + activation, d' >= -(d - clearance) / dt
     along the surface's normal."""
 
-    def __init__(self, scene: TableScene, joints: np.ndarray, local_points, frames: np.ndarray,
-                 clearance: np.ndarray, activation: float):
-        self.scene, self.joints, self.frames = scene, np.asarray(joints, int), np.asarray(frames, int)
+    def __init__(self, scene: TableScene, model: pin.Model, frames, local_points, clearance, activation: float):
+        self.scene, self.frames = scene, np.asarray(frames, int)
+        self.joints = np.array([model.frames[int(f)].parentJoint for f in self.frames], int)
         self.local_points = np.asarray(local_points, float).reshape(-1, 3)
         self.clearance, self.activation = np.asarray(clearance, float), activation
 
@@ -156,14 +156,13 @@ class BodyIK:
         nv = sk.model.nv
         self.step_limit = VelocityLimit(sk.model, np.full(nv, params["ik_max_step"]),
                                         base_velocity_limit=params["ik_max_step"])
-        frames = np.array([sk.frame_id[sp.segment] for sp in sk.spheres])
-        self.spheres = SceneClearance(scene, [sk.model.frames[int(f)].parentJoint for f in frames],
-                                      [sp.center for sp in sk.spheres], frames,
-                                      np.array([sp.radius for sp in sk.spheres]), params["ik_activation_m"])
+        self.spheres = SceneClearance(scene, sk.model, [sk.frame_id[sp.segment] for sp in sk.spheres],
+                                      [sp.center for sp in sk.spheres], [sp.radius for sp in sk.spheres],
+                                      params["ik_activation_m"])
         self.solver = FallbackQP([DaqpQP(), DaqpQP(soft_rows=True), BoxedLeastSquares()])
 
     # -- kinematics helpers -------------------------------------------------
-    def _update(self, q):
+    def update(self, q):
         self.kin.update(q)
 
     def placement(self, segment) -> pin.SE3:
@@ -200,9 +199,8 @@ class BodyIK:
 
     def clearance(self, clear) -> SceneClearance:
         """The contact points of links not in contact, `clearance_m` from every surface."""
-        frames = np.array([self.sk.frame_id[segment] for segment, _ in clear], int)
-        return SceneClearance(self.scene, [self.model.frames[int(f)].parentJoint for f in frames],
-                              [local for _, local in clear], frames, np.full(len(clear), self.p["clearance_m"]),
+        return SceneClearance(self.scene, self.model, [self.sk.frame_id[segment] for segment, _ in clear],
+                              [local for _, local in clear], np.full(len(clear), self.p["clearance_m"]),
                               self.p["ik_activation_m"])
 
     # -- the solver ---------------------------------------------------------

@@ -142,7 +142,7 @@ class MotionBuilder:
 
     def _paths_for(self, ph: Phase, keys: dict, q_now) -> dict:
         """The moving links' paths during a phase, as functions of time."""
-        self.ik._update(q_now)
+        self.ik.update(q_now)
         p = self.p
         paths = {}
         if ph.added:
