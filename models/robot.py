@@ -7,8 +7,12 @@ One description feeds every stage:
   read ``<capsule>`` and would only warn about it);
 - the collision shapes are read from the URDF's ``<collision>`` elements by
   this module and placed in the frame of the Pinocchio joint that moves them;
-- contact links, chains, precedence and the self-collision pairs come from
-  models/coman/contacts.yaml.
+- contact links, chains and precedence come from models/coman/contacts.yaml;
+- the self-collision pairs are computed from the model by the rule of
+  contacts.yaml's ``self_collision`` section: every pair of shapes more than
+  three joints apart in the kinematic tree that is clear at the zero posture
+  (the pairs it excludes are documented there, and the loader checks that the
+  documentation matches).
 
 Conventions: joint and shape names as in the URDF, quaternions given to and
 returned by this API as w, x, y, z (Pinocchio stores x, y, z, w inside q).
@@ -17,6 +21,7 @@ returned by this API as w, x, y, z (Pinocchio stores x, y, z, w inside q).
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -62,6 +67,14 @@ class CollisionShape:
     geometry: object = field(default=None, repr=False)  # fcl.Capsule | fcl.Box
 
 
+@dataclass(frozen=True)
+class SelfCollisionRule:
+    """Which shape pairs are checked for self-collision (contacts.yaml `self_collision`)."""
+    joints_apart_more_than: int  # a pair is a candidate when its bodies are more joints apart than this
+    zero_posture_clearance_m: float  # ... and is kept when at least this far apart at q = 0
+    candidates: int  # shape pairs far enough apart in the tree
+
+
 @dataclass
 class PairDistance:
     """Signed distance between two shapes (negative = penetration) with world nearest points."""
@@ -88,7 +101,8 @@ class Robot:
     self_collision_pairs: list[tuple[str, str]]
     symmetric_pairs: list[tuple[str, str]]
     chains: dict[str, list[str]]
-    excluded_pairs: list[dict]
+    excluded_pairs: list[dict]  # candidates closer than the clearance at q = 0: {pair, distance_at_zero_mm, why}
+    self_collision_rule: SelfCollisionRule | None
     joint_links: dict[str, str]  # joint name -> the URDF link it moves (root_joint -> Waist)
     params: dict
 
@@ -106,6 +120,20 @@ class Robot:
     def is_sole(self, link: str) -> bool:
         """Whether the contact link touches with a foot box (a flat sole) rather than a capsule (a point)."""
         return self.shape(self.contact_links[link].shape).kind == "box"
+
+    def joints_apart(self, shape_a: str, shape_b: str) -> int:
+        """Moving joints on the kinematic-tree path between two shapes' bodies (0 on one body: a shape on a
+        fixed link belongs to the body of the joint it hangs from)."""
+        up_a, up_b = (self._ancestry(self.shape(s).parent_joint) for s in (shape_a, shape_b))
+        common = next(j for j in up_a if j in up_b)
+        return up_a.index(common) + up_b.index(common)
+
+    def _ancestry(self, joint: int) -> list[int]:
+        """The joint, its parent, ... up to the universe (0)."""
+        chain = [joint]
+        while chain[-1] > 0:
+            chain.append(self.model.parents[chain[-1]])
+        return chain
 
     def frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
@@ -319,14 +347,40 @@ def _contact_description(spec: dict, path: Path, model: pin.Model, shape_names: 
         links[name] = ContactLink(name, entry["frame"], model.getFrameId(entry["frame"]), entry["shape"],
                                   chain, chains[chain].index(level), float(entry["weight"]))
 
-    pairs = []
-    for a, b in spec["self_collision_pairs"]:
-        for s in (a, b):
+    section = spec["self_collision"]
+    rule = {"joints_apart_more_than": int(section["joints_apart_more_than"]),
+            "zero_posture_clearance_m": float(section["zero_posture_clearance_m"]),
+            "excluded_pairs": [dict(e, pair=list(e["pair"])) for e in section["excluded_pairs"]]}
+    for entry in rule["excluded_pairs"]:
+        for s in entry["pair"]:
             if s not in shape_names:
-                raise ConfigError(f"self-collision pair ({a}, {b}): no shape '{s}'", file=path)
-        pairs.append((a, b))
+                raise ConfigError(f"self_collision.excluded_pairs {entry['pair']}: no shape '{s}'", file=path)
     symmetric = [tuple(p) for p in spec["symmetric_pairs"]]
-    return links, chains, pairs, symmetric, spec.get("excluded_pairs", [])
+    return links, chains, symmetric, rule
+
+
+def _choose_self_collision_pairs(robot: Robot, rule: dict, path: Path) -> None:
+    """Every shape pair more than `joints_apart_more_than` joints apart, less those closer than
+    `zero_posture_clearance_m` at q = 0; those must be exactly the documented `excluded_pairs`."""
+    apart, clearance = rule["joints_apart_more_than"], rule["zero_posture_clearance_m"]
+    candidates = [(a.name, b.name) for a, b in itertools.combinations(robot.shapes, 2)
+                  if robot.joints_apart(a.name, b.name) > apart]
+    at_zero = robot.pair_distances(robot.forward(robot.q_from_joints()), candidates)
+    too_close = {frozenset((d.shape_a, d.shape_b)): d.distance for d in at_zero if d.distance < clearance}
+    documented = {frozenset(e["pair"]): e for e in rule["excluded_pairs"]}
+    undocumented = sorted(sorted(p) for p in too_close.keys() - documented.keys())
+    if undocumented:
+        raise ConfigError(f"self-collision pair {undocumented[0]} is "
+                          f"{too_close[frozenset(undocumented[0])] * 1e3:.1f} mm apart at the zero posture "
+                          f"(< {clearance} m): document it in self_collision.excluded_pairs", file=path)
+    stale = sorted(sorted(p) for p in documented.keys() - too_close.keys())
+    if stale:
+        raise ConfigError(f"self_collision.excluded_pairs {stale[0]} is not excluded by the rule (not more than "
+                          f"{apart} joints apart, or at least {clearance} m apart at the zero posture)", file=path)
+    robot.self_collision_pairs = [p for p in candidates if frozenset(p) not in too_close]
+    robot.excluded_pairs = [documented[frozenset((d.shape_a, d.shape_b))] for d in at_zero
+                            if frozenset((d.shape_a, d.shape_b)) in too_close]
+    robot.self_collision_rule = SelfCollisionRule(apart, clearance, len(candidates))
 
 
 def model_params() -> dict:
@@ -355,10 +409,12 @@ def _load_cached(params_json: str, urdf_path: str, contacts_path: str) -> Robot:
     v_index = {n: model.joints[model.getJointId(n)].idx_v for n in joint_names}
     limits = _joint_limits(root, joint_names)
     shapes = _collision_shapes(root, model, path)
-    links, chains, pairs, symmetric, excluded = _read_contacts(Path(contacts_path), model,
-                                                               {s.name for s in shapes})
-    return Robot(model=model, urdf_path=path, joint_names=joint_names, q_index=q_index, v_index=v_index,
-                 lower=limits["lower"], upper=limits["upper"], velocity_limit=limits["velocity"],
-                 effort_limit=limits["effort"], contact_links=links, shapes=shapes,
-                 self_collision_pairs=pairs, symmetric_pairs=symmetric, chains=chains,
-                 excluded_pairs=excluded, joint_links=_joint_links(root), params=json.loads(params_json))
+    contacts = Path(contacts_path)
+    links, chains, symmetric, rule = _read_contacts(contacts, model, {s.name for s in shapes})
+    robot = Robot(model=model, urdf_path=path, joint_names=joint_names, q_index=q_index, v_index=v_index,
+                  lower=limits["lower"], upper=limits["upper"], velocity_limit=limits["velocity"],
+                  effort_limit=limits["effort"], contact_links=links, shapes=shapes,
+                  self_collision_pairs=[], symmetric_pairs=symmetric, chains=chains, excluded_pairs=[],
+                  self_collision_rule=None, joint_links=_joint_links(root), params=json.loads(params_json))
+    _choose_self_collision_pairs(robot, rule, contacts)
+    return robot

@@ -118,13 +118,36 @@ def test_contact_links(robot):
 
 def test_self_collision_pairs_cover_the_thesis_set(robot):
     pairs = {frozenset(p) for p in robot.self_collision_pairs}
-    assert len(pairs) == len(robot.self_collision_pairs) >= 30
+    assert len(pairs) == len(robot.self_collision_pairs) == 240
     required = [("LElb", "RElb"), ("LForearm", "RForearm"), ("LShy", "RShy"), ("LFoot", "RFoot"),
                 ("LLowLeg", "RLowLeg"), ("LThighLowLeg", "RThighLowLeg"),
                 ("LElb", "LLowLeg"), ("LElb", "RLowLeg"), ("RElb", "LLowLeg"), ("RElb", "RLowLeg")]
     assert all(frozenset(p) in pairs for p in required)
     excluded = {frozenset(e["pair"]) for e in robot.excluded_pairs}
     assert not pairs & excluded
+
+
+def test_self_collision_pairs_are_every_far_pair_clear_at_zero(robot):
+    """325 shape pairs; 245 more than three joints apart; 5 of those overlap or nearly touch at q = 0."""
+    names = [s.name for s in robot.shapes]
+    every = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]]
+    far = [p for p in every if robot.joints_apart(*p) > 3]
+    assert (len(every), len(far)) == (325, 245)
+    assert {frozenset(p) for p in robot.self_collision_pairs} | {frozenset(e["pair"]) for e in robot.excluded_pairs} \
+        == {frozenset(p) for p in far}
+    # the issue's cases are now checked: shin against upper arm, thigh against the waist links
+    checked = {frozenset(p) for p in robot.self_collision_pairs}
+    assert {frozenset(p) for p in [("RLowLeg", "RShy"), ("LLowLeg", "LShy"), ("DWS", "LThighUpLeg"),
+                                   ("DWL", "LThighLowLeg")]} <= checked
+
+
+def test_joints_apart_counts_moving_joints_on_the_tree_path(robot):
+    assert robot.joints_apart("LElb", "LForearm") == 0      # a fixed link is part of its elbow body
+    assert robot.joints_apart("LShy", "LForearm") == 1
+    assert robot.joints_apart("Waist", "LThighUpLeg") == 2  # hip pitch, hip roll
+    assert robot.joints_apart("DWL", "LThighUpLeg") == 3
+    assert robot.joints_apart("DWYTorso", "LElb") == 4
+    assert robot.joints_apart("RShy", "RLowLeg") == 10
 
 
 CLEARANCE = 15 * MM  # checked pairs start further apart than the planner's safety distance (10 mm)

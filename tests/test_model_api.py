@@ -16,7 +16,9 @@ def test_model_command_prints_both_engines(capsys):
     out = capsys.readouterr().out
     assert "nq 30, nv 29, 23 joints, mass 28.893 kg" in out
     assert out.count("mass 28.893 kg") == 2
-    assert "self-collision pairs checked: 39" in out
+    assert "collision shapes: 26 (24 capsules, 2 foot boxes); 325 shape pairs" in out
+    assert "245 pairs more than 3 joints apart, 5 excluded" in out
+    assert "self-collision pairs checked: 240" in out
     assert "l_knee" in out and "standing 0.2 s" in out
 
 
@@ -76,3 +78,17 @@ def test_contact_file_missing_a_section_is_a_config_error(tmp_path):
     bad.write_text(CONTACTS_PATH.read_text().replace("symmetric_pairs:", "symmetric_pair:"))
     with pytest.raises(ConfigError, match="malformed contact description"):
         load_robot(contacts_path=bad)
+
+
+def test_undocumented_or_stale_self_collision_exclusion_is_a_config_error(tmp_path):
+    """The documented exclusions must be exactly what the rule excludes, in both directions."""
+    text = CONTACTS_PATH.read_text()
+    entry = next(line for line in text.splitlines() if "[LHipMot, LForearm]" in line)
+    undocumented = tmp_path / "undocumented.yaml"
+    undocumented.write_text(text.replace(entry + "\n", ""))
+    with pytest.raises(ConfigError, match=r"\['LForearm', 'LHipMot'\] is 1.8 mm apart at the zero posture"):
+        load_robot(contacts_path=undocumented)
+    stale = tmp_path / "stale.yaml"
+    stale.write_text(text.replace("zero_posture_clearance_m: 0.01", "zero_posture_clearance_m: 0.005"))
+    with pytest.raises(ConfigError, match=r"excluded_pairs \['LThighUpLeg', 'RThighUpLeg'\] is not excluded"):
+        load_robot(contacts_path=stale)

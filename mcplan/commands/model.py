@@ -57,8 +57,11 @@ def summary(params: dict, seconds: float = 1.0) -> str:
         f"  collision shapes: {len(robot.shapes)} "
         f"({sum(s.kind == 'capsule' for s in robot.shapes)} capsules, "
         f"{sum(s.kind == 'box' for s in robot.shapes)} foot boxes); "
-        f"self-collision pairs checked: {len(robot.self_collision_pairs)}, "
-        f"excluded by construction: {len(robot.excluded_pairs)}",
+        f"{len(robot.shapes) * (len(robot.shapes) - 1) // 2} shape pairs",
+        f"  self-collision: {robot.self_collision_rule.candidates} pairs more than "
+        f"{robot.self_collision_rule.joints_apart_more_than} joints apart, "
+        f"{len(robot.excluded_pairs)} excluded (closer than {robot.self_collision_rule.zero_posture_clearance_m:g} m "
+        f"at the zero posture), self-collision pairs checked: {len(robot.self_collision_pairs)}",
         "  contact links:",
     ]
     data = robot.forward(robot.home_q())

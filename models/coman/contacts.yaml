@@ -32,73 +32,29 @@ symmetric_pairs:
   - [LElbow, RElbow]
   - [LKnee, RKnee]
 
-# Shape pairs checked for self-collision (FCL velocity dampers in the
-# planner; the same body pairs are the only self-contacts MuJoCo computes).
-# Every pair is at least 15 mm apart at the zero posture and at the home
-# posture, more than the planner's self-collision safety distance.
-self_collision_pairs:
-  # left against right (the thesis' set)
-  - [LElb, RElb]
-  - [LForearm, RForearm]
-  - [LShy, RShy]
-  - [LFoot, RFoot]
-  - [LLowLeg, RLowLeg]
-  - [LThighLowLeg, RThighLowLeg]
-  - [LElb, RForearm]
-  - [RElb, LForearm]
-  - [LFootmot, RFootmot]
-  - [LFoot, RFootmot]
-  - [RFoot, LFootmot]
-  - [LLowLeg, RFoot]
-  - [RLowLeg, LFoot]
-  - [LThighLowLeg, RLowLeg]
-  - [RThighLowLeg, LLowLeg]
-  # elbows against knees (the thesis' set)
-  - [LElb, LLowLeg]
-  - [LElb, RLowLeg]
-  - [RElb, LLowLeg]
-  - [RElb, RLowLeg]
-  # arms against legs (hands and elbows near the thighs, shins and feet when crouching)
-  - [LElb, LThighLowLeg]
-  - [RElb, RThighLowLeg]
-  - [LForearm, LThighLowLeg]
-  - [RForearm, RThighLowLeg]
-  - [LForearm, LLowLeg]
-  - [RForearm, RLowLeg]
-  - [LForearm, RLowLeg]
-  - [RForearm, LLowLeg]
-  - [LForearm, LFoot]
-  - [RForearm, RFoot]
-  # forearms and elbows against the trunk
-  - [LForearm, Waist]
-  - [RForearm, Waist]
-  - [LForearm, DWYTorso]
-  - [RForearm, DWYTorso]
-  - [LElb, DWYTorso]
-  - [RElb, DWYTorso]
-  # knees against the chest (deep crouch)
-  - [LThighLowLeg, DWYTorso]
-  - [RThighLowLeg, DWYTorso]
-  - [LLowLeg, DWYTorso]
-  - [RLowLeg, DWYTorso]
-
-# Every pair not listed above is unchecked: pairs inside one chain or inside
-# the trunk move (nearly) rigidly together, and the pairs below are closer
-# than the safety distance at the zero posture by construction of the capsule
-# fits (signed distance at q = 0 in mm, negative = overlap, measured with FCL;
-# tests/test_model.py asserts these numbers), so a damper on them could never
-# be satisfied.
-excluded_pairs:
-  - {pair: [Waist, LHipMot], distance_at_zero_mm: -53, why: "hip motor capsule sits inside the pelvis capsule"}
-  - {pair: [Waist, RHipMot], distance_at_zero_mm: -53, why: "hip motor capsule sits inside the pelvis capsule"}
-  - {pair: [Waist, LThighUpLeg], distance_at_zero_mm: -65, why: "upper thigh capsule reaches into the pelvis capsule"}
-  - {pair: [Waist, RThighUpLeg], distance_at_zero_mm: -65, why: "upper thigh capsule reaches into the pelvis capsule"}
-  - {pair: [DWYTorso, LShp], distance_at_zero_mm: -75, why: "shoulder pitch capsule is inside the chest capsule"}
-  - {pair: [DWYTorso, RShp], distance_at_zero_mm: -75, why: "shoulder pitch capsule is inside the chest capsule"}
-  - {pair: [DWYTorso, LShr], distance_at_zero_mm: -25, why: "shoulder roll capsule overlaps the chest capsule"}
-  - {pair: [DWYTorso, RShr], distance_at_zero_mm: -25, why: "shoulder roll capsule overlaps the chest capsule"}
-  - {pair: [DWYTorso, LShy], distance_at_zero_mm: -22, why: "upper arm capsule overlaps the chest capsule with the arm down"}
-  - {pair: [DWYTorso, RShy], distance_at_zero_mm: -24, why: "upper arm capsule overlaps the chest capsule with the arm down"}
-  - {pair: [LThighUpLeg, LForearm], distance_at_zero_mm: -22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
-  - {pair: [RThighUpLeg, RForearm], distance_at_zero_mm: -22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
-  - {pair: [LThighUpLeg, RThighUpLeg], distance_at_zero_mm: 10, why: "the hip links' capsules nearly touch between the legs; the lower-thigh pair guards the legs crossing"}
+# Self-collision (models/robot.py computes the checked pairs from the model):
+# every pair of shapes more than `joints_apart_more_than` joints apart in the
+# kinematic tree is checked, unless it is closer than `zero_posture_clearance_m`
+# at the zero posture (q = 0: arms hanging, legs straight), where the capsule
+# fits overlap or nearly touch by construction and a damper could never be
+# satisfied.  "Joints apart" counts the moving joints on the tree path between
+# the two shapes' bodies; a shape on a fixed link belongs to the body of the
+# moving joint it hangs from (LForearm is on the LElbj body with LElb, as
+# Pinocchio and MuJoCo merge them), so two shapes on one body are 0 apart,
+# LShy-LForearm 1, DWYTorso-LElb 4 and Waist-LThighUpLeg 2.  Pairs within three
+# joints (inside one limb, the trunk, a shoulder or a hip against the trunk)
+# are never checked.  The checked pairs are the FCL velocity dampers of the
+# planner and the only self-contacts MuJoCo computes (tests/test_model.py lists
+# the counts).
+self_collision:
+  joints_apart_more_than: 3
+  zero_posture_clearance_m: 0.01   # the planner's self-collision safety distance
+  # The pairs the rule above excludes, documented: FCL signed distance at q = 0
+  # in mm (negative = overlap).  The loader checks that this list is exactly
+  # what the rule excludes; tests/test_model.py checks the distances.
+  excluded_pairs:
+    - {pair: [LThighUpLeg, LForearm], distance_at_zero_mm: -22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
+    - {pair: [RThighUpLeg, RForearm], distance_at_zero_mm: -22, why: "the hanging forearm passes through the wide upper-thigh capsule"}
+    - {pair: [LHipMot, LForearm], distance_at_zero_mm: 2, why: "the hanging forearm grazes the hip motor capsule"}
+    - {pair: [RHipMot, RForearm], distance_at_zero_mm: 2, why: "the hanging forearm grazes the hip motor capsule"}
+    - {pair: [LThighUpLeg, RThighUpLeg], distance_at_zero_mm: 10, why: "the hip links' capsules nearly touch between the legs; the lower-thigh pair guards the legs crossing"}
