@@ -22,6 +22,7 @@ The machine is shared; the minimum is printed too.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import sys
 import time
@@ -185,9 +186,11 @@ def main():
         rows_out.append((f"IK solve, {label} ({len(steps) // args.repeats} iterations)", solves))
     ours_steps, ours_solves, ours_result = results["all pairs active"]
     iterations = len(ours_steps) // args.repeats
-    pink_steps, pink_solves, pink_errors = time_pink(robot, q0, params, iterations, args.repeats)
-    rows_out.append((f"pink iteration ({len(robot.self_collision_pairs)} barrier pairs)", pink_steps))
-    rows_out.append((f"pink solve ({iterations} iterations)", pink_solves))
+    pink_steps = None
+    if importlib.util.find_spec("pink") is not None:
+        pink_steps, pink_solves, pink_errors = time_pink(robot, q0, params, iterations, args.repeats)
+        rows_out.append((f"pink iteration ({len(robot.self_collision_pairs)} barrier pairs)", pink_steps))
+        rows_out.append((f"pink solve ({iterations} iterations)", pink_solves))
     stability, n_contacts = time_stability(robot, ours_result.q, params, config["model"]["friction"])
     rows_out.append((f"stability evaluation, daqp ({n_contacts} contact points)", stability["daqp"][0]))
     rows_out.append((f"stability evaluation, clarabel one LP ({n_contacts} points)", stability["clarabel"][0]))
@@ -197,18 +200,25 @@ def main():
     for label, values in rows_out:
         print(f"{label:62s} {ms(values)} {ms(values, 95)} {ms(values, 0)}")
     print()
-    ratio = np.median(ours_steps) / np.median(pink_steps)
-    print(f"time ratio ours / pink per iteration (all pairs active): {ratio:.2f}   (target <= 0.5)")
-    print(f"time ratio ours / pink per solve:                        "
-          f"{np.median(ours_solves) / np.median(pink_solves):.2f}")
+    if pink_steps is not None:
+        ratio = np.median(ours_steps) / np.median(pink_steps)
+        print(f"time ratio ours / pink per iteration (all pairs active): {ratio:.2f}   (target <= 0.5)")
+        print(f"time ratio ours / pink per solve:                        "
+              f"{np.median(ours_solves) / np.median(pink_solves):.2f}")
+    else:
+        print("pink is not installed: no side-by-side")
     print(f"IK per iteration median {np.median(ours_steps) * 1e3:.3f} ms (target <= 0.5 ms); "
           f"stability median {np.median(stability['daqp'][0]) * 1e3:.3f} ms (target <= 0.2 ms)")
     print("ours: task errors (mm)", {k: round(v * 1e3, 3) for k, v in ours_result.task_errors.items()
                                      if k != "posture"},
           f"min self distance {ours_result.min_self_distance * 1e3:.1f} mm")
-    print("pink: hand errors (mm)", {k: round(v * 1e3, 3) for k, v in pink_errors.items()})
     summary_row("IK iteration (all pairs active), median", f"{np.median(ours_steps) * 1e3:.3f} ms", "<= 0.5 ms")
-    summary_row("IK time per iteration, ours / pink", f"{ratio:.2f}", "<= 0.5")
+    defaults_steps = results["defaults"][0]
+    summary_row(f"IK iteration ({len(robot.self_collision_pairs)} self pairs, default influence), median",
+                f"{np.median(defaults_steps) * 1e3:.3f} ms", "<= 0.5 ms")
+    if pink_steps is not None:
+        print("pink: hand errors (mm)", {k: round(v * 1e3, 3) for k, v in pink_errors.items()})
+        summary_row("IK time per iteration, ours / pink", f"{ratio:.2f}", "<= 0.5")
     summary_row("stability + torque evaluation (daqp), median", f"{np.median(stability['daqp'][0]) * 1e3:.3f} ms",
                 "<= 0.2 ms")
     s = stability["daqp"][1]

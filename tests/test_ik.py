@@ -125,6 +125,29 @@ def test_closed_form_distances_equal_fcl(robot, collision):
     assert checked > 100
 
 
+def test_broad_phase_drops_only_pairs_beyond_their_influence(robot, collision):
+    """With an influence distance, every pair (self and obstacle) closer than it is still evaluated exactly,
+    every pair left out is farther than it, and most of the 240 self pairs are left out."""
+    kin = Kinematics(robot.model)
+    pairs = collision.self_pairs + collision.obstacle_pairs
+    plan = collision.plan(pairs)
+    influence = np.where(np.arange(len(pairs)) < len(collision.self_pairs), 0.05, 0.03)
+    dropped = 0
+    for seed in range(8):
+        collision.place(kin.update(random_q(robot, seed) + np.r_[0, 0, 0.6, np.zeros(27)]))
+        exact, culled = plan.evaluate(), plan.evaluate(influence)
+        nearest = np.full(len(pairs), np.inf)
+        np.minimum.at(nearest, exact.index, exact.distance)
+        kept = np.zeros(len(pairs), bool)
+        kept[culled.index] = True
+        assert np.all(nearest[~kept] >= influence[~kept])
+        rows = exact.subset(np.isin(exact.index, culled.index))
+        assert rows.pairs == culled.pairs and rows.distance == pytest.approx(culled.distance, abs=1e-12)
+        assert np.all(plan.bounds() <= np.maximum(nearest, 0.0) + 1e-9)  # a bound never exceeds a clearance
+        dropped += int((~kept[:len(collision.self_pairs)]).sum())
+    assert len(collision.self_pairs) == 240 and dropped > 0.8 * 8 * 240
+
+
 def test_segment_distance_is_the_true_minimum():
     """The vectorised segment-segment closest points against dense sampling, parallel cases included."""
     from stages.ik.collision import _segment_closest

@@ -22,8 +22,10 @@ with the two nearest points in world coordinates:
   sees no approach.  Each extra row is the exact distance of a part of the
   shape, so the smallest row is still the shape's distance.
 
-Obstacle pairs are first culled with a bounding sphere per shape: FCL is only
-asked about pairs that may be closer than the caller's influence distance.
+A broad phase culls first: with a bounding sphere per shape (about its centre),
+every pair, self or obstacle, that cannot be closer than the caller's influence
+distance is dropped in one vectorised pass before any narrow phase runs, so the
+hundreds of far self-collision pairs cost a norm each and give no rows.
 
 The unit normal n points from the second body to the first, so that
 d' = n . (v_p1 - v_p2), the distance gradient.  For overlapping shapes FCL's
@@ -224,18 +226,12 @@ class CollisionModel:
         self._local_pos = np.array([s.placement.translation for s in shapes])
         # a box's corners (8 x 3, shape frame) and a capsule's segment ends (2 x 3, + radius): the candidate
         # nearest points to a plane
-        support = [_support_points(s.geometry) for s in shapes]
-        self._has_support = np.array([p is not None for p in support])
-        self._support = support
-        capsule_pairs = [p for p in self.self_pairs if self.shapes[p[0]].is_capsule and self.shapes[p[1]].is_capsule]
-        self._capsule_pairs = capsule_pairs
-        self._capsule_idx = np.array([[self.index[a], self.index[b]] for a, b in capsule_pairs], int).reshape(-1, 2)
-        self._fcl_self_pairs = [p for p in self.self_pairs if p not in set(capsule_pairs)]
+        self._support = [_support_points(s.geometry) for s in shapes]
         # each shape reads the world pose of its joint from one stacked array
         self._distinct_joints = sorted(set(self._joint_list))
         slot = {j: k for k, j in enumerate(self._distinct_joints)}
         self._joint_slot = np.array([slot[j] for j in self._joint_list], int)
-        self._groups = {}  # cached index arrays of obstacle-pair lists
+        self._groups = {}  # cached plans of pair lists
         self.rotations = self.positions = None
         self._fcl_placed = set()
 
@@ -303,112 +299,112 @@ class CollisionModel:
 class PairPlan:
     """Distances of a fixed pair list, split once into the fastest method per pair.
 
-    capsule-capsule: vectorised segment distance; shape-half-space: closed
-    form over the shape's support points; everything else: FCL, after a
-    bounding-sphere test when the caller only needs pairs closer than `within`.
+    capsule-capsule: vectorised segment distance; shape-half-space and shape-box support points: closed
+    forms; everything else: FCL.  When the caller only needs pairs closer than `within` (the dampers'
+    influence distances), a broad phase first drops every pair whose bounding spheres (one per shape,
+    about its centre) are farther apart than that, in one vectorised pass over all pairs: far pairs then
+    cost one subtraction and a norm each, and give no rows.
     """
 
     def __init__(self, model: CollisionModel, pairs, closed_forms: bool = True):
         self.model = model
         self.names = [tuple(p) for p in pairs]
-        capsules, planes, others = [], {}, []
+        capsules, planes, boxes, others = [], {}, {}, []
         for k, (a, b) in enumerate(self.names):
-            first = model.shapes[a]
+            first, support = model.shapes[a], model._support[model.index[a]]
+            obstacle = model.obstacles.get(b)
             if closed_forms and b in model.shapes and first.is_capsule and model.shapes[b].is_capsule:
                 capsules.append(k)
-            elif (closed_forms and b in model.obstacles and isinstance(model.obstacles[b].geometry, fcl.Halfspace)
-                  and model._has_support[model.index[a]]):
+            elif closed_forms and obstacle is not None and support is not None and \
+                    isinstance(obstacle.geometry, fcl.Halfspace):
                 # grouped by obstacle and by the number of support points (2 for capsules, 8 for boxes)
-                planes.setdefault((b, len(model._support[model.index[a]])), []).append(k)
+                planes.setdefault((b, len(support)), []).append(k)
             else:
                 others.append(k)
-        shape_index = np.array([model.index[a] for a, _ in self.names], int).reshape(-1)
-        second_index = np.array([model.index.get(b, -1) for _, b in self.names], int).reshape(-1)
+                if closed_forms and obstacle is not None and support is not None and \
+                        isinstance(obstacle.geometry, fcl.Box):
+                    # support points against a box obstacle, besides FCL's nearest pair
+                    boxes.setdefault((b, len(support)), []).append(k)
+        self.first = np.array([model.index[a] for a, _ in self.names], int).reshape(-1)
+        self.second = np.array([model.index.get(b, -1) for _, b in self.names], int).reshape(-1)
         self.capsule_k = np.array(capsules, int)
-        self.capsule_a, self.capsule_b = shape_index[self.capsule_k], second_index[self.capsule_k]
-        self.planes = []
-        for (b, _), ks in planes.items():
-            idx = shape_index[np.array(ks, int)]
-            self.planes.append((model.obstacles[b].plane(), np.array(ks, int), idx,
-                                np.array([model._support[i] for i in idx])))
+        self.planes = [(model.obstacles[b].plane(), *self._with_support(ks)) for (b, _), ks in planes.items()]
+        self.boxes = [(model.obstacles[b], *self._with_support(ks)) for (b, _), ks in boxes.items()]
         self.other_k = np.array(others, int)
-        self.other_a, self.other_b = shape_index[self.other_k], second_index[self.other_k]
-        # support points of shapes against box obstacles (besides FCL's nearest pair), grouped like planes
-        boxes = {}
-        for k in others:
-            a, b = self.names[k]
-            if (closed_forms and b in model.obstacles and isinstance(model.obstacles[b].geometry, fcl.Box)
-                    and model._has_support[model.index[a]]):
-                boxes.setdefault((b, len(model._support[model.index[a]])), []).append(k)
-        self.boxes = []
-        for (b, _), ks in boxes.items():
-            idx = shape_index[np.array(ks, int)]
-            self.boxes.append((model.obstacles[b], np.array(ks, int), idx,
-                               np.array([model._support[i] for i in idx])))
-        self.other_objects = [(a, b) for a, b in (self.names[k] for k in others)]
-        self.other_fixed = [model.obstacles[b].fcl_object if b in model.obstacles else None
-                            for _, b in self.other_objects]
-        self.other_a_list, self.other_b_list = self.other_a.tolist(), self.other_b.tolist()
-        self.other_shape_rows = np.array([r for r, (_, b) in enumerate(self.other_objects) if b in model.shapes], int)
-        self.other_obstacle_rows = [
-            (model.obstacles[name], np.array([r for r, (_, b) in enumerate(self.other_objects) if b == name], int))
-            for name in sorted({b for _, b in self.other_objects if b in model.obstacles})]
+        self.other_fixed = [model.obstacles[b].fcl_object if b in model.obstacles else None for _, b in self.names]
+        # the broad phase's groups: shape-shape pairs, and the pairs of each obstacle
+        self.shape_rows = np.flatnonzero(self.second >= 0)
+        self.obstacle_rows = [(model.obstacles[name], np.array([k for k, (_, b) in enumerate(self.names)
+                                                                 if b == name], int))
+                              for name in sorted({b for _, b in self.names if b in model.obstacles})]
         joints = model._joints
-        self.joint_first = joints[shape_index] if len(shape_index) else np.zeros(0, int)
-        self.joint_second = np.where(second_index >= 0, joints[np.maximum(second_index, 0)], WORLD) \
-            if len(second_index) else np.zeros(0, int)
+        self.joint_first = joints[self.first] if len(self.first) else np.zeros(0, int)
+        self.joint_second = np.where(self.second >= 0, joints[np.maximum(self.second, 0)], WORLD) \
+            if len(self.second) else np.zeros(0, int)
 
-    def _other_bounds(self) -> np.ndarray:
-        """Lower bounds of the FCL pairs' distances from bounding spheres."""
+    def _with_support(self, ks: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """A group's pair positions and its shapes' support points (n x K x 3, shape frames)."""
+        return np.array(ks, int), np.array([self.model._support[self.model.index[self.names[k][0]]] for k in ks])
+
+    def bounds(self) -> np.ndarray:
+        """A lower bound of every pair's distance from the bounding spheres of its shapes (placed)."""
         m = self.model
-        centres, radii = m.positions[self.other_a], m._bounding[self.other_a]
-        bounds = np.empty(len(self.other_k))
-        shape_rows = self.other_shape_rows
-        if len(shape_rows):
-            j = self.other_b[shape_rows]
-            gap = centres[shape_rows] - m.positions[j]
-            bounds[shape_rows] = np.sqrt((gap * gap).sum(axis=1)) - radii[shape_rows] - m._bounding[j]
-        for obstacle, rows in self.other_obstacle_rows:
-            bounds[rows] = obstacle.lower_bound_distance(centres[rows], radii[rows])
-        return bounds
+        centres, radii = m.positions[self.first], m._bounding[self.first]
+        out = np.empty(len(self.names))
+        rows = self.shape_rows
+        if len(rows):
+            second = self.second[rows]
+            gap = centres[rows] - m.positions[second]
+            out[rows] = np.sqrt((gap * gap).sum(axis=1)) - radii[rows] - m._bounding[second]
+        for obstacle, rows in self.obstacle_rows:
+            out[rows] = obstacle.lower_bound_distance(centres[rows], radii[rows])
+        return out
 
     def evaluate(self, within: float | np.ndarray = np.inf) -> Distances:
-        """Distances of every pair; FCL pairs whose bound exceeds `within` (m, scalar or per pair) are left out."""
+        """Distances of every pair; pairs whose bound exceeds `within` (m, scalar or per pair) are left out."""
         m = self.model
+        limit = np.broadcast_to(within, (len(self.names),))
+        near = self.bounds() < limit if np.isfinite(limit).any() else None
+
+        def kept(ks: np.ndarray) -> np.ndarray | slice:
+            """Which of a group's pairs the broad phase keeps."""
+            return slice(None) if near is None else near[ks]
+
         ks, ds, p1s, p2s, ns = [], [], [], [], []
-        if len(self.capsule_k):
-            d, p1, p2, n = _capsule_pair_distances(m, self.capsule_a, self.capsule_b)
-            ks.append(self.capsule_k); ds.append(d); p1s.append(p1); p2s.append(p2); ns.append(n)
-        for (normal, offset), k, idx, support in self.planes:
-            d, p1, p2 = _plane_distances(m, normal, offset, idx, support)
-            ks.append(np.repeat(k, support.shape[1]))
-            ds.append(d); p1s.append(p1); p2s.append(p2); ns.append(np.broadcast_to(normal, p1.shape))
-        for obstacle, k, idx, support in self.boxes:
-            d, p1, p2, n = _box_distances(m, obstacle, idx, support)
-            ks.append(np.repeat(k, support.shape[1]))
-            ds.append(d); p1s.append(p1); p2s.append(p2); ns.append(n)
-        if len(self.other_k):
-            keep = np.arange(len(self.other_k))
-            limit = np.broadcast_to(within, (len(self.names),))[self.other_k]
-            if np.isfinite(limit).any():
-                keep = np.flatnonzero(self._other_bounds() < limit)
-            if len(keep):
-                d, p1, p2 = np.empty(len(keep)), np.empty((len(keep), 3)), np.empty((len(keep), 3))
-                placed = m._placed_object
-                for row, k in enumerate(keep):
-                    second = self.other_b_list[k]
-                    result = fcl.DistanceResult()
-                    d[row] = fcl.distance(placed(self.other_a_list[k]),
-                                          placed(second) if second >= 0 else self.other_fixed[k],
-                                          _REQUEST, result)
-                    p1[row], p2[row] = result.nearest_points
-                ks.append(self.other_k[keep]); ds.append(d); p1s.append(p1); p2s.append(p2)
-                ns.append(_normals(d, p1, p2))
+        capsules = self.capsule_k[kept(self.capsule_k)]
+        if len(capsules):
+            d, p1, p2, n = _capsule_pair_distances(m, self.first[capsules], self.second[capsules])
+            ks.append(capsules); ds.append(d); p1s.append(p1); p2s.append(p2); ns.append(n)
+        for (normal, offset), group, support in self.planes:
+            keep = kept(group)
+            group, support = group[keep], support[keep]
+            if len(group):
+                d, p1, p2 = _plane_distances(m, normal, offset, self.first[group], support)
+                ks.append(np.repeat(group, support.shape[1])); ds.append(d); p1s.append(p1); p2s.append(p2)
+                ns.append(np.broadcast_to(normal, p1.shape))
+        for obstacle, group, support in self.boxes:
+            keep = kept(group)
+            group, support = group[keep], support[keep]
+            if len(group):
+                d, p1, p2, n = _box_distances(m, obstacle, self.first[group], support)
+                ks.append(np.repeat(group, support.shape[1])); ds.append(d); p1s.append(p1); p2s.append(p2)
+                ns.append(n)
+        others = self.other_k[kept(self.other_k)]
+        if len(others):
+            d, p1, p2 = np.empty(len(others)), np.empty((len(others), 3)), np.empty((len(others), 3))
+            placed = m._placed_object
+            for row, k in enumerate(others.tolist()):
+                second = self.second[k]
+                result = fcl.DistanceResult()
+                d[row] = fcl.distance(placed(self.first[k]), placed(second) if second >= 0 else self.other_fixed[k],
+                                      _REQUEST, result)
+                p1[row], p2[row] = result.nearest_points
+            ks.append(others); ds.append(d); p1s.append(p1); p2s.append(p2); ns.append(_normals(d, p1, p2))
         if not ks:
             return Distances.empty()
         order = np.concatenate(ks)
-        return Distances([self.names[k] for k in order], np.concatenate(ds), np.concatenate(p1s),
-                         np.concatenate(p2s), np.concatenate(ns), self.joint_first[order],
+        return Distances(list(map(self.names.__getitem__, order.tolist())), np.concatenate(ds),
+                         np.concatenate(p1s), np.concatenate(p2s), np.concatenate(ns), self.joint_first[order],
                          self.joint_second[order], order)
 
 
