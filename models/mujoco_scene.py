@@ -11,8 +11,11 @@ adds what a URDF cannot say:
 - position servos on all 23 joints, force-limited to the effort limits;
 - the `implicitfast` integrator (Euler chatters with stiff servos);
 - one friction coefficient on every geom (the planner's);
-- self-contact only between the bodies of the checked self-collision pairs:
-  every other robot body pair is excluded.
+- self-contact exactly between the shapes of the checked self-collision pairs
+  (Robot.self_collision_pairs: every pair more than three joints apart and
+  clear at the zero posture), as explicit geom pairs: every robot body pair is
+  excluded from MuJoCo's own contact filter, which works per body and would
+  also collide a checked pair's body-mates (LForearm rides on the LElb body).
 
 Added geoms have density 0 so they add no mass. Joints map by name, never by
 position: MuJoCo orders qpos differently from Pinocchio.
@@ -122,14 +125,13 @@ def _add_servos(spec: mujoco.MjSpec, robot: Robot, kp: float, kd: float, armatur
         act.forcerange = [-robot.effort_limit[i], robot.effort_limit[i]]
 
 
-def _exclude_unchecked_pairs(spec: mujoco.MjSpec, robot: Robot) -> None:
-    """MuJoCo computes self-contact only between bodies holding a checked pair of shapes."""
-    body_of = {s.name: robot.joint_links[robot.model.names[s.parent_joint]] for s in robot.shapes}
-    checked = {frozenset((body_of[a], body_of[b])) for a, b in robot.self_collision_pairs}
-    bodies = sorted(set(robot.joint_links.values()))
-    for a, b in itertools.combinations(bodies, 2):
-        if frozenset((a, b)) not in checked:
-            spec.add_exclude(bodyname1=a, bodyname2=b)
+def _add_self_contacts(spec: mujoco.MjSpec, robot: Robot, friction: float) -> None:
+    """Self-contact between the geoms of the checked pairs only: explicit pairs (which MuJoCo's body
+    excludes do not filter) and every robot body pair excluded."""
+    for a, b in itertools.combinations(sorted(set(robot.joint_links.values())), 2):
+        spec.add_exclude(bodyname1=a, bodyname2=b)
+    for a, b in robot.self_collision_pairs:
+        spec.add_pair(geomname1=a, geomname2=b, condim=3, friction=[friction, friction, 0.005, 0.0001, 0.0001])
 
 
 def _add_world(spec: mujoco.MjSpec, obstacle_size, obstacle_origin, friction: float) -> None:
@@ -180,7 +182,7 @@ def build_mujoco_scene(obstacle_size="default", friction=None, kp=None, kd=None,
     spec.body(robot.joint_links[ROOT_JOINT]).add_freejoint(name=FREE_JOINT)
     _add_contact_sites(spec, robot)
     _add_servos(spec, robot, kp, kd, armature)
-    _exclude_unchecked_pairs(spec, robot)
+    _add_self_contacts(spec, robot, friction)
     _add_world(spec, obstacle_size, obstacle_origin, friction)
     model = spec.compile()
     data = mujoco.MjData(model)

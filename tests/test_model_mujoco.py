@@ -85,30 +85,64 @@ def test_fcl_distances_agree_with_mujoco(scene, robot):
     assert compared == 120
 
 
-def _body_pair(m, g1, g2):
-    return frozenset((m.body(m.geom_bodyid[g1]).name, m.body(m.geom_bodyid[g2]).name))
-
-
 def test_self_contacts_only_between_checked_pairs(scene, robot):
     """MuJoCo reports a self-contact exactly where FCL finds a checked pair overlapping, and never
-    between unchecked bodies (the zero posture, full of overlapping capsule fits, has none)."""
+    between other shapes (the zero posture, full of overlapping capsule fits, has none)."""
     m, d = scene.model, scene.data
     scene.set_qpos_from_pin(robot.q_from_joints((0, 0, 1.0)))  # in the air: no floor contact
     assert d.ncon == 0
-    body_of = {s.name: m.body(m.geom_bodyid[scene.geom_index[s.name]]).name for s in robot.shapes}
-    checked = {frozenset((body_of[a], body_of[b])) for a, b in robot.self_collision_pairs}
+    shape_of = {scene.geom_index[s.name]: s.name for s in robot.shapes}
+    checked = {frozenset(p) for p in robot.self_collision_pairs}
+    assert m.npair == len(checked) == 240
     rng = np.random.default_rng(5)
     seen = 0
     for _ in range(60):
         q = robot.random_q(rng, base_pos=(0, 0, 2.0))
         scene.set_qpos_from_pin(q)
-        mj_pairs = {_body_pair(m, c.geom1, c.geom2) for c in d.contact[:d.ncon]}
-        fcl_pairs = {frozenset((body_of[p.shape_a], body_of[p.shape_b]))
-                     for p in robot.pair_distances(robot.forward(q)) if p.distance < -0.5 * MM}
+        mj_pairs = {frozenset((shape_of[c.geom1], shape_of[c.geom2])) for c in d.contact[:d.ncon]}
+        fcl_pairs = {frozenset((p.shape_a, p.shape_b)) for p in robot.pair_distances(robot.forward(q))
+                     if p.distance < -0.5 * MM}
         assert mj_pairs <= checked
         assert fcl_pairs <= mj_pairs
         seen += len(fcl_pairs)
     assert seen >= 10
+
+
+# the C7->C8 move of the sample's old plan at t = 143.3 s: right leg raised straight under the bent-over
+# trunk, its shin 64 mm into the right upper arm
+SHIN_IN_UPPER_ARM = {"LHipSag": -1.73, "LHipLat": 0.379, "LHipYaw": -0.873, "LKneeSag": 1.905, "LAnkLat": 0.611,
+                     "LAnkSag": -1.188, "RHipSag": -1.917, "RHipLat": -0.122, "RHipYaw": -0.478, "RKneeSag": -0.171,
+                     "RAnkLat": 0.598, "RAnkSag": -0.866, "WaistLat": -0.524, "WaistSag": 0.841, "WaistYaw": 1.019,
+                     "LShSag": -1.394, "LShLat": -0.013, "LShYaw": -0.321, "LElbj": -2.356, "RShSag": -1.514,
+                     "RShLat": -0.016, "RShYaw": 0.212, "RElbj": -2.275}
+
+
+def test_shin_into_upper_arm_is_an_unplanned_self_contact(robot):
+    """The sim model sees a shin pressed into an upper arm as a self-contact with force on both shapes (what
+    validate's unplanned-contact criterion reads); a robot standing at home has none."""
+    from stages.validate.criteria import strongest_self_contact
+    from stages.validate.simulate import ContactReader
+    scene = build_mujoco_scene(obstacle_size=None, robot=robot)
+    reader = ContactReader(scene, None)
+    names = reader.shape_names
+    scene.set_qpos_from_pin(robot.q_from_joints((0, 0, 1.5), (1, 0, 0, 0), SHIN_IN_UPPER_ARM))
+    force = reader.self_forces([reader.snapshot()])
+    touching = {names[s] for s in np.flatnonzero(force[0] > 0)}
+    assert {"RShy", "RLowLeg"} <= touching
+    assert force[0, names.index("RShy")] > 5.0  # above validate.unplanned_force_max_n
+    peak, sample, shapes = strongest_self_contact(force)
+    assert sample == 0 and peak > 5.0 and {"RShy", "RLowLeg"} <= {names[s] for s in shapes}
+
+    q = robot.home_q(x=-0.3)
+    scene.set_qpos_from_pin(q)
+    scene.hold(q)
+    snapshots = []
+    for _ in range(50):
+        scene.step(10)
+        snapshots.append(reader.snapshot())
+    assert reader.self_forces(snapshots).max() == 0.0
+    assert strongest_self_contact(reader.self_forces(snapshots)) == (0.0, -1, [])
+    assert reader.read().force.sum() > 200.0  # standing: its weight is on the floor
 
 
 def test_standing_on_servos_for_3_s(robot):

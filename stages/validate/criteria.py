@@ -10,6 +10,7 @@ values. Conventions of the arrays:
     friction (N, L, 3)                           the friction force on each link's touching shape (N)
     shape_force (N, S, F)                        normal force (N) of robot shape s against surface f,
                                                  surfaces in the order of schemas.transitions.SURFACES
+    self_force (N, S)                            normal force (N) robot shape s takes from other robot shapes
     torque (N, J), effort_limit (J,)             servo torques and their limits
 
 ``criterion(...)`` packs one result as validation.json stores it and
@@ -108,6 +109,16 @@ def stage_fidelity(shape_force: np.ndarray, frame_pos: np.ndarray, mask: np.ndar
     allowed = {link_shapes[e["link"]] for e in planned}
     unplanned = {s: float(force[s].sum()) for s in range(force.shape[0]) if s not in allowed and force[s].sum() > 0}
     return {"contacts": contacts, "unplanned": unplanned}
+
+
+def strongest_self_contact(self_force: np.ndarray) -> tuple[float, int, list[int]]:
+    """(force, sample, shapes) of the strongest self-contact of the run: the largest normal force any
+    shape takes from the others, and every shape in self-contact at that sample. A self-contact is never
+    planned, so the whole run counts, not only the mid-holds."""
+    if self_force.size == 0 or self_force.max() <= 0:
+        return 0.0, -1, []
+    sample = int(np.argmax(self_force.max(axis=1)))
+    return float(self_force[sample].max()), sample, [int(s) for s in np.flatnonzero(self_force[sample] > 0)]
 
 
 # ------------------------------------------------------------------ final state

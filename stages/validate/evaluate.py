@@ -89,13 +89,20 @@ def _no_fall(log: SimLog, base_error: np.ndarray, base_angle: np.ndarray, params
     }
 
 
-def _fidelity(stages: list[dict], params: dict) -> dict:
-    """The weakest and the farthest planned contact, and the strongest unplanned one, over all mid-holds."""
+def _fidelity(stages: list[dict], log: SimLog, params: dict) -> dict:
+    """The weakest and the farthest planned contact over all mid-holds, and the strongest unplanned one:
+    with the scene over all mid-holds, or between robot shapes (a self-contact) over the whole run."""
     planned = [{**c, "stage": s["stage"]} for s in stages for c in s["contacts"]]
     weakest = min(planned, key=lambda c: c["force_n"], default=None)
     farthest = max(planned, key=lambda c: c["distance_m"], default=None)
     unplanned = max(((f, s["stage"], shape) for s in stages for shape, f in s["unplanned"].items()),
                     default=(0.0, None, None))
+    unplanned_detail = None if unplanned[1] is None else {"stage": unplanned[1], "shape": unplanned[2]}
+    self_force, sample, shapes = C.strongest_self_contact(log.self_force)
+    if self_force > unplanned[0]:
+        unplanned = (self_force,)
+        unplanned_detail = {"self_contact": [log.shape_names[s] for s in shapes],
+                            "time_s": round(float(log.time_s[sample]), 4)}
 
     def where(contact):
         return None if contact is None else {k: contact[k] for k in ("stage", "link", "surface")}
@@ -107,8 +114,7 @@ def _fidelity(stages: list[dict], params: dict) -> dict:
                                                  params["contact_position_tolerance_m"], "<=", "m",
                                                  where(farthest)),
         "unplanned_contact": C.criterion(unplanned[0], params["unplanned_force_max_n"], "<=", "N",
-                                         None if unplanned[1] is None else
-                                         {"stage": unplanned[1], "shape": unplanned[2]}),
+                                         unplanned_detail),
     }
 
 
@@ -175,7 +181,7 @@ def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
     link_shapes = dict(enumerate(log.link_shapes(robot)))
     plan_frames = planned_frames(robot, plan, plan_times)
     stages = _stage_details(plan, log, link_shapes, params)
-    results = {**_no_fall(log, base_error, base_angle, params), **_fidelity(stages, params),
+    results = {**_no_fall(log, base_error, base_angle, params), **_fidelity(stages, log, params),
                **_final_state(plan, log, link_shapes, params),
                **_execution(plan, log, robot, link_shapes, plan_times, plan_frames, params)}
     assert tuple(results) == CRITERIA

@@ -16,7 +16,9 @@
 Every ``1 / log_rate_hz`` the log records the base pose, joints, servo
 torques, contact frames (MuJoCo sites), the normal force of every contact
 between a robot shape and the floor or an obstacle face (the face whose normal
-is closest to the contact's push) and each shape's sliding velocity there; every
+is closest to the contact's push), each shape's sliding velocity there and the
+normal force each shape takes from self-contacts (the checked self-collision
+pairs, models/mujoco_scene.py); every
 ``1 / mcap_rate_hz`` it also keeps body poses and contact points for sim.mcap.
 """
 
@@ -62,6 +64,7 @@ class SimLog:
     torque: np.ndarray              # (N, J) servo torque, Nm
     frame_pos: np.ndarray           # (N, L, 3) contact frames
     shape_force: np.ndarray         # (N, S, F) normal force per robot shape and surface, N
+    self_force: np.ndarray          # (N, S) normal force per robot shape from other robot shapes (self-contact), N
     penetration: np.ndarray         # (N,) m
     slide_velocity: np.ndarray      # (N, S, 3) m/s, force-weighted sliding velocity at each shape's contacts
     friction_force: np.ndarray      # (N, S, 3) N, friction force on each shape (tangential contact force)
@@ -160,20 +163,42 @@ class ContactReader:
                 contact.pos[:n].copy(), contact.dist[:n].copy(), data.cvel[self.geom_body[geom]],
                 data.subtree_com[self.robot_root].copy())
 
-    def rows(self, snapshots: list) -> ContactRows:
-        """The robot-environment rows of a list of snapshots (None entries: samples without contacts)."""
+    @staticmethod
+    def _stacked(snapshots: list) -> tuple | None:
+        """(sample of each contact, then the snapshots' arrays concatenated) or None without contacts."""
         taken = [(i, snap) for i, snap in enumerate(snapshots) if snap is not None]
         if not taken:
+            return None
+        counts = [len(snap[0]) for _, snap in taken]
+        sample = np.repeat([i for i, _ in taken], counts)
+        origin = np.repeat(np.array([snap[6] for _, snap in taken]), counts, axis=0)
+        return (sample, *(np.concatenate([snap[k] for _, snap in taken]) for k in range(6)), origin)
+
+    def self_forces(self, snapshots: list) -> np.ndarray:
+        """(N, S): per snapshot, the normal force each robot shape takes from self-contacts (a contact between
+        two robot shapes counts for both)."""
+        force = np.zeros((len(snapshots), len(self.shape_names)))
+        stacked = self._stacked(snapshots)
+        if stacked is None:
+            return force
+        sample, geom, local = stacked[:3]
+        shape_a, shape_b = self.shape_of_geom[geom[:, 0]], self.shape_of_geom[geom[:, 1]]
+        both = (shape_a >= 0) & (shape_b >= 0)
+        for shape in (shape_a, shape_b):
+            np.add.at(force, (sample[both], shape[both]), local[both, 0])
+        return force
+
+    def rows(self, snapshots: list) -> ContactRows:
+        """The robot-environment rows of a list of snapshots (None entries: samples without contacts)."""
+        stacked = self._stacked(snapshots)
+        if stacked is None:
             empty = np.zeros((0, 3))
             return ContactRows(np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), np.zeros(0), empty, empty,
                                np.zeros(0), empty, empty)
-        counts = [len(snap[0]) for _, snap in taken]
-        sample = np.repeat([i for i, _ in taken], counts)
-        geom, local, frame, point, dist, twist = (np.concatenate([snap[k] for _, snap in taken]) for k in range(6))
-        origin = np.repeat(np.array([snap[6] for _, snap in taken]), counts, axis=0)
+        sample, geom, local, frame, point, dist, twist, origin = stacked
         shape_a, shape_b = self.shape_of_geom[geom[:, 0]], self.shape_of_geom[geom[:, 1]]
         robot_first = (shape_a >= 0) & self.is_env[geom[:, 1]]
-        keep = robot_first | ((shape_b >= 0) & self.is_env[geom[:, 0]])  # self-contacts are not judged here
+        keep = robot_first | ((shape_b >= 0) & self.is_env[geom[:, 0]])  # self-contacts: self_forces
         robot_first = robot_first[keep]
         shape = np.where(robot_first, shape_a[keep], shape_b[keep])
         env = np.where(robot_first, geom[keep, 1], geom[keep, 0])
@@ -363,6 +388,7 @@ def simulate(scene, plan: Plan, params: dict, obstacle_size) -> SimLog:
     for frame, centres in zip(frames, reader.pressure_centres(rows, mcap_rows)):
         frame[3] = centres
     return SimLog(time_s=time_s, final_hold=time_s > plan.duration_s + 1e-9, **state, shape_force=shape_force,
+                  self_force=reader.self_forces(snapshots),
                   penetration=penetration, slide_velocity=slide_velocity, friction_force=friction_force,
                   friction_coefficient=float(model.geom_friction[reader.floor, 0]),
                   shape_names=reader.shape_names,
