@@ -25,6 +25,7 @@ from __future__ import annotations
 from models import load_robot
 from schemas.transitions import MCAP, STAGE_CONTACTS, SUMMARY, TRAJECTORY
 from stages.transitions.artifacts import stage_contacts_table, summary_table, trajectory_table, write_mcap
+from stages.transitions.checks import closest_self_pair
 from stages.transitions.inputs import StageSpec, read_stage_specs
 from stages.transitions.plan import Motion, plan_motion
 
@@ -56,4 +57,5 @@ def run(ctx) -> dict:
             "min_clearance_m": round(float(m.clearance_m.min()), 5),
             "min_margin_n": round(float(m.stability_margin_n.min()), 3),
             "max_torque_ratio": round(float(m.torque_ratio.max()), 4),
-            "max_support_drift_m": round(float(m.drift_m.max()), 6)}
+            "max_support_drift_m": round(float(m.drift_m.max()), 6),
+            "min_self_distance": closest_self_pair(m, motion.time_s)}

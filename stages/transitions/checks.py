@@ -9,7 +9,9 @@ stability measure of stages/stability):
   it, touching shapes of active contacts excepted) must stay >= clearance_m;
 - an active contact's touching shape may sink at most contact_penetration_m into
   its own surface and keeps >= 0 from the other obstacle;
-- self-collision: every checked pair >= the self-collision safety distance δs;
+- self-collision: every checked pair (all of Robot.self_collision_pairs: every
+  shape pair more than three joints apart) >= the self-collision safety
+  distance δs; the closest pair of each sample is kept for the summary;
 - support drift: an active contact frame stays within support_drift_m of where
   it was when the contact was made (its first active sample);
 - joint limits;
@@ -39,7 +41,8 @@ class Metrics:
     limb_clearance_m: np.ndarray     # moving limb to obstacle/floor (inf outside "move")
     contact_gap_m: np.ndarray        # touching shapes to their own surface (most negative = deepest)
     contact_other_m: np.ndarray      # touching shapes to the other obstacle
-    self_distance_m: np.ndarray
+    self_distance_m: np.ndarray      # the closest checked self-collision pair
+    self_pair: np.ndarray            # its name, "A-B" (object array)
     drift_m: np.ndarray
     limit_excess_rad: np.ndarray
     stability_margin_n: np.ndarray
@@ -70,7 +73,7 @@ def measure(world, evaluator, q: np.ndarray, contacts: list[dict], phases: list[
     shape_index = {s.name: i for i, s in enumerate(world.shapes)}
     n = len(q)
     out = {k: np.full(n, np.inf) for k in ("clearance_m", "limb_clearance_m", "contact_gap_m", "contact_other_m")}
-    out.update(self_distance_m=np.zeros(n), drift_m=np.zeros(n), limit_excess_rad=np.zeros(n),
+    out.update(self_distance_m=np.zeros(n), self_pair=np.full(n, "", dtype=object), drift_m=np.zeros(n), limit_excess_rad=np.zeros(n),
                stability_margin_n=np.zeros(n), torque_ratio=np.zeros(n))
     anchors: dict[str, np.ndarray] = {}
     last_key, result = None, None
@@ -96,7 +99,10 @@ def measure(world, evaluator, q: np.ndarray, contacts: list[dict], phases: list[
             limb = [i for i in limb if free[i]]
             if limb:
                 out["limb_clearance_m"][k] = distance[limb].min()
-        out["self_distance_m"][k] = self_plan.evaluate().minimum()
+        selfd = self_plan.evaluate()
+        closest = int(np.argmin(selfd.distance))
+        out["self_distance_m"][k] = selfd.distance[closest]
+        out["self_pair"][k] = "-".join(selfd.pairs[closest])
         # support drift from where each contact was made
         for link in list(anchors):
             if link not in contacts[k]:
@@ -119,6 +125,13 @@ def measure(world, evaluator, q: np.ndarray, contacts: list[dict], phases: list[
     return Metrics(**out)
 
 
+def closest_self_pair(metrics: Metrics, time_s: np.ndarray) -> dict:
+    """The closest approach of any checked self-collision pair over the samples: distance, pair, time."""
+    sample = int(np.argmin(metrics.self_distance_m))
+    return {"distance_m": round(float(metrics.self_distance_m[sample]), 5), "pair": str(metrics.self_pair[sample]),
+            "time_s": round(float(time_s[sample]), 3)}
+
+
 def first_failure(metrics: Metrics, params: dict, self_safety: float) -> tuple[int, str] | None:
     """(sample, description) of the first violated check, or None."""
     tests = [
@@ -131,7 +144,7 @@ def first_failure(metrics: Metrics, params: dict, self_safety: float) -> tuple[i
          metrics.contact_other_m,
          "m"),
         (metrics.self_distance_m < self_safety - NUMERICAL_ZERO_M, f"self-collision distance below {self_safety} m",
-         metrics.self_distance_m, "m"),
+         metrics.self_distance_m, "m", metrics.self_pair),
         (metrics.drift_m > float(params["support_drift_m"]), "a support contact drifts", metrics.drift_m, "m"),
         (metrics.limit_excess_rad > 1e-9, "a joint leaves its limits", metrics.limit_excess_rad, "rad"),
         (~(metrics.stability_margin_n > float(params["min_margin_n"])), "not statically stable on the active "
@@ -139,11 +152,12 @@ def first_failure(metrics: Metrics, params: dict, self_safety: float) -> tuple[i
         (~(metrics.torque_ratio <= 1.0 + 1e-6), "static torques beyond the effort limits", metrics.torque_ratio,
          "x limit"),
     ]
-    found = [(int(np.argmax(bad)), text, values) for bad, text, values, _ in tests if bad.any()]
+    found = [(int(np.argmax(bad)), text, values, where[0] if where else None)
+             for bad, text, values, _, *where in tests if bad.any()]
     if not found:
         return None
-    sample, text, values = min(found, key=lambda f: f[0])
-    return sample, f"{text} ({values[sample]:.4g})"
+    sample, text, values, where = min(found, key=lambda f: f[0])
+    return sample, f"{text} ({values[sample]:.4g}{'' if where is None else ', ' + where[sample]})"
 
 
 def check(metrics: Metrics, params: dict, self_safety: float, transitions: list[str], phases: list[str],
