@@ -13,14 +13,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mcplan.config import load_config
 from mcplan.errors import McplanError
 from models import load_robot
+from schemas import BASE_COLUMNS
 from stages.runner import run_stage
 from stages.transitions import plan_motion, read_stage_specs
 from stages.transitions.artifacts import stage_contacts_table, trajectory_table
+from stages.transitions.checks import closest_self_pair
 from test_transitions import verify_timing, verify_trajectory
 
 RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
@@ -61,3 +64,23 @@ def test_a_continuous_trajectory_through_all_stages(planned, robot, config):
     worst = verify_trajectory(robot, trajectory, stage_contacts, (0.8, 1.2, HEIGHT), config, step=4,
                               stability_step=8)
     assert worst["drift"] <= 0.002
+    # every 100 Hz sample, every checked self-collision pair (all 240 pairs more than three joints apart), FCL
+    safety = float(config["postures"]["collision"]["self_safety_distance"])
+    distance, pair, time_s = closest_self_approach(robot, trajectory)
+    assert distance >= safety - 1e-6, (demo, pair, time_s, distance)
+    assert closest_self_pair(motion.metrics, motion.time_s) == pytest.approx(
+        {"distance_m": round(distance, 5), "pair": "-".join(pair), "time_s": round(time_s, 3)}, abs=2e-5)
+
+
+def closest_self_approach(robot, trajectory) -> tuple[float, tuple[str, str], float]:
+    """(distance, pair, time) of the closest approach of any checked self-collision pair, over every sample."""
+    data, objects = robot.create_data(), robot.collision_objects()
+    joints = trajectory[robot.joint_names].to_numpy()
+    base = trajectory[list(BASE_COLUMNS)].to_numpy()
+    best = (np.inf, None, None)
+    for k in range(len(trajectory)):
+        robot.forward(robot.q_from_joints(base[k, :3], base[k, 3:], joints[k]), data)
+        nearest = min(robot.pair_distances(data, objects=objects), key=lambda p: p.distance)
+        if nearest.distance < best[0]:
+            best = (nearest.distance, (nearest.shape_a, nearest.shape_b), float(trajectory["time_s"].iat[k]))
+    return best
