@@ -167,7 +167,9 @@ transitions:
                                    # body shifts) keeps this far from obstacle and floor, or no closer than it starts
   damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)
-  self_buffer_m: 0.003             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom)
+  self_buffer_m: 0.001             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom;
+                                   # with every far pair checked, a stage posture sits at delta_s against the waist
+                                   # links and a wider buffer keeps the IK from converging into it)
   relax_headroom_m: 0.0005         # m, a damper never settles for less than this beyond what the checks demand
                                    # (a start posture closer is pushed out by it)
   lift_m: 0.05                     # m, a released link first rises this far along its surface normal
