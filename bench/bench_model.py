@@ -57,6 +57,23 @@ def bench_distances(robot, configs) -> float:
     return per_call_us(all_pairs, configs)
 
 
+def bench_ik_collision(robot, configs, within: float) -> float:
+    """The IK's collision model on every checked pair: closed forms, and the broad phase at `within`."""
+    from types import SimpleNamespace
+
+    from stages.ik import CollisionModel, robot_shapes
+    collision = CollisionModel(robot_shapes(robot.shapes), [], robot.self_collision_pairs)
+    plan, data = collision.plan(collision.self_pairs), robot.create_data()
+    kin = SimpleNamespace(data=data)
+
+    def all_pairs(q):
+        pin.forwardKinematics(robot.model, data, q)
+        collision.place(kin)
+        plan.evaluate(within)
+
+    return per_call_us(all_pairs, configs)
+
+
 def bench_simulation(robot, seconds: float) -> tuple[float, float]:
     scene = build_mujoco_scene(robot=robot)
     q = robot.home_q(x=-0.3)
@@ -83,6 +100,10 @@ def main(argv=None) -> int:
          "us / configuration"),
         (f"FCL signed distance, {len(robot.self_collision_pairs)} checked pairs (incl. FK, placing)",
          f"{bench_distances(robot, configs):.1f}", "us / configuration"),
+        (f"IK collision model, {len(robot.self_collision_pairs)} pairs, every pair (closed forms)",
+         f"{bench_ik_collision(robot, configs, np.inf):.1f}", "us / configuration"),
+        (f"IK collision model, {len(robot.self_collision_pairs)} pairs, broad phase at 5 cm",
+         f"{bench_ik_collision(robot, configs, 0.05):.1f}", "us / configuration"),
     ]
     steps_per_s, realtime = bench_simulation(robot, args.seconds)
     rows.append(("MuJoCo standing scene (implicitfast, 2 ms)", f"{steps_per_s:,.0f}",

@@ -198,7 +198,8 @@ transitions:
                                    # postures stage holds supports within 1 mm of their targets: 2 mm between stages)
   # --- stability (stages/stability, the postures: stability section) ---
   min_margin_n: 1.0                # N, the stability margin on the active supports must exceed this at every sample
-  shift_margin_n: 3.0              # N, margin the transition posture must have on Csup alone
+  shift_margin_n: 10.0             # N, margin the transition posture must have on Csup alone (at 3 N, table_climb's
+                                   # C7->C8 lifted its right knee on 4 N, its shin kept off the arm, and tipped over)
   shift_inset_m: 0.05              # m, a shift CoM target on the Csup hull's edge is moved this far inside (3 cm: COMAN
                                    # tipped over its toes in physics while reaching for the table)
   shift_blends: [0.0, 0.25, 0.5, 0.75, 1.0]  # CoM targets tried for the shift: fractions from the goal posture's
