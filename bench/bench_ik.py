@@ -5,15 +5,16 @@
 Problem (the same for both libraries): COMAN standing 0.22 m in front of a
 0.25 m box, both soles held flat where they are, both hands to points on the
 box top at x = 0.05 m, y = +-0.12 m, a posture task towards the home posture;
-joint position and velocity limits; the 40 self-collision pairs of
-models/coman/contacts.yaml.
+joint position and velocity limits; the self-collision pairs of
+models/robot.py (240: every shape pair more than three joints apart, clear at q = 0).
 
 - "IK iteration, all pairs active": every self-collision pair gives a damper
   row (influence distance 1 m), obstacle pairs at their default influence.
 - "IK iteration, defaults": the config's influence distances.
 - pink: one weighted QP per iteration (soles cost 1e3, hands 1, posture
   1e-2), DAQP through qpsolvers, configuration and velocity limits, its
-  self-collision barrier on the same 40 pairs (Pinocchio/coal distances);
+  self-collision barrier on the same pairs (Pinocchio/coal distances), when
+  pink is installed;
   pink has no hierarchy, so the comparison is per iteration and per solve.
 Timings: median and 95th percentile over all iterations of `repeats` solves.
 The machine is shared; the minimum is printed too.
