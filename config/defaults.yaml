@@ -138,7 +138,8 @@ postures:
   stage_orientation_tolerance_rad: 0.01  # rad, a held sole may turn at most this
   stage_clearance_slack_m: 0.001   # m, distances may fall this short of delta_s (and contacts sink this deeper) at convergence
   stage_adjacent_safety_distance_m: 0.002  # m, delta_s of shapes on a touching shape's body or its parent (upper arm over a table elbow)
-  stage_release_margin_n: 3.0      # N, a stage whose next transition releases a contact needs this margin on the supports it keeps
+  stage_release_margin_n: 10.0     # N, a stage whose next transition releases a contact needs this margin on the supports it keeps
+                                   # (transitions.shift_margin_n: the release's transition posture needs as much)
   stage_release_com_weight: 1000.0 # weight of the CoM task towards the kept supports beside the posture task (1/m^2 vs 1/rad^2)
   stage_release_inset_m: 0.03      # m, the first CoM target for that: the point this far inside the kept supports' hull nearest the CoM
   stage_release_com_blends: [0.5, 1.0]  # further CoM targets: fractions of the way from there to the kept supports' middle (-)

@@ -28,6 +28,7 @@ from stages.ik import (CollisionModel, Damper, FrameTask, HierarchicalIK, JointB
 from stages.runner import run_stage
 from stages.stability import ContactPoint, StabilityEvaluator, rectangle_corners
 from stages.transitions import plan_motion
+from stages.transitions.checks import Metrics, check, closest_self_pair
 from stages.transitions.inputs import StageSpec
 from stages.validate.plan import load_plan
 from scenes import MINIMAL_SCENE
@@ -369,6 +370,10 @@ def test_artifacts_summary_and_recording(outcome, trajectory, robot, config):
     assert row["move_s"] > 0 and row["place_s"] > 0 and row["hold_s"] == pytest.approx(config["transitions"]["hold_s"])
     assert row["min_limb_clearance_m"] >= 0.03 and row["max_torque_ratio"] <= 1.0
     assert row["max_joint_speed_rps"] <= 1.0 + 1e-6
+    closest = outcome.manifest["summary"]["min_self_distance"]  # over all checked pairs, every 100 Hz sample
+    assert closest["distance_m"] == pytest.approx(row["min_self_distance_m"], abs=1e-5)
+    assert closest["distance_m"] >= config["postures"]["collision"]["self_safety_distance"] - 1e-6
+    assert tuple(closest["pair"].split("-")) in robot.self_collision_pairs
     mcap = summarize_mcap(folder / "trajectory.mcap")
     assert {TOPIC_SCENE, TOPIC_LINKS, TOPIC_CONTACTS, TOPIC_JOINTS} <= set(mcap["topics"])
     assert mcap["topics"][TOPIC_LINKS]["messages"] == len(range(0, len(trajectory), 4))  # 25 Hz of 100 Hz
@@ -416,3 +421,24 @@ def test_transitions_and_validate_from_scratch_are_byte_identical(hand_plan, out
     second = run_stage("validate", demo, out_root=fresh, obstacle_height=0.25)
     assert first.manifest["outputs"] == second.manifest["outputs"]
     assert {"validation.json", "sim.parquet", "sim.mcap"} <= set(first.manifest["outputs"])
+
+
+def test_a_self_collision_names_the_pair_and_the_sample(outcome, robot, config):
+    """The sampled check fails on the first sample where any checked pair is closer than delta_s, naming it."""
+    folder = outcome.stage_dir
+    trajectory = pd.read_parquet(folder / "trajectory.parquet")
+    n = len(trajectory)
+    metrics = Metrics(**{name: np.zeros(n) for name in Metrics.__dataclass_fields__})
+    metrics.self_distance_m = np.full(n, 0.05)
+    metrics.self_pair = np.full(n, "LElb-RElb", dtype=object)
+    metrics.self_distance_m[n // 2] = 0.004
+    metrics.self_pair[n // 2] = "RShy-RLowLeg"
+    metrics.stability_margin_n[:] = 50.0
+    metrics.clearance_m[:], metrics.limb_clearance_m[:] = 0.05, np.inf
+    metrics.contact_gap_m[:], metrics.contact_other_m[:] = 0.0, 0.05
+    time_s = trajectory["time_s"].to_numpy()
+    with pytest.raises(StageError, match=rf"t = {time_s[n // 2]:.2f} s: self-collision distance below 0.01 m "
+                                         r"\(0.004, RShy-RLowLeg\)"):
+        check(metrics, config["transitions"], 0.01, list(trajectory["transition"]), list(trajectory["phase"]), time_s)
+    assert closest_self_pair(metrics, time_s) == {"distance_m": 0.004, "pair": "RShy-RLowLeg",
+                                                  "time_s": round(float(time_s[n // 2]), 3)}
