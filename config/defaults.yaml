@@ -138,7 +138,8 @@ postures:
   stage_orientation_tolerance_rad: 0.01  # rad, a held sole may turn at most this
   stage_clearance_slack_m: 0.001   # m, distances may fall this short of delta_s (and contacts sink this deeper) at convergence
   stage_adjacent_safety_distance_m: 0.002  # m, delta_s of shapes on a touching shape's body or its parent (upper arm over a table elbow)
-  stage_release_margin_n: 3.0      # N, a stage whose next transition releases a contact needs this margin on the supports it keeps
+  stage_release_margin_n: 10.0     # N, a stage whose next transition releases a contact needs this margin on the supports it keeps
+                                   # (transitions.shift_margin_n: the release's transition posture needs as much)
   stage_release_com_weight: 1000.0 # weight of the CoM task towards the kept supports beside the posture task (1/m^2 vs 1/rad^2)
   stage_release_inset_m: 0.03      # m, the first CoM target for that: the point this far inside the kept supports' hull nearest the CoM
   stage_release_com_blends: [0.5, 1.0]  # further CoM targets: fractions of the way from there to the kept supports' middle (-)
@@ -167,7 +168,9 @@ transitions:
                                    # body shifts) keeps this far from obstacle and floor, or no closer than it starts
   damper_buffer_m: 0.0             # m, obstacle dampers aim this much beyond their safety distance (stage
                                    # postures may sit exactly at it: a buffer there would push the supports)
-  self_buffer_m: 0.003             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom)
+  self_buffer_m: 0.001             # m, self-collision dampers aim this much beyond delta_s (linearisation headroom;
+                                   # with every far pair checked, a stage posture sits at delta_s against the waist
+                                   # links and a wider buffer keeps the IK from converging into it)
   relax_headroom_m: 0.0005         # m, a damper never settles for less than this beyond what the checks demand
                                    # (a start posture closer is pushed out by it)
   lift_m: 0.05                     # m, a released link first rises this far along its surface normal
@@ -196,7 +199,8 @@ transitions:
                                    # postures stage holds supports within 1 mm of their targets: 2 mm between stages)
   # --- stability (stages/stability, the postures: stability section) ---
   min_margin_n: 1.0                # N, the stability margin on the active supports must exceed this at every sample
-  shift_margin_n: 3.0              # N, margin the transition posture must have on Csup alone
+  shift_margin_n: 10.0             # N, margin the transition posture must have on Csup alone (at 3 N, table_climb's
+                                   # C7->C8 lifted its right knee on 4 N, its shin kept off the arm, and tipped over)
   shift_inset_m: 0.05              # m, a shift CoM target on the Csup hull's edge is moved this far inside (3 cm: COMAN
                                    # tipped over its toes in physics while reaching for the table)
   shift_blends: [0.0, 0.25, 0.5, 0.75, 1.0]  # CoM targets tried for the shift: fractions from the goal posture's
