@@ -33,6 +33,8 @@ from bench.summary import row as summary_row  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import StageError  # noqa: E402
 from models import load_robot  # noqa: E402
+from schemas.contacts import STAGES  # noqa: E402
+from schemas.retarget import CONTACT_REFS, POSTURE_HINTS  # noqa: E402
 from stages.ik import ConfigurationLimit, Kinematics, VelocityLimit, make_backend, step  # noqa: E402
 from stages.postures import formulation as F  # noqa: E402
 from stages.postures.geometry import stability_contacts  # noqa: E402
@@ -49,9 +51,9 @@ def upstream(demo_dir: Path, out: Path, height: float):
     for stage in ("ingest", "contacts", "retarget"):
         run_stage(stage, demo_dir, out_root=out, obstacle_height=height)
     robot_dir = next(p for p in out.iterdir() if p.name == f"robot_h{height:.3f}")
-    return (pd.read_parquet(out / "contacts" / "stages.parquet"),
-            pd.read_parquet(robot_dir / "retarget" / "contact_refs.parquet"),
-            pd.read_parquet(robot_dir / "retarget" / "posture_hints.parquet"))
+    return (pd.read_parquet(out / "contacts" / STAGES),
+            pd.read_parquet(robot_dir / "retarget" / CONTACT_REFS),
+            pd.read_parquet(robot_dir / "retarget" / POSTURE_HINTS))
 
 
 def binding_summary(scene, result) -> str:

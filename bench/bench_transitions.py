@@ -24,8 +24,10 @@ from bench.summary import row as summary_row  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import McplanError  # noqa: E402
 from models import load_robot  # noqa: E402
+from schemas.contacts import STAGES  # noqa: E402
+from schemas.postures import POSTURES  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
-import stages.transitions.plan as plan_module  # noqa: E402
+import stages.transitions.motion as motion_module  # noqa: E402
 from stages.transitions import read_stage_specs  # noqa: E402
 
 UPSTREAM = ("ingest", "contacts", "retarget", "postures")
@@ -34,7 +36,7 @@ UPSTREAM = ("ingest", "contacts", "retarget", "postures")
 def timed_checks():
     """Wrap the checks of plan_motion to time them separately."""
     spent = {"check": 0.0}
-    measure = plan_module.measure
+    measure = motion_module.measure
 
     def timed(*args, **kwargs):
         t0 = time.perf_counter()
@@ -42,7 +44,7 @@ def timed_checks():
             return measure(*args, **kwargs)
         finally:
             spent["check"] += time.perf_counter() - t0
-    plan_module.measure = timed
+    motion_module.measure = timed
     return spent
 
 
@@ -69,11 +71,11 @@ def bench_partial(demo: str, out: Path, height: float, error: str) -> dict:
     """The stage failed: time the motion up to the failing transition (plan_motion(partial=True))."""
     config = load_config(None, ())
     robot = load_robot(config["model"])
-    specs = read_stage_specs(out / "contacts" / "stages.parquet",
-                             out / f"robot_h{height:.3f}" / "postures" / "postures.parquet", robot)
+    specs = read_stage_specs(out / "contacts" / STAGES,
+                             out / f"robot_h{height:.3f}" / "postures" / POSTURES, robot)
     spent = timed_checks()
     wall, cpu = time.perf_counter(), time.process_time()
-    motion = plan_module.plan_motion(robot, specs, (0.8, 1.2, height), config["transitions"], config["postures"],
+    motion = motion_module.plan_motion(robot, specs, (0.8, 1.2, height), config["transitions"], config["postures"],
                                      config["model"], partial=True)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     return {"demo": demo, "stages": f"C0..C{int(motion.stage.max())}", "samples": len(motion.time_s),

@@ -31,9 +31,10 @@ from helpers import handmade  # noqa: E402
 from mcplan.artifacts import write_parquet  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from models import build_mujoco_scene, load_robot  # noqa: E402
+from schemas.validate import MCAP, SIM  # noqa: E402
 from stages.validate import write_artifacts  # noqa: E402
 from stages.validate.evaluate import evaluate  # noqa: E402
-from stages.validate.plan import load_plan  # noqa: E402
+from stages.validate.plan_input import load_plan  # noqa: E402
 from stages.validate.simulate import simulate  # noqa: E402
 
 OBSTACLE = (0.8, 1.2, 0.25)
@@ -70,8 +71,8 @@ def run_once(robot, paths, params: dict, model_params: dict, out: Path) -> dict:
     simulated = log.settle["time_s"] + float(log.time_s[-1])
     steps = simulated / scene.model.opt.timestep
     return {"simulated_s": simulated, "steps_per_s": steps / times["simulate"], **times,
-            "verdict": validation["verdict"], "rows": pq.read_metadata(out / "sim.parquet").num_rows,
-            "mcap_mb": (out / "sim.mcap").stat().st_size / 1e6}
+            "verdict": validation["verdict"], "rows": pq.read_metadata(out / SIM).num_rows,
+            "mcap_mb": (out / MCAP).stat().st_size / 1e6}
 
 
 def main(argv=None) -> int:

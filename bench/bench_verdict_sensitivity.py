@@ -23,6 +23,7 @@ from bench.summary import row as summary_row  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import McplanError  # noqa: E402
 from models import load_robot  # noqa: E402
+from schemas.transitions import STAGE_CONTACTS, TRAJECTORY  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
 from stages.validate import load_plan, validate_plan  # noqa: E402
 
@@ -77,7 +78,7 @@ def main(argv=None) -> int:
         except McplanError as exc:
             print(f"{demo:<18} not planned: {exc}")
             continue
-        plan = load_plan(folder / "trajectory.parquet", folder / "stage_contacts.parquet", robot.joint_names)
+        plan = load_plan(folder / TRAJECTORY, folder / STAGE_CONTACTS, robot.joint_names)
         passes = 0
         for name in names:
             validation, wall = judge(robot, plan, config, VARIATIONS[name])

@@ -23,6 +23,11 @@ import pandas as pd  # noqa: E402
 from mcplan.artifacts import MANIFEST, read_manifest, write_bytes_atomic  # noqa: E402
 from mcplan.errors import InputError  # noqa: E402
 from schemas import LINKS  # noqa: E402
+from schemas import contacts as C  # noqa: E402
+from schemas import postures as P  # noqa: E402
+from schemas import retarget as R  # noqa: E402
+from schemas import transitions as T  # noqa: E402
+from schemas import validate as V  # noqa: E402
 from stages.validate.criteria import integrated  # noqa: E402
 
 
@@ -44,7 +49,7 @@ def _png(fig) -> str:
 
 
 def fig_contact_timeline(contacts_dir: Path, demo_dir: Path | None):
-    path = contacts_dir / "contacts.parquet"
+    path = contacts_dir / C.CONTACTS
     if not path.is_file():
         return None
     df = pd.read_parquet(path)
@@ -60,7 +65,7 @@ def fig_contact_timeline(contacts_dir: Path, demo_dir: Path | None):
     for row, link in enumerate(links):
         for start, end in truth.get(link, []):
             ax.barh(row + 0.33, end - start, left=start, height=0.12, color="tab:orange")
-    stages_path = contacts_dir / "stages.parquet"
+    stages_path = contacts_dir / C.STAGES
     if stages_path.is_file():
         for _, s in pd.read_parquet(stages_path).iterrows():
             ax.axvline(s["t_start"], color="grey", lw=0.6, ls="--")
@@ -127,13 +132,13 @@ def fig_joints(table: Path, title: str):
 
 def fig_margins(postures_dir: Path | None, transitions_dir: Path | None):
     series = []
-    if postures_dir and (postures_dir / "postures.parquet").is_file():
-        p = pd.read_parquet(postures_dir / "postures.parquet")
+    if postures_dir and (postures_dir / P.POSTURES).is_file():
+        p = pd.read_parquet(postures_dir / P.POSTURES)
         if "stability_margin_n" in p:
             series.append(("per stage", p))
     traj = None
-    if transitions_dir and (transitions_dir / "trajectory.parquet").is_file():
-        traj = pd.read_parquet(transitions_dir / "trajectory.parquet")
+    if transitions_dir and (transitions_dir / T.TRAJECTORY).is_file():
+        traj = pd.read_parquet(transitions_dir / T.TRAJECTORY)
     if not series and traj is None:
         return None
     fig, axes = plt.subplots(1, 2 if traj is not None else 1, figsize=(11, 3.2), squeeze=False)
@@ -156,9 +161,9 @@ def fig_margins(postures_dir: Path | None, transitions_dir: Path | None):
 
 
 def fig_com(postures_dir: Path | None):
-    if not postures_dir or not (postures_dir / "postures.parquet").is_file():
+    if not postures_dir or not (postures_dir / P.POSTURES).is_file():
         return None
-    p = pd.read_parquet(postures_dir / "postures.parquet")
+    p = pd.read_parquet(postures_dir / P.POSTURES)
     if not {"com_x", "com_y"} <= set(p.columns):
         return None
     fig, ax = plt.subplots(figsize=(5, 4))
@@ -198,7 +203,7 @@ def contact_traces(sim: pd.DataFrame) -> dict[str, pd.DataFrame]:
 
 def fig_sim_contacts(validate_dir: Path | None):
     """The simulated contacts link by link: normal force and friction, and how far each has slid."""
-    path = validate_dir / "sim.parquet" if validate_dir else None
+    path = validate_dir / V.SIM if validate_dir else None
     if not path or not path.is_file():
         return None
     sim = pd.read_parquet(path)
@@ -224,9 +229,9 @@ def fig_sim_contacts(validate_dir: Path | None):
 
 
 def verdict_table(validate_dir: Path | None) -> str | None:
-    if not validate_dir or not (validate_dir / "validation.json").is_file():
+    if not validate_dir or not (validate_dir / V.VALIDATION).is_file():
         return None
-    data = json.loads((validate_dir / "validation.json").read_text())
+    data = json.loads((validate_dir / V.VALIDATION).read_text())
     rows = "".join(
         f"<tr class='{'ok' if c.get('passed') else 'bad'}'><td>{html.escape(name)}</td>"
         f"<td>{html.escape(str(c.get('value')))}</td><td>{html.escape(str(c.get('threshold')))}</td>"
@@ -269,10 +274,10 @@ def build_report(out_dir: Path) -> str:
     add("Contact timeline", fig_contact_timeline(pick("contacts"), demo_dir) if pick("contacts") else None,
         missing="run the contacts stage")
     add("Retargeted joints against their limits",
-        fig_joints(pick("retarget") / "coman_joints.parquet", "Retargeted COMAN joints") if pick("retarget") else None,
+        fig_joints(pick("retarget") / R.COMAN_JOINTS, "Retargeted COMAN joints") if pick("retarget") else None,
         missing="run the retarget stage")
     add("Planned joints against their limits",
-        fig_joints(pick("transitions") / "trajectory.parquet", "Planned trajectory") if pick("transitions") else None,
+        fig_joints(pick("transitions") / T.TRAJECTORY, "Planned trajectory") if pick("transitions") else None,
         missing="run the transitions stage")
     add("Stability margin and clearance", fig_margins(pick("postures"), pick("transitions")),
         missing="run the postures stage")

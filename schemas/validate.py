@@ -61,6 +61,7 @@ CRITERIA = (
 VALIDATION = "validation.json"
 SIM = "sim.parquet"
 MCAP = "sim.mcap"
+VIDEO = "sim.mp4"
 
 # MCAP topics of sim.mcap.
 TOPIC_TRANSFORMS = "/sim/tf"            # foxglove.FrameTransforms: world -> every robot body

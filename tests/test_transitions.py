@@ -28,7 +28,7 @@ from stages.ik import (CollisionModel, ConfigurationLimit, FrameTask, Kinematics
 from stages.runner import run_stage
 from stages.transitions import plan_motion
 from stages.transitions.inputs import StageSpec
-from stages.validate.plan import load_plan
+from stages.validate.plan_input import load_plan
 from helpers.scenes import MINIMAL_SCENE
 from helpers.transitions_checks import limb_shapes as _limb_shapes, verify_timing, verify_trajectory
 

@@ -23,7 +23,7 @@ from schemas.transitions import SURFACES
 from schemas.validate import (CRITERIA, FORCE_COLUMNS, FRICTION_COLUMNS, SIM_METRICS, SLIDE_COLUMNS,
                               TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_SCENE, TOPIC_TRANSFORMS, TRACK_COLUMNS)
 from stages.runner import run_stage
-from stages.validate.plan import load_plan
+from stages.validate.plan_input import load_plan
 
 COMAN_WEIGHT_N = 28.893 * 9.81
 

@@ -17,7 +17,7 @@ from helpers import corpus
 from schemas import BASE_COLUMNS
 from stages.runner import run_stage
 from stages.validate import validate_plan
-from stages.validate.plan import load_plan
+from stages.validate.plan_input import load_plan
 
 pytestmark = pytest.mark.slow  # all five stages on a 4 s cut of the sample demo
 OBSTACLE = (0.8, 1.2, 0.25)

@@ -11,7 +11,7 @@ from mcplan.config import load_config
 from schemas.transitions import SURFACES
 from stages.ik.qp import make_backend
 from stages.validate.distribute import InternalForces, nearest_distribution
-from stages.validate.plan import PlannedContact, load_plan
+from stages.validate.plan_input import PlannedContact, load_plan
 
 UP = np.array([0.0, 0.0, 1.0])
 TOP = SURFACES.index("obstacle_top")

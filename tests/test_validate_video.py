@@ -12,7 +12,7 @@ from helpers import handmade
 from mcplan.config import load_config
 from mcplan.errors import StageError
 from stages.validate import validate_plan
-from stages.validate.plan import load_plan
+from stages.validate.plan_input import load_plan
 
 
 def _offscreen_available() -> str | None:

@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 
 from mcplan.artifacts import MANIFEST, parquet_metadata, read_manifest
 from mcplan.errors import InputError
+from schemas.contacts import STAGES
 
 
 def configure(parser) -> None:
@@ -115,12 +116,12 @@ def describe_stage(folder: Path, brief: bool = False) -> str:
 
 def _stage_specific(stage: str | None, folder: Path) -> str | None:
     """The stage's own readable table, where it offers one (the contact stages' priority table)."""
-    if stage == "contacts" and (folder / "stages.parquet").is_file():
+    if stage == "contacts" and (folder / STAGES).is_file():
         import pandas as pd
 
         from stages.contacts.report import format_stage_table
 
-        return format_stage_table(pd.read_parquet(folder / "stages.parquet"))
+        return format_stage_table(pd.read_parquet(folder / STAGES))
     return None
 
 

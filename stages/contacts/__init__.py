@@ -20,7 +20,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mcplan.errors import InputError, StageError
-from schemas.contacts import CONTACT_POINTS_SCHEMA, CONTACTS_SCHEMA, STAGES_SCHEMA
+from schemas.contacts import (CONTACT_POINTS, CONTACT_POINTS_SCHEMA, CONTACTS, CONTACTS_SCHEMA, MCAP, STAGES,
+                              STAGES_SCHEMA)
 from schemas.ingest import MARKERS, XSENS_SEGMENTS
 from stages.contacts.analysis import analyse
 from stages.contacts.priorities import load_chain_table
@@ -69,19 +70,19 @@ def run(ctx) -> dict:
     size = [float(v) for v in human["obstacle"]["size"]]
     recordings = Recordings(_read_optional(ctx, XSENS_SEGMENTS), _read_optional(ctx, MARKERS))
     if recordings.segments is None and recordings.markers is None:
-        raise StageError("ingest wrote neither xsens_segments.parquet nor markers.parquet", stage="contacts")
+        raise StageError(f"ingest wrote neither {XSENS_SEGMENTS} nor {MARKERS}", stage="contacts")
     times, tracks = link_tracks(recordings, params, float(human["body_height"]), _skin_markers(ctx))
     tags_path = ctx.raw("tags.csv")
     tags = read_tags(tags_path) if tags_path else []
     result = analyse(times, tracks, size, params, load_chain_table(), tags)
 
-    ctx.write_parquet(_table(result.contacts, CONTACTS_SCHEMA), "contacts.parquet")
-    ctx.write_parquet(_table(result.stages, STAGES_SCHEMA), "stages.parquet",
+    ctx.write_parquet(_table(result.contacts, CONTACTS_SCHEMA), CONTACTS)
+    ctx.write_parquet(_table(result.stages, STAGES_SCHEMA), STAGES,
                       rest_offsets_m={k: round(v, 6) for k, v in result.offsets.items()})
-    ctx.write_parquet(_table(result.contact_points, CONTACT_POINTS_SCHEMA), "contact_points.parquet")
+    ctx.write_parquet(_table(result.contact_points, CONTACT_POINTS_SCHEMA), CONTACT_POINTS)
     states = {link: group["in_contact"].to_numpy()
               for link, group in result.contacts.groupby("link", sort=False)}
-    write_mcap(ctx.out_dir / "contacts.mcap", times, tracks, states, result.stages, size,
+    write_mcap(ctx.out_dir / MCAP, times, tracks, states, result.stages, size,
                params["mcap_rate_hz"], params["mcap_sphere_radius_m"], ctx.metadata())
     return {
         "stages": len(result.stages),

@@ -46,11 +46,11 @@ def run(ctx) -> dict:
     from stages.postures.sequence import solve_sequence, stage_plans
 
     scene = build_scene(ctx)
-    stages = pd.read_parquet(ctx.upstream_file("contacts", "stages.parquet"))
+    stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
     refs = pd.read_parquet(ctx.upstream_file("retarget", R.CONTACT_REFS))
     hints = pd.read_parquet(ctx.upstream_file("retarget", R.POSTURE_HINTS))
     if stages.empty:
-        raise StageError("contacts/stages.parquet holds no stage", stage="postures")
+        raise StageError(f"contacts/{STAGES} holds no stage", stage="postures")
     plans = stage_plans(scene.robot, stages, refs, hints)
     results, advance, attempts = solve_sequence(scene, plans)
     tried = [{"foot_advance_m": a, "stage": f.stage, "binding": f.report.binding, "excess": f.report.excess}

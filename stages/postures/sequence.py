@@ -51,6 +51,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from mcplan.errors import StageError
 from mcplan.progress import Progress
+from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 from stages.ik import FrameTask, PointTask
 from stages.postures.evaluate import PostureJudge, PostureReport
 from stages.postures.formulation import LevelSolution, StageProblem, Target, solve_levels
@@ -113,7 +114,7 @@ def stage_plans(robot, stages: pd.DataFrame, refs: pd.DataFrame, hints: pd.DataF
     for _, row in stages.sort_values("stage").iterrows():
         k = int(row["stage"])
         if k not in hint_rows:
-            raise StageError(f"C{k}: no posture hint in posture_hints.parquet", stage="postures")
+            raise StageError(f"C{k}: no posture hint in {POSTURE_HINTS}", stage="postures")
         hint = hint_rows[k]
         q_hint = robot.q_from_joints((hint["base_x"], hint["base_y"], hint["base_z"]),
                                      (hint["base_qw"], hint["base_qx"], hint["base_qy"], hint["base_qz"]),
@@ -123,7 +124,7 @@ def stage_plans(robot, stages: pd.DataFrame, refs: pd.DataFrame, hints: pd.DataF
         contacts = [str(c) for c in row["contacts"]]
         missing = [c for c in contacts if c not in ref_points]
         if missing:
-            raise StageError(f"C{k}: no contact reference for {', '.join(missing)} in contact_refs.parquet",
+            raise StageError(f"C{k}: no contact reference for {', '.join(missing)} in {CONTACT_REFS}",
                              stage="postures")
         reference = row["reference_link"]
         plans.append(StagePlan(

@@ -48,8 +48,8 @@ def run(ctx) -> dict:
     ctx.write_parquet(coman_joints_table(time_s, robot.joint_names, joints, report.clamped, mapped),
                       S.COMAN_JOINTS, joints=list(robot.joint_names), clamp_report=clamp_summary)
 
-    stages = pd.read_parquet(ctx.upstream_file("contacts", "stages.parquet"))
-    points = pd.read_parquet(ctx.upstream_file("contacts", "contact_points.parquet"))
+    stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
+    points = pd.read_parquet(ctx.upstream_file("contacts", CONTACT_POINTS))
     if stages.empty:
         raise StageError("the contacts stage found no contact stage", stage="retarget")
     scaling = scene_scaling(ctx.scene, params, robot, stages, time_s, pelvis_pos)

@@ -14,7 +14,7 @@ collision-free or stable raises a StageError naming the transition and phase.
     phases.py    the phases of one transition
     timing.py    spline + minimum-jerk time scaling
     checks.py    per-sample metrics and the checks
-    plan.py      the whole motion
+    motion.py    the whole motion
     artifacts.py trajectory.parquet, stage_contacts.parquet, transitions.parquet, trajectory.mcap
 
 Artifacts: schemas/transitions.py.
@@ -28,7 +28,7 @@ from schemas.postures import POSTURES
 from schemas.transitions import MCAP, STAGE_CONTACTS, SUMMARY, TRAJECTORY
 from stages.transitions.artifacts import stage_contacts_table, summary_table, trajectory_table, write_mcap
 from stages.transitions.inputs import StageSpec, read_stage_specs
-from stages.transitions.plan import Motion, plan_motion
+from stages.transitions.motion import Motion, plan_motion
 
 CONSUMES = {"contacts": (STAGES,), "postures": (POSTURES,)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
@@ -41,8 +41,8 @@ __all__ = ["CONSUMES", "RAW_INPUTS", "PARAM_SECTIONS", "run", "plan_motion", "re
 def run(ctx) -> dict:
     model_params = ctx.section("model")
     robot = load_robot(model_params)
-    specs = read_stage_specs(ctx.upstream_file("contacts", "stages.parquet"),
-                             ctx.upstream_file("postures", "postures.parquet"), robot)
+    specs = read_stage_specs(ctx.upstream_file("contacts", STAGES),
+                             ctx.upstream_file("postures", POSTURES), robot)
     obstacle_size = [float(v) for v in ctx.scene["robot"]["obstacle"]["size"]]
     motion = plan_motion(robot, specs, obstacle_size, ctx.params, ctx.section("postures"), model_params)
     rate = float(ctx.params["rate_hz"])

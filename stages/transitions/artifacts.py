@@ -9,6 +9,7 @@ import pinocchio as pin
 import pyarrow as pa
 
 from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transform, pose, stamp, vec3
+from models.layout import joint_q_slice
 from schemas import BASE_COLUMNS
 from schemas.transitions import (PHASES, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_LINKS, TOPIC_SCENE,
                                  WORLD_FRAME)
@@ -59,7 +60,7 @@ def summary_table(robot, motion, specs, rate_hz: float) -> pa.Table:
     m = motion.metrics
     transitions = np.array(motion.transition, dtype=object)
     phases = np.array(motion.phase, dtype=object)
-    speed = np.r_[0.0, np.abs(np.diff(motion.q[:, 7:], axis=0)).max(axis=1) * rate_hz]
+    speed = np.r_[0.0, np.abs(np.diff(motion.q[:, joint_q_slice(robot.model)], axis=0)).max(axis=1) * rate_hz]
     rows = []
     for before, after in zip(specs[:-1], specs[1:]):
         name = f"C{before.stage}->C{after.stage}"

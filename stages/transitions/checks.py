@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from mcplan.errors import StageError
+from models.layout import joint_q_slice
 from stages.ik import CollisionModel
 from stages.transitions.geometry import surface_body
 
@@ -61,6 +62,7 @@ def touching_sets(contacts, phases, moving, surfaces_of_moving) -> list[dict]:
 def measure(world, evaluator, q: np.ndarray, contacts: list[dict], phases: list[str], moving: list[str],
             surfaces_of_moving: list[str]) -> Metrics:
     robot, model = world.robot, world.robot.model
+    joint_q = joint_q_slice(model)
     data = model.createData()
     names = [o.name for o in world.obstacles]
     collision = CollisionModel(world.shapes, world.obstacles, robot.self_collision_pairs,
@@ -107,9 +109,9 @@ def measure(world, evaluator, q: np.ndarray, contacts: list[dict], phases: list[
             anchor = anchors.setdefault(link, position.copy())
             worst = max(worst, float(np.linalg.norm(position - anchor)))
         out["drift_m"][k] = worst
-        joints = q[k][7:]
-        out["limit_excess_rad"][k] = max(0.0, float(np.max(model.lowerPositionLimit[7:] - joints)),
-                                         float(np.max(joints - model.upperPositionLimit[7:])))
+        joints = q[k][joint_q]
+        out["limit_excess_rad"][k] = max(0.0, float(np.max(model.lowerPositionLimit[joint_q] - joints)),
+                                         float(np.max(joints - model.upperPositionLimit[joint_q])))
         key = (q[k].tobytes(), tuple(contacts[k].items()))
         if key != last_key:  # a held posture is evaluated once
             result = evaluator.evaluate(q[k], world.stability_contacts(data, contacts[k]))

@@ -50,7 +50,7 @@ def _ordered(links) -> list[str]:
 
 
 def read_postures(path: Path, robot) -> dict[int, np.ndarray]:
-    """stage -> q* from postures.parquet (base pose columns and the 23 joint columns)."""
+    """stage -> q* from postures.parquet (base pose columns and the joint columns)."""
     rows = _read(path, ("stage", *BASE_COLUMNS, *robot.joint_names))
     postures = {}
     for row in rows:
@@ -60,7 +60,7 @@ def read_postures(path: Path, robot) -> dict[int, np.ndarray]:
         values = np.array([row[c] for c in (*BASE_COLUMNS, *robot.joint_names)], dtype=float)
         if not np.isfinite(values).all():
             raise StageError(f"stage {row['stage']}: posture is not finite", stage=STAGE, file=path)
-        postures[int(row["stage"])] = robot.q_from_joints(values[:3], values[3:7], values[7:])
+        postures[int(row["stage"])] = robot.q_from_joints(values[:3], values[3:len(BASE_COLUMNS)], values[len(BASE_COLUMNS):])
     return postures
 
 

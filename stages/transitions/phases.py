@@ -20,7 +20,7 @@
             then the link goes down along the normal onto the target; its touching shape
             may now touch the surface.
     settle  all of Ci+1 held; the body moves to q*_{i+1}.
-    hold    q*_{i+1} kept for hold_s (plan.py).
+    hold    q*_{i+1} kept for hold_s (motion.py).
 
 Place and settle of the last new contact are planned backwards from q*_{i+1}
 (reach_goal): from q*, with every contact of Ci+1 held where q* has it, the CoM

@@ -2,7 +2,7 @@
 
 The nodes of a phase are joined by a C2 cubic spline in a vector form of the
 configuration, x = (base position, base rotation vector relative to the
-phase's first orientation, 23 joints), parameterised by chord length u in
+phase's first orientation, joints), parameterised by chord length u in
 [0, 1].  The phase is played as u = s(t / T) with the minimum-jerk profile
 s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, whose speed and acceleration vanish
 at both ends, so phases join with continuous velocity and acceleration.
@@ -25,6 +25,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
+from models.layout import BASE_NQ, BASE_NV
+
 PEAK_SPEED = 15.0 / 8.0              # max ds/dtau of the minimum-jerk profile
 PEAK_ACCELERATION = 10.0 / np.sqrt(3.0)  # max |d2s/dtau2|
 
@@ -35,31 +37,31 @@ def min_jerk(tau: np.ndarray) -> np.ndarray:
 
 
 def to_vector(q_list: list[np.ndarray], reference_rotation: np.ndarray) -> np.ndarray:
-    """(n, 29): base position, rotation vector of R_ref^T R, joints."""
-    out = np.empty((len(q_list), 29))
+    """(n, nv): base position, rotation vector of R_ref^T R, joints."""
+    out = np.empty((len(q_list), len(q_list[0]) - BASE_NQ + BASE_NV))
     for k, q in enumerate(q_list):
         rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         out[k, :3] = q[:3]
         out[k, 3:6] = pin.log3(reference_rotation.T @ rotation)
-        out[k, 6:] = q[7:]
+        out[k, BASE_NV:] = q[BASE_NQ:]
     return out
 
 
 def to_configurations(x: np.ndarray, reference_rotation: np.ndarray) -> np.ndarray:
-    out = np.empty((len(x), 30))
+    out = np.empty((len(x), x.shape[1] - BASE_NV + BASE_NQ))
     for k, row in enumerate(x):
         quat = pin.Quaternion(reference_rotation @ pin.exp3(row[3:6]))
         quat.normalize()
         out[k, :3] = row[:3]
         out[k, 3:7] = quat.coeffs()  # x, y, z, w as Pinocchio stores them
-        out[k, 7:] = row[6:]
+        out[k, BASE_NQ:] = row[BASE_NV:]
     return out
 
 
-def caps(params: dict) -> np.ndarray:
+def caps(params: dict, joints: int) -> np.ndarray:
     return np.concatenate([np.full(3, float(params["base_speed_cap_mps"])),
                            np.full(3, float(params["base_rotation_cap_rps"])),
-                           np.full(23, float(params["joint_speed_cap_rps"]))])
+                           np.full(joints, float(params["joint_speed_cap_rps"]))])
 
 
 def thin(x: np.ndarray, cap: np.ndarray, spacing: float) -> list[int]:
@@ -118,7 +120,7 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
     """
     reference = pin.Quaternion(nodes[0][6], nodes[0][3], nodes[0][4], nodes[0][5]).toRotationMatrix()
     x = to_vector(nodes, reference)
-    cap = caps(params)
+    cap = caps(params, x.shape[1] - BASE_NV)
     kept = thin(x, cap, float(params["node_spacing_s"]))
     x = x[kept]
     chord = np.r_[0.0, np.cumsum(np.max(np.abs(np.diff(x, axis=0)) / cap, axis=1))]
@@ -130,7 +132,7 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
     slope, bend = np.abs(path(fine, 1)).max(axis=0), np.abs(path(fine, 2)).max(axis=0)
     # |d2x/dt2| <= |x''| (s')^2 + |x'| |s''| <= (|x''| PEAK_SPEED^2 + |x'| PEAK_ACCELERATION) / T^2
     acceleration_cap = float(params["joint_acceleration_cap_rps2"])
-    by_acceleration = np.sqrt(np.max((bend[6:] * PEAK_SPEED ** 2 + slope[6:] * PEAK_ACCELERATION) / acceleration_cap))
+    by_acceleration = np.sqrt(np.max((bend[BASE_NV:] * PEAK_SPEED ** 2 + slope[BASE_NV:] * PEAK_ACCELERATION) / acceleration_cap))
     com_cap = float(params["com_acceleration_cap_mps2"])
     node_com = None if com_of is None else com_of(to_configurations(x, reference))
     by_com = 0.0 if node_com is None else com_duration(u, node_com, com_cap)
@@ -143,7 +145,7 @@ def time_phase(nodes: list[np.ndarray], params: dict, lower=None, upper=None,
         values[-1] = x[-1]
         q = to_configurations(values, reference)
         if lower is not None:
-            q[:, 7:] = np.clip(q[:, 7:], lower[7:], upper[7:])
+            q[:, BASE_NQ:] = np.clip(q[:, BASE_NQ:], lower[BASE_NQ:], upper[BASE_NQ:])
         if com_of is None:
             return q
         # the node CoMs' spline misses a sharp turn of the path between nodes (a joint reaching its limit

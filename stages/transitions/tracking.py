@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from mcplan.errors import StageError
+from models.layout import joint_q_slice
 from stages.ik import (CollisionDamper, CollisionModel, ComTask, ConfigurationLimit, DamperSettings, FrameTask,
                        Kinematics, Limit, NormalAlignmentTask, PointTask, PostureTask, Task, VelocityLimit,
                        make_backend, robot_damper, step)
@@ -122,11 +123,12 @@ class Tracker:
         bend sharply)."""
         margin = float(self.params["limit_margin_rad"])
         lower, upper = self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
-        lower[7:] += margin
-        upper[7:] -= margin
+        joints = joint_q_slice(self.model)
+        lower[joints] += margin
+        upper[joints] -= margin
         if q_start is not None:
-            lower[7:] = np.minimum(lower[7:], q_start[7:])
-            upper[7:] = np.maximum(upper[7:], q_start[7:])
+            lower[joints] = np.minimum(lower[joints], q_start[joints])
+            upper[joints] = np.maximum(upper[joints], q_start[joints])
         return ConfigurationLimit(self.model, lower, upper, gain=float(self.params["limit_gain"]))
 
     # -- building ----------------------------------------------------------------------------

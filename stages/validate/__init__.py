@@ -23,8 +23,9 @@ from pathlib import Path
 from mcplan.artifacts import write_json_atomic
 from models import build_mujoco_scene, load_robot
 from schemas.transitions import STAGE_CONTACTS, TRAJECTORY
+from schemas.validate import MCAP, SIM, VALIDATION, VIDEO
 from stages.validate.evaluate import evaluate
-from stages.validate.plan import Plan, load_plan
+from stages.validate.plan_input import Plan, load_plan
 from stages.validate.record import sim_table, write_sim_mcap
 from stages.validate.simulate import SimLog, simulate
 
@@ -49,16 +50,16 @@ def write_artifacts(out_dir: Path, validation: dict, log: SimLog, series: dict, 
                     obstacle_size, write_parquet, metadata: dict) -> None:
     """validation.json, sim.parquet (through ``write_parquet(table, name)``) and sim.mcap into out_dir."""
     robot = scene.robot
-    write_json_atomic(Path(out_dir) / "validation.json", validation)
-    write_parquet(sim_table(log, series, robot, robot.joint_names), "sim.parquet")
-    write_sim_mcap(Path(out_dir) / "sim.mcap", log, scene, robot.joint_names, params, obstacle_size, metadata)
+    write_json_atomic(Path(out_dir) / VALIDATION, validation)
+    write_parquet(sim_table(log, series, robot, robot.joint_names), SIM)
+    write_sim_mcap(Path(out_dir) / MCAP, log, scene, robot.joint_names, params, obstacle_size, metadata)
 
 
 def run(ctx) -> dict:
     model_params = ctx.section("model")
     robot = load_robot(model_params)
-    plan = load_plan(ctx.upstream_file("transitions", "trajectory.parquet"),
-                     ctx.upstream_file("transitions", "stage_contacts.parquet"), robot.joint_names)
+    plan = load_plan(ctx.upstream_file("transitions", TRAJECTORY),
+                     ctx.upstream_file("transitions", STAGE_CONTACTS), robot.joint_names)
     obstacle_size = [float(v) for v in ctx.scene["robot"]["obstacle"]["size"]]
     if ctx.params["video"]:
         from stages.validate.video import check_offscreen, render_video  # OpenGL: imported only when asked for
@@ -68,7 +69,7 @@ def run(ctx) -> dict:
                     ctx.write_parquet, ctx.metadata())
     extra = {}
     if ctx.params["video"]:
-        extra["video_frames"] = render_video(ctx.out_dir / "sim.mp4", scene, log, plan, ctx.params)
+        extra["video_frames"] = render_video(ctx.out_dir / VIDEO, scene, log, plan, ctx.params)
     criteria = validation["criteria"]
     return {**extra, "verdict": validation["verdict"], "failed": validation["failed"],
             "failed_values": {name: {k: criteria[name][k] for k in ("value", "comparison", "threshold", "unit")}

@@ -13,7 +13,7 @@ from schemas import LINKS
 from schemas.transitions import SURFACES
 from schemas.validate import CRITERIA
 from stages.validate import criteria as C
-from stages.validate.plan import Plan
+from stages.validate.plan_input import Plan
 from stages.validate.simulate import SimLog
 
 

@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from schemas import LINKS
 from schemas.transitions import SURFACES
-from stages.validate.plan import Plan
+from stages.validate.plan_input import Plan
 
 
 class ContactPress:

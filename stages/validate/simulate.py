@@ -36,7 +36,7 @@ from schemas.transitions import SURFACES
 from stages.ik.kinematics import cross_rows
 from stages.validate.criteria import SURFACE_NORMALS
 from stages.validate.distribute import InternalForces
-from stages.validate.plan import Plan
+from stages.validate.plan_input import Plan
 from stages.validate.press import ContactPress
 
 FLOOR = SURFACES.index("floor")

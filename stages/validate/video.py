@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from mcplan.errors import StageError
-from stages.validate.plan import Plan
+from stages.validate.plan_input import Plan
 from stages.validate.simulate import SimLog
 
 BACKENDS = ("egl", "osmesa")
