@@ -38,8 +38,8 @@ from schemas.retarget import CONTACT_REFS, POSTURE_HINTS  # noqa: E402
 from stages.ik import ConfigurationLimit, Kinematics, VelocityLimit, make_backend, step  # noqa: E402
 from stages.postures import formulation as F  # noqa: E402
 from stages.postures.geometry import stability_contacts  # noqa: E402
-from stages.postures.sequence import (PostureScene, StageFailure, solve_all, solve_sequence,  # noqa: E402
-                                      stage_plans)
+from stages.postures.sequence import (PostureScene, ContactStageFailure, solve_all, solve_sequence,  # noqa: E402
+                                      contact_stage_plans)
 from stages.runner import run_stage  # noqa: E402
 
 STUDIED = (3, 4, 6, 8)
@@ -83,9 +83,9 @@ def feasibility(demo_dir: Path, heights, config) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         for height in heights:
             out = Path(tmp) / "out"
-            stages, refs, hints = upstream(demo_dir, out, height)
+            contact_stages, refs, hints = upstream(demo_dir, out, height)
             scene = PostureScene(robot, config["postures"], config["model"], (0.8, 1.2, height), 0.22)
-            plans = stage_plans(robot, stages, refs, hints)
+            plans = contact_stage_plans(robot, contact_stages, refs, hints)
             start = time.perf_counter()
             try:
                 results, advance, attempts = solve_sequence(scene, plans)
@@ -93,11 +93,11 @@ def feasibility(demo_dir: Path, heights, config) -> list[dict]:
             except StageError as error:
                 results, advance, failure = [], None, str(error)
             wall = time.perf_counter() - start
-            if failure:  # solve as far as it goes with the feet unmoved, to report the stages before
+            if failure:  # solve as far as it goes with the feet unmoved, to report the contact stages before
                 try:
                     results = solve_all(scene, plans)
-                except StageFailure as stop:
-                    failed_stage, failed, results = stop.stage, stop, stop.results
+                except ContactStageFailure as stop:
+                    failed_contact_stage, failed, results = stop.stage, stop, stop.results
             solved = {r.plan.stage: r for r in results}
             for k in STUDIED:
                 if k in solved:
@@ -105,7 +105,7 @@ def feasibility(demo_dir: Path, heights, config) -> list[dict]:
                     rows.append({"H": height, "stage": f"C{k}", "solved": "yes",
                                  "margin_n": r.report.stability.margin_n,
                                  "binds": binding_summary(scene, r), "solves": r.solves})
-                elif failure and k == failed_stage:
+                elif failure and k == failed_contact_stage:
                     rows.append({"H": height, "stage": f"C{k}", "solved": "no", "margin_n": np.nan,
                                  "binds": f"{failed.report.binding}: {failed.report.detail}", "solves": 0})
                 else:
@@ -120,9 +120,9 @@ def feasibility(demo_dir: Path, heights, config) -> list[dict]:
 def timing(demo_dir: Path, config, quick: bool) -> dict:
     robot = load_robot(config["model"])
     with tempfile.TemporaryDirectory() as tmp:
-        stages, refs, hints = upstream(demo_dir, Path(tmp) / "out", 0.25)
+        contact_stages, refs, hints = upstream(demo_dir, Path(tmp) / "out", 0.25)
     scene = PostureScene(robot, config["postures"], config["model"], (0.8, 1.2, 0.25), 0.22)
-    plans = stage_plans(robot, stages, refs, hints)
+    plans = contact_stage_plans(robot, contact_stages, refs, hints)
     results, _, _ = solve_sequence(scene, plans)
     params = config["postures"]
     # one IK iteration with every pair in the damper active (influence distance large)

@@ -28,7 +28,7 @@ from schemas.contacts import STAGES  # noqa: E402
 from schemas.postures import POSTURES  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
 import stages.transitions.motion as motion_module  # noqa: E402
-from stages.transitions import read_stage_specs  # noqa: E402
+from stages.transitions import read_contact_stage_specs  # noqa: E402
 
 UPSTREAM = ("ingest", "contacts", "retarget", "postures")
 
@@ -71,7 +71,7 @@ def bench_partial(demo: str, out: Path, height: float, error: str) -> dict:
     """The stage failed: time the motion up to the failing transition (plan_motion(partial=True))."""
     config = load_config(None, ())
     robot = load_robot(config["model"])
-    specs = read_stage_specs(out / "contacts" / STAGES,
+    specs = read_contact_stage_specs(out / "contacts" / STAGES,
                              out / f"robot_h{height:.3f}" / "postures" / POSTURES, robot)
     spent = timed_checks()
     wall, cpu = time.perf_counter(), time.process_time()

@@ -65,9 +65,9 @@ def fig_contact_timeline(contacts_dir: Path, demo_dir: Path | None):
     for row, link in enumerate(links):
         for start, end in truth.get(link, []):
             ax.barh(row + 0.33, end - start, left=start, height=0.12, color="tab:orange")
-    stages_path = contacts_dir / C.STAGES
-    if stages_path.is_file():
-        for _, s in pd.read_parquet(stages_path).iterrows():
+    contact_stages_path = contacts_dir / C.STAGES
+    if contact_stages_path.is_file():
+        for _, s in pd.read_parquet(contact_stages_path).iterrows():
             ax.axvline(s["t_start"], color="grey", lw=0.6, ls="--")
             ax.text(s["t_start"], len(links) - 0.4, f"C{int(s['stage'])}", fontsize=8)
     ax.set_yticks(range(len(links)), links)

@@ -8,7 +8,7 @@ from mcplan.config import load_config
 from mcplan.errors import InputError, StageError
 from stages.contacts.analysis import LinkTrack, analyse
 from stages.contacts.priorities import load_chain_table
-from stages.contacts.report import format_stage_table
+from stages.contacts.report import format_contact_stage_table
 from stages.contacts.segment import segment
 from stages.contacts.tags import read_tags
 
@@ -23,7 +23,7 @@ def climb():
 
 
 def test_nine_stages_with_boundaries_within_60_ms(climb):
-    stages = climb.stages
+    stages = climb.contact_stages
     assert len(stages) == 9
     errors_ms = (stages["t_start"].to_numpy()[1:] - TRUE_BOUNDARIES) * 1000
     assert np.all(np.abs(errors_ms) <= 65), errors_ms  # smooth onsets: see detect.settle_runs
@@ -42,7 +42,7 @@ def test_contact_points_on_their_surfaces(climb):
     foot = points[(points["stage"] == 0) & (points["link"] == "LFoot")].iloc[0]
     assert foot["surface"] == "floor" and foot["z"] == 0.0
     assert foot["x"] == pytest.approx(-0.25, abs=0.005)
-    assert len(points) == sum(len(c) for c in climb.stages["contacts"])
+    assert len(points) == sum(len(c) for c in climb.contact_stages["contacts"])
 
 
 def test_marker_standoff_removed_and_gap_reported(climb):
@@ -58,7 +58,7 @@ def test_marker_standoff_removed_and_gap_reported(climb):
 
 def test_no_contact_change_gives_one_stage():
     t, tracks = climb_tracks(duration=1.4)   # before the first hand arrives (its approach starts at 0.9 s)
-    stages = analyse(t, tracks, BOX, PARAMS, TABLE).stages
+    stages = analyse(t, tracks, BOX, PARAMS, TABLE).contact_stages
     assert len(stages) == 1 and set(stages["contacts"][0]) == {"LFoot", "RFoot"}
     assert stages["reference_link"][0] == "RFoot" and stages["added"][0] == []
 
@@ -79,7 +79,7 @@ def test_tags_force_a_different_sequence(tmp_path):
                     "0.0,3.5,LHand,free,\n")
     t, tracks = climb_tracks(duration=5.0)
     result = analyse(t, tracks, BOX, PARAMS, TABLE, read_tags(path))
-    stages = result.stages
+    stages = result.contact_stages
     assert [list(a) for a in stages["added"]] == [[], ["RHand"], ["LHand"], ["LElbow"]]
     assert stages["t_start"].tolist()[1:3] == pytest.approx([1.0, 3.51], abs=0.011)
     tagged = result.contacts[result.contacts["tagged"]]
@@ -114,7 +114,7 @@ def test_changes_closer_than_the_merge_interval_form_one_transition():
 
 
 def test_stage_table_is_readable(climb):
-    text = format_stage_table(climb.stages)
+    text = format_contact_stage_table(climb.contact_stages)
     lines = text.splitlines()
     assert lines[0].split() == ["stage", "t_start", "t_end", "change", "contacts", "support", "ref", "high",
                                 "low", "soft"]

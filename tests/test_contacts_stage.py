@@ -15,7 +15,7 @@ from mcplan.errors import StageError
 from schemas import LINKS
 from schemas.contacts import CONTACT_POINTS_SCHEMA, CONTACTS_SCHEMA, STAGES_SCHEMA, TOPIC_SCENE, TOPIC_STAGE
 from schemas.ingest import marker_columns
-from stages.contacts import format_stage_table
+from stages.contacts import format_contact_stage_table
 from stages.runner import run_stage
 
 SCENE = """human:
@@ -77,7 +77,7 @@ def test_stage_table_from_the_files(stage_run):
     assert np.all(np.abs(errors_ms) <= 65), errors_ms
     assert [list(a) + [f"-{r}" for r in b] for a, b in zip(stages["added"], stages["removed"])] == [
         [], ["LHand"], ["RHand"], ["LElbow"], ["RElbow"], ["-LFoot"], ["LKnee"], ["-RFoot"], ["RKnee"]]
-    text = format_stage_table(stages)
+    text = format_contact_stage_table(stages)
     assert text.count("\n") == 10 and "C8" in text
     offsets = parquet_metadata(out / "contacts" / "stages.parquet")["rest_offsets_m"]
     assert offsets["LKnee"] == pytest.approx(0.02, abs=0.003)

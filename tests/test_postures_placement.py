@@ -14,7 +14,7 @@ from mcplan.config import load_config
 from mcplan.errors import StageError
 from models import load_robot
 from stages.postures.geometry import stability_contacts
-from stages.postures.sequence import PostureScene, StagePlan, solve_all, solve_sequence
+from stages.postures.sequence import PostureScene, ContactStagePlan, solve_all, solve_sequence
 
 HEIGHT = 0.25
 
@@ -30,11 +30,11 @@ def plans(robot, hand_ref):
     feet = {"LFoot": np.array([-0.22, 0.073, 0.0]), "RFoot": np.array([-0.22, -0.073, 0.0])}
     hint = robot.home_q(x=-0.22)
     floor = {"LFoot": "floor", "RFoot": "floor"}
-    c0 = StagePlan(0, ["LFoot", "RFoot"], ["LFoot", "RFoot"], [], "RFoot", {"LFoot": 1.0, "RFoot": 1.0},
-                   floor, feet, hint)
-    c1 = StagePlan(1, ["LFoot", "RFoot", "LHand"], ["LFoot", "RFoot"], ["LHand"], "RFoot",
-                   {"LFoot": 1.0, "RFoot": 1.0, "LHand": 1.0}, {**floor, "LHand": "obstacle_top"},
-                   {**feet, "LHand": np.asarray(hand_ref, float)}, hint)
+    c0 = ContactStagePlan(0, ["LFoot", "RFoot"], ["LFoot", "RFoot"], [], "RFoot", {"LFoot": 1.0, "RFoot": 1.0},
+                          floor, feet, hint)
+    c1 = ContactStagePlan(1, ["LFoot", "RFoot", "LHand"], ["LFoot", "RFoot"], ["LHand"], "RFoot",
+                          {"LFoot": 1.0, "RFoot": 1.0, "LHand": 1.0}, {**floor, "LHand": "obstacle_top"},
+                          {**feet, "LHand": np.asarray(hand_ref, float)}, hint)
     return [c0, c1]
 
 

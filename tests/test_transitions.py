@@ -27,7 +27,7 @@ from stages.ik import (CollisionModel, ConfigurationLimit, FrameTask, Kinematics
                        task_errors)
 from stages.runner import run_stage
 from stages.transitions import plan_motion
-from stages.transitions.inputs import StageSpec
+from stages.transitions.inputs import ContactStageSpec
 from stages.validate.plan_input import load_plan
 from helpers.scenes import MINIMAL_SCENE
 from helpers.transitions_checks import limb_shapes as _limb_shapes, verify_timing, verify_trajectory
@@ -242,9 +242,9 @@ def test_unchanged_inputs_are_a_cache_hit(hand_plan, outcome):
 def test_a_transition_that_cannot_be_made_stable_names_transition_and_phase(hand_plan, robot, config):
     _, _, (q0, q1) = hand_plan
     feet = {"LFoot": "floor", "RFoot": "floor"}
-    specs = [StageSpec(0, ["LFoot", "RFoot"], feet, ["LFoot", "RFoot"], [], [], q0),
-             StageSpec(1, ["RFoot", "LHand"], {"RFoot": "floor", "LHand": "obstacle_top"}, ["RFoot"], ["LHand"],
-                       ["LFoot"], q1)]
+    specs = [ContactStageSpec(0, ["LFoot", "RFoot"], feet, ["LFoot", "RFoot"], [], [], q0),
+             ContactStageSpec(1, ["RFoot", "LHand"], {"RFoot": "floor", "LHand": "obstacle_top"}, ["RFoot"], ["LHand"],
+                              ["LFoot"], q1)]
     # releasing the left foot while the hand is still in the air: one sole cannot hold 1 kN of margin
     params = {**config["transitions"], "shift_margin_n": 1000.0}
     with pytest.raises(StageError, match=r"transition C0->C1, phase shift: no transition posture is statically "

@@ -14,7 +14,7 @@ from __future__ import annotations
 import pytest
 
 from helpers.transitions_checks import verify_timing, verify_trajectory
-from stages.transitions import plan_motion, read_stage_specs
+from stages.transitions import plan_motion, read_contact_stage_specs
 from stages.transitions.artifacts import stage_contacts_table, trajectory_table
 
 pytestmark = pytest.mark.slow  # whole-demo pipelines
@@ -26,7 +26,7 @@ HEIGHT = 0.25
 def planned(request, pipeline, robot):
     """(demo name, its stage specs from the contacts and postures artifacts)."""
     postures_dir = pipeline.run(request.param, "postures", obstacle_height=HEIGHT)
-    specs = read_stage_specs(pipeline.out_root(request.param) / "contacts" / "stages.parquet",
+    specs = read_contact_stage_specs(pipeline.out_root(request.param) / "contacts" / "stages.parquet",
                              postures_dir / "postures.parquet", robot)
     return request.param, specs
 

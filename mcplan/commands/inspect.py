@@ -119,9 +119,9 @@ def _stage_specific(stage: str | None, folder: Path) -> str | None:
     if stage == "contacts" and (folder / STAGES).is_file():
         import pandas as pd
 
-        from stages.contacts.report import format_stage_table
+        from stages.contacts.report import format_contact_stage_table
 
-        return format_stage_table(pd.read_parquet(folder / STAGES))
+        return format_contact_stage_table(pd.read_parquet(folder / STAGES))
     return None
 
 

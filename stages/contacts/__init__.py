@@ -7,10 +7,10 @@ stages.parquet, contact_points.parquet and contacts.mcap (schemas/contacts.py).
     tracks.py      each link's contact point over time (Xsens body model and/or skin markers)
     detect.py      distance to the nearest surface, speed, hysteresis contact state
     tags.py        manual overrides from tags.csv
-    segment.py     contact-set changes -> stages C0..Cn
+    segment.py     contact-set changes -> contact stages C0..Cn
     priorities.py  Csup, added/removed, reference link, priority table, soft weights
     analysis.py    the pure chain of the above, tracks in, tables out
-    report.py      format_stage_table (for `mcplan inspect`) and contacts.mcap
+    report.py      format_contact_stage_table (for `mcplan inspect`) and contacts.mcap
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from schemas.contacts import (CONTACT_POINTS, CONTACT_POINTS_SCHEMA, CONTACTS, C
 from schemas.ingest import MARKERS, XSENS_SEGMENTS
 from stages.contacts.analysis import analyse
 from stages.contacts.priorities import load_chain_table
-from stages.contacts.report import format_stage_table, write_mcap
+from stages.contacts.report import format_contact_stage_table, write_mcap
 from stages.contacts.tags import read_tags
 from stages.contacts.tracks import Recordings, link_tracks
 
@@ -34,7 +34,7 @@ RAW_INPUTS = ("scene.yaml",)
 OPTIONAL_INPUTS = ("tags.csv",)
 PARAM_SECTIONS = ("contacts",)
 
-__all__ = ["run", "format_stage_table", "analyse"]
+__all__ = ["run", "format_contact_stage_table", "analyse"]
 
 
 def _read_optional(ctx, filename: str) -> pd.DataFrame | None:
@@ -77,17 +77,17 @@ def run(ctx) -> dict:
     result = analyse(times, tracks, size, params, load_chain_table(), tags)
 
     ctx.write_parquet(_table(result.contacts, CONTACTS_SCHEMA), CONTACTS)
-    ctx.write_parquet(_table(result.stages, STAGES_SCHEMA), STAGES,
+    ctx.write_parquet(_table(result.contact_stages, STAGES_SCHEMA), STAGES,
                       rest_offsets_m={k: round(v, 6) for k, v in result.offsets.items()})
     ctx.write_parquet(_table(result.contact_points, CONTACT_POINTS_SCHEMA), CONTACT_POINTS)
     states = {link: group["in_contact"].to_numpy()
               for link, group in result.contacts.groupby("link", sort=False)}
-    write_mcap(ctx.out_dir / MCAP, times, tracks, states, result.stages, size,
+    write_mcap(ctx.out_dir / MCAP, times, tracks, states, result.contact_stages, size,
                params["mcap_rate_hz"], params["mcap_sphere_radius_m"], ctx.metadata())
     return {
-        "stages": len(result.stages),
-        "sequence": [_change(row) for _, row in result.stages.iterrows()],
-        "boundaries_s": [round(float(t), 4) for t in result.stages["t_start"].iloc[1:]],
+        "stages": len(result.contact_stages),
+        "sequence": [_change(row) for _, row in result.contact_stages.iterrows()],
+        "boundaries_s": [round(float(t), 4) for t in result.contact_stages["t_start"].iloc[1:]],
         "tagged": bool(tags),
     }
 

@@ -17,7 +17,7 @@ from schemas import LINKS
 from schemas.contacts import CONTACT_POINTS_SCHEMA, SURFACES
 from stages.contacts.detect import NORMALS, detect_link
 from stages.contacts.priorities import ChainTable, transitions
-from stages.contacts.segment import Stage, segment
+from stages.contacts.segment import ContactStage, segment
 from stages.contacts.tags import Tag, apply_tags
 
 
@@ -32,7 +32,7 @@ class LinkTrack:
 @dataclass
 class Analysis:
     contacts: pd.DataFrame
-    stages: pd.DataFrame
+    contact_stages: pd.DataFrame
     contact_points: pd.DataFrame
     offsets: dict          # link -> rest offset removed from its distances (m)
 
@@ -80,7 +80,7 @@ def _link_order(column: pd.Series) -> pd.Series:
     return column.map(LINKS.index) if column.name == "link" else column
 
 
-def stage_surface(detected, link: str, stage: Stage) -> str | None:
+def contact_stage_surface(detected, link: str, stage: ContactStage) -> str | None:
     """The surface a link touches in a stage: the most frequent one over its in-contact samples."""
     names = [s for s, c in zip(detected[link]["surface"][stage.i_start:stage.i_stop],
                                detected[link]["in_contact"][stage.i_start:stage.i_stop]) if c and s]
@@ -89,7 +89,7 @@ def stage_surface(detected, link: str, stage: Stage) -> str | None:
     return max(sorted(set(names)), key=names.count)
 
 
-def contact_point(times, track: LinkTrack, detected_link, stage: Stage, surface: str, size, margin_s: float):
+def contact_point(times, track: LinkTrack, detected_link, stage: ContactStage, surface: str, size, margin_s: float):
     """Mean contact point of a link over a stage, projected onto its surface, with sample count and spread.
 
     The first and last ``margin_s`` of the stage are left out: the link is
@@ -120,13 +120,13 @@ def analyse(times, tracks: dict[str, LinkTrack], size, params: dict, table: Chai
     _check_coverage(tracks)
     detected, offsets = detect_all(times, tracks, size, params, list(tags))
     states = {link: detected[link]["in_contact"] for link in LINKS}
-    stages = segment(times, states, params["merge_interval_s"])
-    rules = transitions([s.contacts for s in stages], table, params["reference_order"])
+    contact_stages = segment(times, states, params["merge_interval_s"])
+    rules = transitions([s.contacts for s in contact_stages], table, params["reference_order"])
 
-    stage_rows, point_rows = [], []
-    for stage, rule in zip(stages, rules):
-        surfaces = [stage_surface(detected, link, stage) for link in rule.contacts]
-        stage_rows.append({
+    contact_stage_rows, point_rows = [], []
+    for stage, rule in zip(contact_stages, rules):
+        surfaces = [contact_stage_surface(detected, link, stage) for link in rule.contacts]
+        contact_stage_rows.append({
             "stage": stage.index, "t_start": stage.t_start, "t_end": stage.t_end,
             "contacts": list(rule.contacts), "surfaces": surfaces, "support": list(rule.support),
             "added": list(rule.added), "removed": list(rule.removed), "reference_link": rule.reference_link,
@@ -146,4 +146,4 @@ def analyse(times, tracks: dict[str, LinkTrack], size, params: dict, table: Chai
                                "nx": normal[0], "ny": normal[1], "nz": normal[2],
                                "samples": count, "spread_m": spread})
     points = pd.DataFrame(point_rows, columns=CONTACT_POINTS_SCHEMA.names)
-    return Analysis(contacts_table(times, tracks, detected), pd.DataFrame(stage_rows), points, offsets)
+    return Analysis(contacts_table(times, tracks, detected), pd.DataFrame(contact_stage_rows), points, offsets)

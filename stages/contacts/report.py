@@ -31,11 +31,11 @@ def _soft(row) -> str:
     return " ".join(riding) or "-"
 
 
-def format_stage_table(stages: pd.DataFrame) -> str:
+def format_contact_stage_table(contact_stages: pd.DataFrame) -> str:
     """The stage table of stages.parquet as aligned text: one line per stage, a legend below."""
     header = ["stage", "t_start", "t_end", "change", "contacts", "support", "ref", "high", "low", "soft"]
     rows = []
-    for _, row in stages.iterrows():
+    for _, row in contact_stages.iterrows():
         rows.append([f"C{int(row['stage'])}", f"{row['t_start']:.3f}", f"{row['t_end']:.3f}", _changes(row),
                      _links(row["contacts"]), _links(row["support"]),
                      SHORT.get(row["reference_link"], row["reference_link"] or "-"),
@@ -77,7 +77,7 @@ def _links_entity(t: float, points: dict, state: dict, radius: float) -> dict:
             "spheres": spheres}
 
 
-def _stage_entity(t: float, row, size) -> dict:
+def _contact_stage_entity(t: float, row, size) -> dict:
     text = f"C{int(row['stage'])}: {' '.join(row['contacts']) or '(no contact)'}"
     change = _changes(row, names={})
     if change != "(start)":
@@ -87,7 +87,7 @@ def _stage_entity(t: float, row, size) -> dict:
                        "scale_invariant": False, "color": color(1, 1, 1), "text": text}]}
 
 
-def write_mcap(path: Path, times, tracks: dict, states: dict, stages: pd.DataFrame, size,
+def write_mcap(path: Path, times, tracks: dict, states: dict, contact_stages: pd.DataFrame, size,
                rate_hz: float, sphere_radius_m: float, metadata: dict) -> int:
     """contacts.mcap: the obstacle, each link's contact point (red in contact), and the stage as text."""
     times = np.asarray(times, dtype=float)
@@ -95,8 +95,9 @@ def write_mcap(path: Path, times, tracks: dict, states: dict, stages: pd.DataFra
     step = max(1, int(round(1.0 / (rate_hz * dt))))
     t0 = float(times[0]) if len(times) else 0.0
     messages = [(t0, 0, TOPIC_SCENE, {"entities": [_obstacle_entity(t0, size)]})]
-    for _, row in stages.iterrows():
-        messages.append((float(row["t_start"]), 1, TOPIC_STAGE, {"entities": [_stage_entity(row["t_start"], row, size)]}))
+    for _, row in contact_stages.iterrows():
+        entity = _contact_stage_entity(row["t_start"], row, size)
+        messages.append((float(row["t_start"]), 1, TOPIC_STAGE, {"entities": [entity]}))
     for i in range(0, len(times), step):
         points = {link: tracks[link].points[i] for link in LINKS}
         state = {link: bool(states[link][i]) for link in LINKS}

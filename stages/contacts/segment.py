@@ -15,7 +15,7 @@ import numpy as np
 
 
 @dataclass(frozen=True)
-class Stage:
+class ContactStage:
     index: int
     t_start: float
     t_end: float
@@ -48,7 +48,7 @@ def contact_set(states: dict[str, np.ndarray], i: int) -> frozenset:
     return frozenset(link for link, state in states.items() if state[i])
 
 
-def segment(times: np.ndarray, states: dict[str, np.ndarray], merge_interval_s: float) -> list[Stage]:
+def segment(times: np.ndarray, states: dict[str, np.ndarray], merge_interval_s: float) -> list[ContactStage]:
     """The contact stages C0..Cn of a recording (at least one, even without any change)."""
     times = np.asarray(times, dtype=float)
     n = len(times)
@@ -66,9 +66,9 @@ def segment(times: np.ndarray, states: dict[str, np.ndarray], merge_interval_s: 
         i_start = i_mid if i_mid is not None else int(np.searchsorted(times, t_mid))
         boundaries.append((i_start, t_mid, after))
         current = after
-    stages = []
+    contact_stages = []
     starts = [(0, float(times[0]), contact_set(states, 0))] + boundaries
     for k, (i_start, t_start, contacts) in enumerate(starts):
         i_stop, t_end = (starts[k + 1][0], starts[k + 1][1]) if k + 1 < len(starts) else (n, float(times[-1]))
-        stages.append(Stage(k, t_start, t_end, i_start, max(i_stop, i_start), frozenset(contacts)))
-    return stages
+        contact_stages.append(ContactStage(k, t_start, t_end, i_start, max(i_stop, i_start), frozenset(contacts)))
+    return contact_stages

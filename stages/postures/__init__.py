@@ -9,7 +9,7 @@ postures.parquet and postures.mcap (schemas/postures.py).
     formulation.py  a stage as priority levels of stages.ik tasks, and its solve loop
     evaluate.py     the checks a posture must pass, and the binding one when it fails
     placement.py    contact placement: pattern search of new targets for the stability margin
-    sequence.py     the stages in order, supports held, C0 foot look-ahead
+    sequence.py     the contact stages in order, supports held, C0 foot look-ahead
     artifacts.py    the Parquet table and the MCAP recording
 
 A stage that cannot be solved raises StageError naming the stage, the check
@@ -43,15 +43,15 @@ def run(ctx) -> dict:
     import schemas.postures as S
     import schemas.retarget as R
     from stages.postures.artifacts import postures_table, write_mcap
-    from stages.postures.sequence import solve_sequence, stage_plans
+    from stages.postures.sequence import solve_sequence, contact_stage_plans
 
     scene = build_scene(ctx)
-    stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
+    contact_stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
     refs = pd.read_parquet(ctx.upstream_file("retarget", R.CONTACT_REFS))
     hints = pd.read_parquet(ctx.upstream_file("retarget", R.POSTURE_HINTS))
-    if stages.empty:
+    if contact_stages.empty:
         raise StageError(f"contacts/{STAGES} holds no stage", stage="postures")
-    plans = stage_plans(scene.robot, stages, refs, hints)
+    plans = contact_stage_plans(scene.robot, contact_stages, refs, hints)
     results, advance, attempts = solve_sequence(scene, plans)
     tried = [{"foot_advance_m": a, "stage": f.stage, "binding": f.report.binding, "excess": f.report.excess}
              for a, f in attempts]

@@ -23,7 +23,7 @@ def link_forces(report, links) -> dict[str, np.ndarray]:
     return out
 
 
-def stage_row(robot, result) -> dict:
+def contact_stage_row(robot, result) -> dict:
     report, problem, plan = result.report, result.problem, result.plan
     q = report.q
     data = robot.forward(q)
@@ -68,7 +68,7 @@ def stage_row(robot, result) -> dict:
 
 def postures_table(robot, results) -> pa.Table:
     schema = S.postures_schema(robot.joint_names)
-    rows = [stage_row(robot, r) for r in results]
+    rows = [contact_stage_row(robot, r) for r in results]
     return pa.Table.from_pylist(rows, schema=schema)
 
 

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stages.postures.formulation import (StageProblem, adjacent_pairs, contact_error, make_damper, orientation_error,
-                                        touching_pairs)
+from stages.postures.formulation import (ContactStageProblem, adjacent_pairs, contact_error, make_damper,
+                                        orientation_error, touching_pairs)
 from stages.postures.geometry import stability_contacts
 from stages.ik import Kinematics
 
@@ -60,7 +60,7 @@ class PostureJudge:
         self.params = params
         self.kin = Kinematics(robot.model)
 
-    def evaluate(self, q: np.ndarray, problem: StageProblem) -> PostureReport:
+    def evaluate(self, q: np.ndarray, problem: ContactStageProblem) -> PostureReport:
         robot, params = self.robot, self.params
         kin = self.kin.update(q)
         data = kin.data

@@ -119,7 +119,7 @@ def orientation_error(robot, data, target: Target) -> float:
 
 
 @dataclass
-class StageProblem:
+class ContactStageProblem:
     """Everything one stage solve needs besides its start configuration."""
 
     stage: int
@@ -137,23 +137,23 @@ class StageProblem:
     def targets(self) -> dict[str, Target]:
         return {**self.supports, **self.new}
 
-    def with_new(self, new: dict[str, Target]) -> "StageProblem":
-        return StageProblem(self.stage, self.reference, self.supports, new, self.weights, self.q_hint,
-                            self.extra_level2, self.com_level, self.com_target)
+    def with_new(self, new: dict[str, Target]) -> "ContactStageProblem":
+        return ContactStageProblem(self.stage, self.reference, self.supports, new, self.weights, self.q_hint,
+                                   self.extra_level2, self.com_level, self.com_target)
 
-    def with_com_level(self, level: int) -> "StageProblem":
-        return StageProblem(self.stage, self.reference, self.supports, self.new, self.weights, self.q_hint,
-                            self.extra_level2, level, self.com_target)
+    def with_com_level(self, level: int) -> "ContactStageProblem":
+        return ContactStageProblem(self.stage, self.reference, self.supports, self.new, self.weights, self.q_hint,
+                                   self.extra_level2, level, self.com_target)
 
-    def with_com_target(self, target) -> "StageProblem":
+    def with_com_target(self, target) -> "ContactStageProblem":
         """The same stage with the CoM task pulling towards a given horizontal point, beside the posture with
         the weight `stage_release_com_weight`: the contacts stay exact, the posture keeps the free limbs
         near the hint (a CoM level of its own swings a hanging foot to move the CoM)."""
-        return StageProblem(self.stage, self.reference, self.supports, self.new, self.weights, self.q_hint,
-                            self.extra_level2, self.com_level, np.asarray(target, float)[:2].copy())
+        return ContactStageProblem(self.stage, self.reference, self.supports, self.new, self.weights, self.q_hint,
+                                   self.extra_level2, self.com_level, np.asarray(target, float)[:2].copy())
 
 
-def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Task]]:
+def build_levels(robot, problem: ContactStageProblem, ik_params: dict) -> list[list[Task]]:
     gain = float(ik_params["task_gain"])
     reference = problem.supports.get(problem.reference)
     level1, level2 = [], list(problem.extra_level2)
@@ -175,7 +175,7 @@ def build_levels(robot, problem: StageProblem, ik_params: dict) -> list[list[Tas
     return [level1, level2, [posture, com]]
 
 
-def com_task(problem: StageProblem, ik_params: dict) -> ComTask:
+def com_task(problem: ContactStageProblem, ik_params: dict) -> ComTask:
     """Level 3 beside the posture: the CoM over the middle of the stage's contacts (horizontal rows only),
     so that a stage whose hint leans away from its supports still finds a static equilibrium."""
     if problem.com_target is not None:
@@ -200,7 +200,7 @@ def adjacent_pairs(robot, collision, touching: list[tuple[str, str]]) -> list[tu
     return sorted(p for p in near if p in set(collision.obstacle_pairs) and p not in touching_set)
 
 
-def make_damper(robot, collision, problem: StageProblem, collision_params: dict,
+def make_damper(robot, collision, problem: ContactStageProblem, collision_params: dict,
                 adjacent_safety: float | None = None) -> CollisionDamper:
     """The stage's damper.  The shapes next to a touching shape keep `adjacent_safety` from the obstacles
     (default the obstacle safety distance): with a forearm flat on the table and the elbow at its flexion
@@ -222,7 +222,7 @@ def make_damper(robot, collision, problem: StageProblem, collision_params: dict,
     return damper
 
 
-def touching_pairs(robot, problem: StageProblem) -> list[tuple[str, str]]:
+def touching_pairs(robot, problem: ContactStageProblem) -> list[tuple[str, str]]:
     """(touching shape, surface) of every contact of the stage."""
     return contact_pairs(robot, {link: t.surface for link, t in problem.targets.items()})
 
@@ -237,7 +237,7 @@ class LevelSolution:
     task_errors: dict[str, float]
 
 
-def solve_levels(robot, collision, problem: StageProblem, q_start: np.ndarray, params: dict,
+def solve_levels(robot, collision, problem: ContactStageProblem, q_start: np.ndarray, params: dict,
                  max_iterations: int | None = None, with_posture: bool = True) -> LevelSolution:
     """Iterate the cascade from q_start until the contacts are reached and the step is small."""
     ik_params = params["ik"]

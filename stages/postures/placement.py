@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.postures.formulation import StageProblem, Target
+from stages.postures.formulation import ContactStageProblem, Target
 from stages.postures.geometry import FEET, Surface
 
 
@@ -143,7 +143,7 @@ def _score(report) -> tuple:
 
 @dataclass
 class PlacementResult:
-    problem: StageProblem
+    problem: ContactStageProblem
     solution: object
     report: object
     reference_report: object | None
@@ -152,7 +152,7 @@ class PlacementResult:
     moves: int
 
 
-def place_contacts(params: dict, problem: StageProblem, regions: dict[str, Region], q_start: np.ndarray,
+def place_contacts(params: dict, problem: ContactStageProblem, regions: dict[str, Region], q_start: np.ndarray,
                    solve, rounds: int | None = None) -> PlacementResult:
     """Pattern search over the new contacts' targets.
 
@@ -160,7 +160,7 @@ def place_contacts(params: dict, problem: StageProblem, regions: dict[str, Regio
     """
     xs = {link: region.start() for link, region in regions.items()}
 
-    def problem_at(points) -> StageProblem:
+    def problem_at(points) -> ContactStageProblem:
         new = dict(problem.new)
         new.update({link: regions[link].target(x) for link, x in points.items()})
         return problem.with_new(new)

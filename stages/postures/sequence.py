@@ -5,7 +5,7 @@ Rules carried through the sequence:
 - C0 is the start posture: both soles flat on the floor at their (looked-
   ahead) placements, the pelvis `start_distance` in front of the near face
   (a level-2 task on the pelvis's horizontal position), the C0 hint below.
-- A support never moves between stages: the targets of Csup at stage k are
+- A support never moves between contact stages: the targets of Csup at stage k are
   exactly the targets the stage before placed its contacts on.
 - A new contact's target comes from contact placement (placement.py), which
   starts from the scaled demonstrated reference.
@@ -19,7 +19,7 @@ Rules carried through the sequence:
   point `stage_approach_height_m` above its target (off the surface along its
   normal), then placed.
 - Foot look-ahead: the feet placed at C0 stay until they are released (C5,
-  C7 in the sample), and the late stages (a knee on top with the other sole
+  C7 in the sample), and the late contact stages (a knee on top with the other sole
   on the floor) only reach with the feet close to the near face.  When a
   later stage fails, the whole sequence is solved again with both C0 feet
   moved `placement_foot_step_m` closer to the obstacle, up to
@@ -34,7 +34,7 @@ Rules carried through the sequence:
   stage searches for the targets that let the weight shift.
 - Placement is greedy stage by stage: a target that helps stage k can leave
   a later stage j out of reach.  Then the sequence is solved again with the
-  stages before j at their references and placement from j on (placement at
+  contact stages before j at their references and placement from j on (placement at
   j itself can still walk an unreachable reference into reach, e.g. a knee
   towards the near edge); only when that fails too do the feet move.
 """
@@ -54,7 +54,7 @@ from mcplan.progress import Progress
 from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 from stages.ik import FrameTask, PointTask
 from stages.postures.evaluate import PostureJudge, PostureReport
-from stages.postures.formulation import LevelSolution, StageProblem, Target, solve_levels
+from stages.postures.formulation import ContactStageProblem, LevelSolution, Target, solve_levels
 from stages.postures.geometry import (FEET, collision_model, lookup_surface, sole_corners, stability_contacts,
                                       surfaces)
 from stages.stability import StabilityEvaluator
@@ -81,7 +81,7 @@ class PostureScene:
 
 
 @dataclass
-class StagePlan:
+class ContactStagePlan:
     """One row of the contacts stage, with this stage's references and hint."""
 
     stage: int
@@ -96,9 +96,9 @@ class StagePlan:
 
 
 @dataclass
-class StageResult:
-    plan: StagePlan
-    problem: StageProblem
+class ContactStageResult:
+    plan: ContactStagePlan
+    problem: ContactStageProblem
     solution: LevelSolution
     report: PostureReport
     reference_report: PostureReport | None   # the posture at the scaled reference targets (None: not solvable)
@@ -108,10 +108,11 @@ class StageResult:
     wall_s: float = 0.0                      # wall time of the stage (manifest only, never in an artifact)
 
 
-def stage_plans(robot, stages: pd.DataFrame, refs: pd.DataFrame, hints: pd.DataFrame) -> list[StagePlan]:
+def contact_stage_plans(robot, contact_stages: pd.DataFrame, refs: pd.DataFrame,
+                        hints: pd.DataFrame) -> list[ContactStagePlan]:
     plans = []
     hint_rows = {int(r["stage"]): r for _, r in hints.iterrows()}
-    for _, row in stages.sort_values("stage").iterrows():
+    for _, row in contact_stages.sort_values("stage").iterrows():
         k = int(row["stage"])
         if k not in hint_rows:
             raise StageError(f"C{k}: no posture hint in {POSTURE_HINTS}", stage="postures")
@@ -119,15 +120,16 @@ def stage_plans(robot, stages: pd.DataFrame, refs: pd.DataFrame, hints: pd.DataF
         q_hint = robot.q_from_joints((hint["base_x"], hint["base_y"], hint["base_z"]),
                                      (hint["base_qw"], hint["base_qx"], hint["base_qy"], hint["base_qz"]),
                                      {j: float(hint[j]) for j in robot.joint_names})
-        stage_refs = refs[refs["stage"] == k]
-        ref_points = {str(r["link"]): np.array([r["x"], r["y"], r["z"]], float) for _, r in stage_refs.iterrows()}
+        contact_stage_refs = refs[refs["stage"] == k]
+        ref_points = {str(r["link"]): np.array([r["x"], r["y"], r["z"]], float)
+                      for _, r in contact_stage_refs.iterrows()}
         contacts = [str(c) for c in row["contacts"]]
         missing = [c for c in contacts if c not in ref_points]
         if missing:
             raise StageError(f"C{k}: no contact reference for {', '.join(missing)} in {CONTACT_REFS}",
                              stage="postures")
         reference = row["reference_link"]
-        plans.append(StagePlan(
+        plans.append(ContactStagePlan(
             stage=k, contacts=contacts, support=[str(c) for c in row["support"]],
             added=[str(c) for c in row["added"]],
             reference=None if reference is None or pd.isna(reference) else str(reference),
@@ -143,7 +145,7 @@ def home_stance_width(robot) -> float:
     return float(abs(robot.frame_position(data, "l_sole")[1] - robot.frame_position(data, "r_sole")[1]))
 
 
-def start_targets(scene: PostureScene, plan: StagePlan, foot_advance: float) -> dict[str, Target]:
+def start_targets(scene: PostureScene, plan: ContactStagePlan, foot_advance: float) -> dict[str, Target]:
     """C0's contacts: soles flat, facing +x, moved `foot_advance` towards the obstacle (toes kept clear),
     and spread symmetrically about their midpoint to at least the home stance width (a demonstrator's
     narrow stance scaled down puts COMAN's ankle motors into each other)."""
@@ -175,7 +177,7 @@ def pelvis_task(scene: PostureScene) -> PointTask:
                      target=np.array([-scene.start_distance, 0.0, 0.0]))
 
 
-def approach_problem(scene: PostureScene, problem: StageProblem) -> StageProblem:
+def approach_problem(scene: PostureScene, problem: ContactStageProblem) -> ContactStageProblem:
     """The same stage with every new point contact lifted off its surface along the normal."""
     lift = float(scene.params["stage_approach_height_m"])
     lifted = {l: Target(l, t.surface, t.position + lift * t.surface.normal, t.rotation)
@@ -183,9 +185,9 @@ def approach_problem(scene: PostureScene, problem: StageProblem) -> StageProblem
     return problem.with_new(lifted)
 
 
-def solve_stage_problem(scene: PostureScene, problem: StageProblem, q_start: np.ndarray,
-                        approach: bool = True, max_iterations: int | None = None
-                        ) -> tuple[LevelSolution, PostureReport, int]:
+def solve_contact_stage_problem(scene: PostureScene, problem: ContactStageProblem, q_start: np.ndarray,
+                                approach: bool = True, max_iterations: int | None = None
+                                ) -> tuple[LevelSolution, PostureReport, int]:
     """Solve one stage (with its approach point first when asked); returns (solution, report, solves)."""
     robot = scene.robot
     solves = 0
@@ -216,21 +218,21 @@ def solve_stage_problem(scene: PostureScene, problem: StageProblem, q_start: np.
     return solution, report, solves
 
 
-def initial_configuration(scene: PostureScene, plan: StagePlan) -> np.ndarray:
+def initial_configuration(scene: PostureScene, plan: ContactStagePlan) -> np.ndarray:
     """C0 starts from the home posture at the start distance (the C0 hint then pulls at level 3)."""
     return scene.robot.home_q(x=-scene.start_distance)
 
 
-class StageFailure(Exception):
+class ContactStageFailure(Exception):
     """A stage whose best posture fails a check (carried up to the look-ahead loop)."""
 
     def __init__(self, stage: int, report: PostureReport, tried: str = "", results=()):
         self.stage, self.report, self.tried = stage, report, tried
-        self.results = list(results)   # the stages solved before it
+        self.results = list(results)   # the contact stages solved before it
         super().__init__(f"C{stage}: {report.binding} not met by {report.excess:.4g} {report.detail}")
 
 
-def release_tasks(scene: PostureScene, plan: StagePlan, held: dict[str, Target]) -> list:
+def release_tasks(scene: PostureScene, plan: ContactStagePlan, held: dict[str, Target]) -> list:
     """Level 2 for a link released at this stage: lifted `stage_release_lift_m` straight off the surface it
     left, weight `stage_release_weight`; a released sole also stays level (its full pose is the task).  The
     free limb thus neither swings into the obstacle while the body leans onto the remaining contacts nor
@@ -252,20 +254,21 @@ def release_tasks(scene: PostureScene, plan: StagePlan, held: dict[str, Target])
     return tasks
 
 
-def stage_problem(scene: PostureScene, plan: StagePlan, held: dict[str, Target]) -> StageProblem:
+def contact_stage_problem(scene: PostureScene, plan: ContactStagePlan,
+                          held: dict[str, Target]) -> ContactStageProblem:
     supports = {link: held[link] for link in plan.support}
-    return StageProblem(plan.stage, plan.reference, supports, {}, plan.weights, plan.q_hint,
-                        extra_level2=release_tasks(scene, plan, held))
+    return ContactStageProblem(plan.stage, plan.reference, supports, {}, plan.weights, plan.q_hint,
+                               extra_level2=release_tasks(scene, plan, held))
 
 
-def solve_stage(scene: PostureScene, plan: StagePlan, held: dict[str, Target], q_start: np.ndarray,
-                place: bool = True, keep: list[str] | None = None) -> StageResult:
+def solve_contact_stage(scene: PostureScene, plan: ContactStagePlan, held: dict[str, Target], q_start: np.ndarray,
+                        place: bool = True, keep: list[str] | None = None) -> ContactStageResult:
     """One stage k > 0: supports held, new contacts placed (pattern search), posture towards the hint.
     With `keep` (the next transition releases a contact) every trial posture also shifts its weight onto
     the kept supports (shift_weight), and placement searches for the targets that let it."""
     from stages.postures.placement import make_region, place_contacts
 
-    problem = stage_problem(scene, plan, held)
+    problem = contact_stage_problem(scene, plan, held)
     missing = [l for l in plan.support if l not in held]
     if missing:
         raise StageError(f"C{plan.stage}: support {', '.join(missing)} was not placed in an earlier stage",
@@ -275,14 +278,14 @@ def solve_stage(scene: PostureScene, plan: StagePlan, held: dict[str, Target], q
                                  plan.refs[link], problem.supports) for link in plan.added}
     def solve(prob, q, approach, short=False):
         cap = int(scene.params["placement_max_iterations"]) if short else None
-        solution, report, solves = solve_stage_problem(scene, prob, q, approach, cap)
+        solution, report, solves = solve_contact_stage_problem(scene, prob, q, approach, cap)
         if keep is None:
             return solution, report, solves
         solution, report, shifts = shift_weight(scene, prob, solution, report, keep, cap)
         return solution, report, solves + shifts
 
     placed = place_contacts(scene.params, problem, regions, q_start, solve, rounds=None if place else 0)
-    result = StageResult(plan, placed.problem, placed.solution, placed.report, placed.reference_report,
+    result = ContactStageResult(plan, placed.problem, placed.solution, placed.report, placed.reference_report,
                          placed.reference_targets, placed.solves, placed.moves)
     if keep is not None and not result.report.ok and result.report.binding == "stability":
         # the placed targets' posture misses the release margin: further CoM targets, towards the middle
@@ -293,20 +296,20 @@ def solve_stage(scene: PostureScene, plan: StagePlan, held: dict[str, Target], q
     return result
 
 
-def solve_start(scene: PostureScene, plan: StagePlan, foot_advance: float,
-                keep: list[str] | None = None) -> StageResult:
+def solve_start(scene: PostureScene, plan: ContactStagePlan, foot_advance: float,
+                keep: list[str] | None = None) -> ContactStageResult:
     targets = start_targets(scene, plan, foot_advance)
-    problem = StageProblem(plan.stage, plan.reference, targets, {}, plan.weights, plan.q_hint,
-                           extra_level2=[pelvis_task(scene)])
-    solution, report, solves = solve_stage_problem(scene, problem, initial_configuration(scene, plan), False)
+    problem = ContactStageProblem(plan.stage, plan.reference, targets, {}, plan.weights, plan.q_hint,
+                                  extra_level2=[pelvis_task(scene)])
+    solution, report, solves = solve_contact_stage_problem(scene, problem, initial_configuration(scene, plan), False)
     if keep is not None:
         solution, report, shifts = shift_weight(scene, problem, solution, report, keep,
                                                 fractions=scene.params["stage_release_com_blends"])
         solves += shifts
-    return StageResult(plan, problem, solution, report, report if report.ok else None, {}, solves)
+    return ContactStageResult(plan, problem, solution, report, report if report.ok else None, {}, solves)
 
 
-def kept_supports(plans: list[StagePlan], index: int) -> list[str] | None:
+def kept_supports(plans: list[ContactStagePlan], index: int) -> list[str] | None:
     """Csup of the transition out of stage `index` when that transition releases a contact, else None."""
     if index + 1 >= len(plans):
         return None
@@ -315,7 +318,7 @@ def kept_supports(plans: list[StagePlan], index: int) -> list[str] | None:
     return [l for l in here.contacts if l in after.contacts] if released else None
 
 
-def kept_contacts(scene: PostureScene, q: np.ndarray, problem: StageProblem, links: list[str]):
+def kept_contacts(scene: PostureScene, q: np.ndarray, problem: ContactStageProblem, links: list[str]):
     data = scene.robot.forward(q)
     links_on = {l: problem.targets[l].surface for l in links}
     return stability_contacts(scene.robot, data, links_on, scene.corners)
@@ -350,7 +353,7 @@ def hull_outside(points: np.ndarray, p: np.ndarray) -> float:
     return float(max(0.0, np.max(hull.equations[:, :2] @ p + hull.equations[:, 2])))
 
 
-def release_shortfall(scene: PostureScene, q: np.ndarray, problem: StageProblem, keep: list[str]) -> float:
+def release_shortfall(scene: PostureScene, q: np.ndarray, problem: ContactStageProblem, keep: list[str]) -> float:
     """N by which posture q misses `stage_release_margin_n` on the kept supports (<= 0: it has it).
 
     Without any equilibrium there the shortfall grows with the CoM's distance d outside the kept contacts'
@@ -378,7 +381,7 @@ def with_release_verdict(report: PostureReport, shortfall: float, keep: list[str
                             "binding": "stability", "excess": float(shortfall), "detail": detail})
 
 
-def shift_weight(scene: PostureScene, problem: StageProblem, solution: LevelSolution, report: PostureReport,
+def shift_weight(scene: PostureScene, problem: ContactStageProblem, solution: LevelSolution, report: PostureReport,
                  keep: list[str], max_iterations: int | None = None, fractions=()):
     """Shift the weight before releasing: from an accepted posture lacking the release margin on the kept
     supports, solve the stage again with the CoM task beside the posture (weight `stage_release_com_weight`), pulled to the
@@ -408,9 +411,9 @@ def shift_weight(scene: PostureScene, problem: StageProblem, solution: LevelSolu
     return best[1], best[2], len(targets)
 
 
-def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float = 0.0,
-              place_from: int = 1, progress=None) -> list[StageResult]:
-    """Every stage in order; raises StageFailure at the first stage whose posture fails a check.
+def solve_all(scene: PostureScene, plans: list[ContactStagePlan], foot_advance: float = 0.0,
+              place_from: int = 1, progress=None) -> list[ContactStageResult]:
+    """Every stage in order; raises ContactStageFailure at the first stage whose posture fails a check.
     ``progress`` (mcplan.progress.Progress) shows the furthest stage solved so far."""
     results = []
     held: dict[str, Target] = {}
@@ -421,10 +424,10 @@ def solve_all(scene: PostureScene, plans: list[StagePlan], foot_advance: float =
         if not results:
             result = solve_start(scene, plan, foot_advance, keep)
         else:
-            result = solve_stage(scene, plan, held, q, plan.stage >= place_from, keep)
+            result = solve_contact_stage(scene, plan, held, q, plan.stage >= place_from, keep)
         result.wall_s = time.perf_counter() - started
         if not result.report.ok:
-            raise StageFailure(plan.stage, result.report, results=results)
+            raise ContactStageFailure(plan.stage, result.report, results=results)
         results.append(result)
         held = result.problem.targets
         q = result.solution.q
@@ -439,25 +442,25 @@ def foot_advances(params: dict) -> list[float]:
     return [k * step for k in range(count + 1)]
 
 
-def solve_sequence(scene: PostureScene, plans: list[StagePlan], place: bool = True):
+def solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool = True):
     """The look-ahead loop over C0's foot placement; returns (results, foot_advance, attempts)."""
     with Progress("postures", total=len(plans)) as progress:
         return _solve_sequence(scene, plans, place, progress)
 
 
-def _solve_sequence(scene: PostureScene, plans: list[StagePlan], place: bool, progress):
+def _solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool, progress):
     attempts = []
     for advance in foot_advances(scene.params):
         place_from = 1 if place else len(plans)
         while True:
             try:
                 return solve_all(scene, plans, advance, place_from, progress), advance, attempts
-            except StageFailure as failure:
+            except ContactStageFailure as failure:
                 failure.tried = f"placing from C{place_from}" if place_from < len(plans) else "unplaced"
                 attempts.append((advance, failure))
                 if failure.stage <= place_from:
                     break
-                place_from = failure.stage  # keep the stages before it at their references
+                place_from = failure.stage  # keep the contact stages before it at their references
         if attempts[-1][1].stage == 0:
             break
     # report the attempt that got furthest (the first of those): its binding check is the informative one

@@ -48,15 +48,15 @@ def run(ctx) -> dict:
     ctx.write_parquet(coman_joints_table(time_s, robot.joint_names, joints, report.clamped, mapped),
                       S.COMAN_JOINTS, joints=list(robot.joint_names), clamp_report=clamp_summary)
 
-    stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
+    contact_stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
     points = pd.read_parquet(ctx.upstream_file("contacts", CONTACT_POINTS))
-    if stages.empty:
+    if contact_stages.empty:
         raise StageError("the contacts stage found no contact stage", stage="retarget")
-    scaling = scene_scaling(ctx.scene, params, robot, stages, time_s, pelvis_pos)
+    scaling = scene_scaling(ctx.scene, params, robot, contact_stages, time_s, pelvis_pos)
     refs = contact_refs(points, scaling)
     ctx.write_parquet(pa.Table.from_pandas(refs, schema=S.CONTACT_REFS_SCHEMA, preserve_index=False),
                       S.CONTACT_REFS, scaling=scaling_metadata(scaling))
-    hints = posture_hints(stages, time_s, joints, robot.joint_names, params, scaling, pelvis_pos, pelvis_quat)
+    hints = posture_hints(contact_stages, time_s, joints, robot.joint_names, params, scaling, pelvis_pos, pelvis_quat)
     ctx.write_parquet(pa.Table.from_pandas(hints, schema=S.posture_hints_schema(robot.joint_names),
                                            preserve_index=False), S.POSTURE_HINTS)
 
@@ -66,7 +66,7 @@ def run(ctx) -> dict:
                metadata=ctx.metadata())
 
     worst = max(clamp_summary, key=lambda j: clamp_summary[j]["fraction_clamped"])
-    return {"frames": int(len(time_s)), "stages": int(len(stages)), "contact_refs": int(len(refs)),
+    return {"frames": int(len(time_s)), "stages": int(len(contact_stages)), "contact_refs": int(len(refs)),
             "scale": round(scaling.scale, 4),
             "fraction_clamped_any": round(float(report.clamped.any(axis=1).mean()), 4),
             "most_clamped_joint": worst, "most_clamped_fraction": clamp_summary[worst]["fraction_clamped"],
@@ -130,8 +130,8 @@ def clamp_report(joint_names, report) -> dict:
             for i, n in enumerate(joint_names)}
 
 
-def scene_scaling(scene, params, robot, stages, time_s, pelvis_pos) -> SceneScaling:
-    first = stages.sort_values("stage").iloc[0]
+def scene_scaling(scene, params, robot, contact_stages, time_s, pelvis_pos) -> SceneScaling:
+    first = contact_stages.sort_values("stage").iloc[0]
     mid = 0.5 * (float(first["t_start"]) + float(first["t_end"]))
     anchor = pelvis_pos[int(np.argmin(np.abs(time_s - mid)))]
     scale = robot_hip_height(robot) / human_hip_height(scene["human"]["body_height"], params)
@@ -159,12 +159,13 @@ def contact_refs(points: pd.DataFrame, scaling: SceneScaling) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=S.CONTACT_REFS_SCHEMA.names)
 
 
-def posture_hints(stages, time_s, joints, joint_names, params, scaling, pelvis_pos, pelvis_quat) -> pd.DataFrame:
+def posture_hints(contact_stages, time_s, joints, joint_names, params, scaling, pelvis_pos,
+                  pelvis_quat) -> pd.DataFrame:
     """Per stage the mean retargeted posture over the middle of the stage, and a base pose."""
     fraction = float(params["hint_window_fraction"])
     base_pos = scaling.base_position(pelvis_pos)
     rows = []
-    for stage in stages.sort_values("stage").itertuples(index=False):
+    for stage in contact_stages.sort_values("stage").itertuples(index=False):
         t0, t1 = float(stage.t_start), float(stage.t_end)
         mid = 0.5 * (t0 + t1)
         half = 0.5 * fraction * (t1 - t0)

@@ -8,7 +8,7 @@ a joint speed cap at rate_hz (timing.py), then every sample checked with FCL
 and the stability measure (checks.py).  A transition that cannot be made
 collision-free or stable raises a StageError naming the transition and phase.
 
-    inputs.py    stages.parquet + postures.parquet -> StageSpec per stage
+    inputs.py    stages.parquet + postures.parquet -> ContactStageSpec per stage
     geometry.py  obstacles, surfaces, limbs, contact points
     tracking.py  the IK of one phase (levels, dampers) and its node-by-node tracking
     phases.py    the phases of one transition
@@ -27,21 +27,21 @@ from schemas.contacts import STAGES
 from schemas.postures import POSTURES
 from schemas.transitions import MCAP, STAGE_CONTACTS, SUMMARY, TRAJECTORY
 from stages.transitions.artifacts import stage_contacts_table, summary_table, trajectory_table, write_mcap
-from stages.transitions.inputs import StageSpec, read_stage_specs
+from stages.transitions.inputs import ContactStageSpec, read_contact_stage_specs
 from stages.transitions.motion import Motion, plan_motion
 
 CONSUMES = {"contacts": (STAGES,), "postures": (POSTURES,)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("transitions", "postures", "model")
 
-__all__ = ["CONSUMES", "RAW_INPUTS", "PARAM_SECTIONS", "run", "plan_motion", "read_stage_specs",
-           "StageSpec", "Motion"]
+__all__ = ["CONSUMES", "RAW_INPUTS", "PARAM_SECTIONS", "run", "plan_motion", "read_contact_stage_specs",
+           "ContactStageSpec", "Motion"]
 
 
 def run(ctx) -> dict:
     model_params = ctx.section("model")
     robot = load_robot(model_params)
-    specs = read_stage_specs(ctx.upstream_file("contacts", STAGES),
+    specs = read_contact_stage_specs(ctx.upstream_file("contacts", STAGES),
                              ctx.upstream_file("postures", POSTURES), robot)
     obstacle_size = [float(v) for v in ctx.scene["robot"]["obstacle"]["size"]]
     motion = plan_motion(robot, specs, obstacle_size, ctx.params, ctx.section("postures"), model_params)

@@ -1,6 +1,6 @@
 """The stage's inputs: the contact stages (contacts stage) and the optimised stage postures (postures stage).
 
-Each stage becomes a `StageSpec`: its contact set with the surface each link
+Each stage becomes a `ContactStageSpec`: its contact set with the surface each link
 touches, the transition into it (support Csup = Ci-1 ∩ Ci, added, removed,
 recomputed from the contact sets so that they are consistent), and its
 optimised posture q* as a Pinocchio configuration.  Contact positions are not
@@ -24,7 +24,7 @@ STAGE = "transitions"
 
 
 @dataclass
-class StageSpec:
+class ContactStageSpec:
     stage: int
     contacts: list[str]            # Ci, in schemas.LINKS order
     surfaces: dict[str, str]       # link -> the surface it touches
@@ -64,8 +64,8 @@ def read_postures(path: Path, robot) -> dict[int, np.ndarray]:
     return postures
 
 
-def read_stage_specs(stages_path: Path, postures_path: Path, robot) -> list[StageSpec]:
-    rows = sorted(_read(stages_path, ("stage", "contacts", "surfaces")), key=lambda r: r["stage"])
+def read_contact_stage_specs(contact_stages_path: Path, postures_path: Path, robot) -> list[ContactStageSpec]:
+    rows = sorted(_read(contact_stages_path, ("stage", "contacts", "surfaces")), key=lambda r: r["stage"])
     postures = read_postures(postures_path, robot)
     specs, previous = [], None
     for row in rows:
@@ -74,19 +74,19 @@ def read_stage_specs(stages_path: Path, postures_path: Path, robot) -> list[Stag
         surfaces = list(row["surfaces"] or [])
         if len(surfaces) != len(contacts):
             raise StageError(f"stage {stage}: {len(contacts)} contacts but {len(surfaces)} surfaces",
-                             stage=STAGE, file=stages_path)
+                             stage=STAGE, file=contact_stages_path)
         unknown = sorted(set(contacts) - set(LINKS))
         if unknown:
-            raise StageError(f"stage {stage}: unknown contact links {unknown}", stage=STAGE, file=stages_path)
+            raise StageError(f"stage {stage}: unknown contact links {unknown}", stage=STAGE, file=contact_stages_path)
         if stage not in postures:
             raise StageError(f"stage {stage} has no optimised posture", stage=STAGE, file=postures_path)
         ordered = _ordered(contacts)
         before = previous.contacts if previous else ordered
-        specs.append(StageSpec(stage=stage, contacts=ordered, surfaces=dict(zip(contacts, surfaces)),
-                               support=_ordered(set(before) & set(ordered)),
-                               added=_ordered(set(ordered) - set(before)),
-                               removed=_ordered(set(before) - set(ordered)), q=postures[stage]))
+        specs.append(ContactStageSpec(stage=stage, contacts=ordered, surfaces=dict(zip(contacts, surfaces)),
+                                      support=_ordered(set(before) & set(ordered)),
+                                      added=_ordered(set(ordered) - set(before)),
+                                      removed=_ordered(set(before) - set(ordered)), q=postures[stage]))
         previous = specs[-1]
     if not specs:
-        raise StageError("no contact stages", stage=STAGE, file=stages_path)
+        raise StageError("no contact stages", stage=STAGE, file=contact_stages_path)
     return specs

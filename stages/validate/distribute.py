@@ -157,7 +157,7 @@ class InternalForces:
 
     def _leaving(self, links: list[str], t: float) -> np.ndarray:
         """Per contact: whether the plan releases it in the transition under way."""
-        stage = int(self.plan.stage_at(np.array([t]))[0])
+        stage = int(self.plan.contact_stage_at(np.array([t]))[0])
         kept = {c.link for c in self.plan.contacts_of(stage)}
         return np.array([link not in kept for link in links])
 

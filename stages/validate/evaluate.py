@@ -44,7 +44,7 @@ def _trunk_indices(shape_names: list[str], trunk: list[str]) -> list[int]:
     return [shape_names.index(s) for s in trunk]
 
 
-def _stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int], params: dict) -> list[dict]:
+def _contact_stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int], params: dict) -> list[dict]:
     details = []
     for stage in sorted({c.stage for c in plan.contacts}):
         mid = plan.mid_hold_time(stage) - plan.time_s[0]
@@ -71,8 +71,8 @@ def _stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int], params:
 
 def _final_floor_shapes(plan: Plan, link_shapes: dict[int, int]) -> set[int]:
     """Shapes allowed on the floor in the final hold: the final stage's planned floor contacts."""
-    final_stage = int(plan.stage[-1])
-    planned = plan.contacts_of(final_stage)
+    final_contact_stage = int(plan.stage[-1])
+    planned = plan.contacts_of(final_contact_stage)
     if planned:
         return {link_shapes[LINKS.index(c.link)] for c in planned if c.surface == "floor"}
     return {link_shapes[i] for i in np.flatnonzero(plan.active[-1])}
@@ -89,12 +89,12 @@ def _no_fall(log: SimLog, base_error: np.ndarray, base_angle: np.ndarray, params
     }
 
 
-def _fidelity(stages: list[dict], params: dict) -> dict:
+def _fidelity(contact_stages: list[dict], params: dict) -> dict:
     """The weakest and the farthest planned contact, and the strongest unplanned one, over all mid-holds."""
-    planned = [{**c, "stage": s["stage"]} for s in stages for c in s["contacts"]]
+    planned = [{**c, "stage": s["stage"]} for s in contact_stages for c in s["contacts"]]
     weakest = min(planned, key=lambda c: c["force_n"], default=None)
     farthest = max(planned, key=lambda c: c["distance_m"], default=None)
-    unplanned = max(((f, s["stage"], shape) for s in stages for shape, f in s["unplanned"].items()),
+    unplanned = max(((f, s["stage"], shape) for s in contact_stages for shape, f in s["unplanned"].items()),
                     default=(0.0, None, None))
 
     def where(contact):
@@ -141,9 +141,9 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
                                   log.friction_coefficient, float(params["friction_limit_ratio"]))
     at_friction_limit = C.friction_limit_time(limited, planned, log_dt)
     sliding, creeping = C.slip_split(velocity, limited, link_force, touch_n, phase, log_dt, regrasp_gap)
-    stage_of = plan.stage_at(plan_times)
+    contact_stage_of = plan.contact_stage_at(plan_times)
     phase_of = np.where(log.final_hold, "final_hold", plan.phase_at(plan_times))
-    slides = C.largest_slides(slide, link_force, planned, touch_n, C.runs_of(stage_of, phase_of),
+    slides = C.largest_slides(slide, link_force, planned, touch_n, C.runs_of(contact_stage_of, phase_of),
                               int(params["slip_report_count"]), regrasp_gap)
     worst = int(np.argmax(slip))
     start, end = phase[worst] or (0, 1)
@@ -157,7 +157,7 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
             "per_link_m": _per_link(slip), "hold_slide_m": _per_link(hold_slide),
             "frame_travel_m": _per_link(frame_travel), "friction_limit_s": _per_link(at_friction_limit),
             "at_friction_limit_m": _per_link(sliding), "below_friction_limit_m": _per_link(creeping),
-            "largest_slides": [{"link": LINKS[link], "stage": int(stage_of[a]), "phase": str(phase_of[a]),
+            "largest_slides": [{"link": LINKS[link], "stage": int(contact_stage_of[a]), "phase": str(phase_of[a]),
                                 "time_s": [round(float(log.time_s[a]), 3), round(float(log.time_s[b - 1]), 3)],
                                 "slide_m": round(distance, 5)} for distance, a, b, link in slides]}),
         "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
@@ -174,16 +174,16 @@ def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
     base_error, base_angle = C.base_deviation(log.base_pos, log.base_quat, plan_pos, plan_quat)
     link_shapes = dict(enumerate(log.link_shapes(robot)))
     plan_frames = planned_frames(robot, plan, plan_times)
-    stages = _stage_details(plan, log, link_shapes, params)
-    results = {**_no_fall(log, base_error, base_angle, params), **_fidelity(stages, params),
+    contact_stages = _contact_stage_details(plan, log, link_shapes, params)
+    results = {**_no_fall(log, base_error, base_angle, params), **_fidelity(contact_stages, params),
                **_final_state(plan, log, link_shapes, params),
                **_execution(plan, log, robot, link_shapes, plan_times, plan_frames, params)}
     assert tuple(results) == CRITERIA
     outcome, failed = C.verdict(results)
-    validation = {"verdict": outcome, "failed": failed, "criteria": results, "stages": stages,
+    validation = {"verdict": outcome, "failed": failed, "criteria": results, "stages": contact_stages,
                   "settle": log.settle, "duration_s": round(float(log.time_s[-1]), 4),
                   "samples": int(len(log.time_s))}
-    series = {"stage": plan.stage_at(plan_times), "base_error_m": base_error, "base_angle_deg": base_angle,
+    series = {"stage": plan.contact_stage_at(plan_times), "base_error_m": base_error, "base_angle_deg": base_angle,
               "track": np.linalg.norm(log.frame_pos - plan_frames, axis=-1),
               "torque_ratio": (np.abs(log.torque) / robot.effort_limit[None, :]).max(axis=1)}
     return validation, series

@@ -62,7 +62,7 @@ class Plan:
         quat = np.stack([np.interp(t, self.time_s, self.base[:, k]) for k in range(3, 7)], axis=1)
         return pos, quat / np.linalg.norm(quat, axis=1, keepdims=True)
 
-    def stage_at(self, t: np.ndarray) -> np.ndarray:
+    def contact_stage_at(self, t: np.ndarray) -> np.ndarray:
         return self.stage[self._sample_index(t)]
 
     def phase_at(self, t: np.ndarray) -> np.ndarray:
@@ -86,7 +86,7 @@ class Plan:
         """The planned contact of every link active at instant t (its stage's, or the previous stage's: a
         contact being made belongs to the stage it leads to)."""
         instant = np.array([t])
-        stage = int(self.stage_at(instant)[0])
+        stage = int(self.contact_stage_at(instant)[0])
         known = {c.link: c for c in self.contacts_of(stage - 1)}
         known.update({c.link: c for c in self.contacts_of(stage)})
         return {link: known[link] for link, on in zip(LINKS, self.active_at(instant)[0]) if on and link in known}

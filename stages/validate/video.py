@@ -64,7 +64,7 @@ def caption(plan: Plan, t: float) -> str:
     if t > plan.duration_s:
         return f"t = {t:6.2f} s   final hold"
     instant = np.array([plan.time_s[0] + t])
-    return f"t = {t:6.2f} s   C{int(plan.stage_at(instant)[0])} {plan.phase_at(instant)[0]}"
+    return f"t = {t:6.2f} s   C{int(plan.contact_stage_at(instant)[0])} {plan.phase_at(instant)[0]}"
 
 
 class Camera:
