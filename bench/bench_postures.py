@@ -33,7 +33,7 @@ from bench.summary import row as summary_row  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import StageError  # noqa: E402
 from models import load_robot  # noqa: E402
-from schemas.contacts import STAGES  # noqa: E402
+from schemas.contacts import CONTACT_STAGES  # noqa: E402
 from schemas.retarget import CONTACT_REFS, POSTURE_HINTS  # noqa: E402
 from stages.ik import ConfigurationLimit, Kinematics, VelocityLimit, make_backend, step  # noqa: E402
 from stages.postures import formulation as F  # noqa: E402
@@ -51,7 +51,7 @@ def upstream(demo_dir: Path, out: Path, height: float):
     for stage in ("ingest", "contacts", "retarget"):
         run_stage(stage, demo_dir, out_root=out, obstacle_height=height)
     robot_dir = next(p for p in out.iterdir() if p.name == f"robot_h{height:.3f}")
-    return (pd.read_parquet(out / "contacts" / STAGES),
+    return (pd.read_parquet(out / "contacts" / CONTACT_STAGES),
             pd.read_parquet(robot_dir / "retarget" / CONTACT_REFS),
             pd.read_parquet(robot_dir / "retarget" / POSTURE_HINTS))
 

@@ -24,7 +24,7 @@ from bench.summary import row as summary_row  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import McplanError  # noqa: E402
 from models import load_robot  # noqa: E402
-from schemas.contacts import STAGES  # noqa: E402
+from schemas.contacts import CONTACT_STAGES  # noqa: E402
 from schemas.postures import POSTURES  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
 import stages.transitions.motion as motion_module  # noqa: E402
@@ -71,14 +71,14 @@ def bench_partial(demo: str, out: Path, height: float, error: str) -> dict:
     """The stage failed: time the motion up to the failing transition (plan_motion(partial=True))."""
     config = load_config(None, ())
     robot = load_robot(config["model"])
-    specs = read_contact_stage_specs(out / "contacts" / STAGES,
+    specs = read_contact_stage_specs(out / "contacts" / CONTACT_STAGES,
                              out / f"robot_h{height:.3f}" / "postures" / POSTURES, robot)
     spent = timed_checks()
     wall, cpu = time.perf_counter(), time.process_time()
     motion = motion_module.plan_motion(robot, specs, (0.8, 1.2, height), config["transitions"], config["postures"],
                                      config["model"], partial=True)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    return {"demo": demo, "stages": f"C0..C{int(motion.stage.max())}", "samples": len(motion.time_s),
+    return {"demo": demo, "stages": f"C0..C{int(motion.contact_stage.max())}", "samples": len(motion.time_s),
             "motion_s": float(motion.time_s[-1]), "wall_s": wall, "cpu_s": cpu, "check_s": spent["check"],
             "plan_s": wall - spent["check"], "error": error}
 

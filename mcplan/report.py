@@ -65,11 +65,11 @@ def fig_contact_timeline(contacts_dir: Path, demo_dir: Path | None):
     for row, link in enumerate(links):
         for start, end in truth.get(link, []):
             ax.barh(row + 0.33, end - start, left=start, height=0.12, color="tab:orange")
-    contact_stages_path = contacts_dir / C.STAGES
+    contact_stages_path = contacts_dir / C.CONTACT_STAGES
     if contact_stages_path.is_file():
         for _, s in pd.read_parquet(contact_stages_path).iterrows():
             ax.axvline(s["t_start"], color="grey", lw=0.6, ls="--")
-            ax.text(s["t_start"], len(links) - 0.4, f"C{int(s['stage'])}", fontsize=8)
+            ax.text(s["t_start"], len(links) - 0.4, f"C{int(s['contact_stage'])}", fontsize=8)
     ax.set_yticks(range(len(links)), links)
     ax.set_xlabel("time (s)")
     ax.set_title("Contact timeline (blue: detected" + (", orange: ground truth)" if truth else ")"))
@@ -144,8 +144,8 @@ def fig_margins(postures_dir: Path | None, transitions_dir: Path | None):
     fig, axes = plt.subplots(1, 2 if traj is not None else 1, figsize=(11, 3.2), squeeze=False)
     if series:
         p = series[0][1]
-        axes[0, 0].bar(p["stage"].astype(str), p["stability_margin_n"])
-        axes[0, 0].set_xlabel("stage")
+        axes[0, 0].bar(p["contact_stage"].astype(str), p["stability_margin_n"])
+        axes[0, 0].set_xlabel("contact stage")
         axes[0, 0].set_ylabel("stability margin (N)")
         axes[0, 0].set_title("Stability margin per stage posture")
     if traj is not None:
@@ -174,7 +174,7 @@ def fig_com(postures_dir: Path | None):
             xs, ys = zip(*pts)
             ax.scatter(xs, ys, s=8, alpha=0.5)
         ax.plot(row["com_x"], row["com_y"], "k+")
-        ax.annotate(f"C{int(row['stage'])}", (row["com_x"], row["com_y"]), fontsize=7)
+        ax.annotate(f"C{int(row['contact_stage'])}", (row["com_x"], row["com_y"]), fontsize=7)
     ax.axvline(0, color="brown", lw=0.8)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -210,7 +210,7 @@ def fig_sim_contacts(validate_dir: Path | None):
     traces = contact_traces(sim)
     if not traces:
         return None
-    changes = sim["time_s"].to_numpy()[np.flatnonzero(np.diff(sim["stage"].to_numpy())) + 1]
+    changes = sim["time_s"].to_numpy()[np.flatnonzero(np.diff(sim["contact_stage"].to_numpy())) + 1]
     fig, axes = plt.subplots(len(traces), 1, figsize=(11, 1.5 * len(traces)), sharex=True, squeeze=False)
     for ax, (link, d) in zip(axes[:, 0], traces.items()):
         ax.plot(d["time_s"], d["force_n"], lw=0.6, label="normal force (N)")
@@ -224,7 +224,7 @@ def fig_sim_contacts(validate_dir: Path | None):
     axes[0, 0].legend(loc="upper left", fontsize=7, ncol=2)
     axes[0, 0].set_title("Simulated contacts: normal force and friction (N); path slid at the contacts since the start "
                          "(mm, black)")
-    axes[-1, 0].set_xlabel("time (s); grey lines: stage changes")
+    axes[-1, 0].set_xlabel("time (s); grey lines: contact-stage changes")
     return _png(fig)
 
 
@@ -246,7 +246,7 @@ def slide_table(criteria: dict) -> str:
     """The slip criterion's largest_slides (the contacts that slid most within one plan phase) as a table;
     empty when validation.json has none."""
     slides = ((criteria.get("support_slip") or {}).get("detail") or {}).get("largest_slides") or []
-    rows = "".join(f"<tr><td>{html.escape(s['link'])}</td><td>{s['stage']} {html.escape(s['phase'])}</td>"
+    rows = "".join(f"<tr><td>{html.escape(s['link'])}</td><td>{s['contact_stage']} {html.escape(s['phase'])}</td>"
                    f"<td>{s['time_s'][0]:.2f}–{s['time_s'][1]:.2f}</td><td>{1000 * s['slide_m']:.1f}</td></tr>"
                    for s in slides)
     return ("<p>Largest slips within one plan phase:</p><table><tr><th>contact</th><th>stage, phase</th>"

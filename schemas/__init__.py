@@ -5,7 +5,7 @@ versions; stages import their names from here.  Bump SCHEMA_VERSION when a
 column is renamed, removed or changes meaning (adding columns is compatible).
 """
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "2.0"
 
 LINKS = ("LFoot", "RFoot", "LHand", "RHand", "LElbow", "RElbow", "LKnee", "RKnee")
 BASE_COLUMNS = ("base_x", "base_y", "base_z", "base_qw", "base_qx", "base_qy", "base_qz")

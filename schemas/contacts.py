@@ -11,11 +11,11 @@ contacts.parquet — long format, one row per time sample and contact link:
     source       string   where the contact point came from: "markers", "xsens" or "none"
     tagged       bool     the state comes from tags.csv
 
-stages.parquet — one row per contact stage C0..Cn; list columns hold link names
-in schemas.LINKS order.  The transition columns describe Ci-1 -> Ci (stage 0
+contact_stages.parquet — one row per contact stage C0..Cn; list columns hold link names
+in schemas.LINKS order.  The transition columns describe Ci-1 -> Ci (C0
 is entered from itself: support = contacts, nothing added or removed):
-    stage           int32
-    t_start, t_end  float64  seconds; stage i ends where stage i+1 starts
+    contact_stage   int32    i of Ci
+    t_start, t_end  float64  seconds; Ci ends where Ci+1 starts
     contacts        list<string>  the contact set Ci
     surfaces        list<string>  the surface each contact touches (aligned with contacts)
     support         list<string>  Csup = Ci-1 ∩ Ci
@@ -25,8 +25,8 @@ is entered from itself: support = contacts, nothing added or removed):
     dominant        list<string>  per contact: the dominant contact of its chain (aligned with contacts)
     weights         list<float64> per contact: soft weight relative to its dominant (aligned with contacts)
 
-contact_points.parquet — one row per stage and contact link, averaged over the stage:
-    stage int32, link string, surface string,
+contact_points.parquet — one row per contact stage and contact link, averaged over the contact stage:
+    contact_stage int32, link string, surface string,
     x, y, z      float64  contact point on its surface, obstacle frame (m)
     nx, ny, nz   float64  outward surface normal
     samples      int32    number of samples averaged
@@ -51,25 +51,25 @@ CONTACTS_SCHEMA = pa.schema([
     ("distance_m", pa.float64()), ("speed_mps", pa.float64()), ("source", pa.string()), ("tagged", pa.bool_()),
 ])
 
-STAGES_SCHEMA = pa.schema([
-    ("stage", pa.int32()), ("t_start", pa.float64()), ("t_end", pa.float64()),
+CONTACT_STAGES_SCHEMA = pa.schema([
+    ("contact_stage", pa.int32()), ("t_start", pa.float64()), ("t_end", pa.float64()),
     ("contacts", _links), ("surfaces", _links), ("support", _links), ("added", _links), ("removed", _links),
     ("reference_link", pa.string()), ("high", _links), ("low", _links), ("dominant", _links),
     ("weights", pa.list_(pa.float64())),
 ])
 
 CONTACT_POINTS_SCHEMA = pa.schema([
-    ("stage", pa.int32()), ("link", pa.string()), ("surface", pa.string()),
+    ("contact_stage", pa.int32()), ("link", pa.string()), ("surface", pa.string()),
     ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64()),
     ("nx", pa.float64()), ("ny", pa.float64()), ("nz", pa.float64()),
     ("samples", pa.int32()), ("spread_m", pa.float64()),
 ])
 
 CONTACTS = "contacts.parquet"
-STAGES = "stages.parquet"
+CONTACT_STAGES = "contact_stages.parquet"
 CONTACT_POINTS = "contact_points.parquet"
 MCAP = "contacts.mcap"
 
 # MCAP topics of contacts.mcap.
 TOPIC_SCENE = "/contacts/scene"        # foxglove.SceneUpdate: obstacle, floor, contact points (red when in contact)
-TOPIC_STAGE = "/contacts/stage"        # foxglove.SceneUpdate: the current stage as a text entity
+TOPIC_CONTACT_STAGE = "/contacts/contact_stage"  # foxglove.SceneUpdate: the current contact stage as text

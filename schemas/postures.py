@@ -1,7 +1,7 @@
 """Artifacts of the postures stage (data/processed/<demo>/robot_h<H>/postures/).
 
-postures.parquet — one row per contact stage C0..Cn, in stage order (robot obstacle frame):
-    stage                 int32   the stage index (as in contacts/stages.parquet)
+postures.parquet — one row per contact stage C0..Cn, in order (robot obstacle frame):
+    contact_stage         int32   i of Ci (as in contacts/contact_stages.parquet)
     reference_link        string  the support the contact tasks are relative to (null: none)
     contacts, added       list<string>  the stage's contact set and its new contacts
     surfaces              list<string>  the surface of each contact (aligned with contacts)
@@ -34,7 +34,7 @@ postures.parquet — one row per contact stage C0..Cn, in stage order (robot obs
     placement_moves       int32   accepted moves of the contact placement
   Metadata: foot_advance_m (look-ahead shift of the C0 feet towards the obstacle), attempts.
 
-postures.mcap — Foxglove JSON, one message per stage at log time = stage index (s):
+postures.mcap — Foxglove JSON, one message per contact stage at log time = its index i (s):
     /postures/links     foxglove.FrameTransforms: every COMAN body frame in frame "obstacle"
     /postures/contacts  foxglove.SceneUpdate: the obstacle, targets (spheres), force arrows
 """
@@ -70,7 +70,7 @@ def link_columns(group: str) -> list[str]:
 
 def postures_schema(joints) -> pa.Schema:
     names = pa.list_(pa.string())
-    fields = [("stage", pa.int32()), ("reference_link", pa.string()), ("contacts", names), ("added", names),
+    fields = [("contact_stage", pa.int32()), ("reference_link", pa.string()), ("contacts", names), ("added", names),
               ("surfaces", names)]
     fields += [(c, pa.float64()) for c in BASE_COLUMNS]
     fields += [(j, pa.float64()) for j in joints]

@@ -11,15 +11,15 @@ coman_joints.parquet — one row per Xsens frame (none dropped):
   fraction_velocity, max_violation_rad, max_speed_before_rps}.
 
 posture_hints.parquet — one row per contact stage:
-    stage int32, t_start, t_end, t_hint (s, the middle of the stage)
+    contact_stage int32, t_start, t_end, t_hint (s, the middle of the contact stage)
     base_x .. base_qz    COMAN base (Waist) pose in the robot obstacle frame (m, quaternion w,x,y,z)
     <joint>              the 23 joints (rad): mean of the retargeted angles over the middle
-                         ``hint_window_fraction`` of the stage
+                         ``hint_window_fraction`` of the contact stage
   Stage 0's base is COMAN's start pose: ``start_distance`` in front of the near face, centred,
   facing +x.
 
-contact_refs.parquet — one row per stage and contact link:
-    stage int32, link string, surface string
+contact_refs.parquet — one row per contact stage and contact link:
+    contact_stage int32, link string, surface string
     x, y, z              contact reference in the robot obstacle frame (m)
     nx, ny, nz           outward normal of the robot surface
     human_x, human_y, human_z   the demonstrated point it comes from (human obstacle frame, m)
@@ -50,7 +50,7 @@ WORLD_FRAME = "obstacle"
 
 CLAMPED_SUFFIX = "_clamped"
 MAPPED_SUFFIX = "_mapped"
-HINT_TIME_COLUMNS = ("stage", "t_start", "t_end", "t_hint")
+HINT_TIME_COLUMNS = ("contact_stage", "t_start", "t_end", "t_hint")
 
 
 def clamped_column(joint: str) -> str:
@@ -70,14 +70,15 @@ def coman_joints_schema(joints) -> pa.Schema:
 
 
 def posture_hints_schema(joints) -> pa.Schema:
-    fields = [("stage", pa.int32()), ("t_start", pa.float64()), ("t_end", pa.float64()), ("t_hint", pa.float64())]
+    fields = [("contact_stage", pa.int32()), ("t_start", pa.float64()), ("t_end", pa.float64()),
+              ("t_hint", pa.float64())]
     fields += [(c, pa.float64()) for c in BASE_COLUMNS]
     fields += [(j, pa.float64()) for j in joints]
     return pa.schema(fields)
 
 
 CONTACT_REFS_SCHEMA = pa.schema([
-    ("stage", pa.int32()), ("link", pa.string()), ("surface", pa.string()),
+    ("contact_stage", pa.int32()), ("link", pa.string()), ("surface", pa.string()),
     ("x", pa.float64()), ("y", pa.float64()), ("z", pa.float64()),
     ("nx", pa.float64()), ("ny", pa.float64()), ("nz", pa.float64()),
     ("human_x", pa.float64()), ("human_y", pa.float64()), ("human_z", pa.float64()),

@@ -3,7 +3,7 @@
 sim.parquet — one row per logged sample (validate.log_rate_hz), time on the plan's own axis:
     time_s            float64   s; 0 = the plan's first sample (after settling), then the final hold
     segment           string    "plan" while the trajectory plays, "final_hold" after it
-    stage             int32     the planned stage at that instant
+    contact_stage     int32     the planned contact stage at that instant
     base_x .. base_qz float64   simulated floating base (Waist) pose, robot obstacle frame (schemas.BASE_COLUMNS)
     <joint>           float64   simulated joint angle (rad), one column per COMAN joint named as in the URDF
     force_<Link>_n    float64   normal force between the link's touching shape and floor/obstacle (N), per LINKS
@@ -21,7 +21,7 @@ validation.json —
     {"verdict": "pass" | "fail",
      "failed": [criterion names],
      "criteria": {name: {"value", "threshold", "passed", "comparison" ("<=" or ">="), "unit", "detail"?}},
-     "stages": [{"stage", "time_s" (mid-hold instant), "contacts": [{"link", "surface", "force_n",
+     "contact_stages": [{"contact_stage", "time_s" (mid-hold instant), "contacts": [{"link", "surface", "force_n",
                  "distance_m", "touching_surface", "passed"}], "unplanned": {shape: force_n}, "passed"}],
      "settle": {"lift_m", "time_s", "base_drop_m"}, "duration_s", "samples"}
     No wall-clock time appears inside; the runner's manifest records timings.

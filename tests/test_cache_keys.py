@@ -108,11 +108,11 @@ def test_editing_a_data_file_reruns_the_stages_whose_code_loads_it(project_copy,
 
 def test_a_stage_may_read_only_the_upstream_files_it_declares(tmp_path):
     (tmp_path / "contacts").mkdir()
-    (tmp_path / "contacts" / "stages.parquet").write_bytes(b"x")
+    (tmp_path / "contacts" / "contact_stages.parquet").write_bytes(b"x")
     ctx = StageContext(name="postures", demo="d", demo_dir=tmp_path, out_dir=tmp_path, params={}, config={},
                        scene={}, upstream_dirs={"contacts": tmp_path / "contacts"},
-                       consumes={"contacts": ("stages.parquet",)})
-    assert ctx.upstream_file("contacts", "stages.parquet") == tmp_path / "contacts" / "stages.parquet"
+                       consumes={"contacts": ("contact_stages.parquet",)})
+    assert ctx.upstream_file("contacts", "contact_stages.parquet") == tmp_path / "contacts" / "contact_stages.parquet"
     with pytest.raises(UndeclaredInput, match=r"reads contacts/contacts.mcap but its CONSUMES does not list it"):
         ctx.upstream_file("contacts", "contacts.mcap")
 

@@ -36,10 +36,10 @@ def test_nine_stages_with_boundaries_within_60_ms(climb):
 
 def test_contact_points_on_their_surfaces(climb):
     points = climb.contact_points
-    knee = points[(points["stage"] == 8) & (points["link"] == "RKnee")].iloc[0]
+    knee = points[(points["contact_stage"] == 8) & (points["link"] == "RKnee")].iloc[0]
     assert knee["surface"] == "obstacle_top" and knee["z"] == H and knee["nz"] == 1.0
     assert knee["x"] == pytest.approx(0.10, abs=0.005) and knee["y"] == pytest.approx(-0.10, abs=0.005)
-    foot = points[(points["stage"] == 0) & (points["link"] == "LFoot")].iloc[0]
+    foot = points[(points["contact_stage"] == 0) & (points["link"] == "LFoot")].iloc[0]
     assert foot["surface"] == "floor" and foot["z"] == 0.0
     assert foot["x"] == pytest.approx(-0.25, abs=0.005)
     assert len(points) == sum(len(c) for c in climb.contact_stages["contacts"])

@@ -54,7 +54,7 @@ def ingested(tmp_path_factory):
 def demo(request, ingested, tmp_path_factory):
     folder = demo_dir(request.param)
     outcome = run_contacts(folder, tmp_path_factory.mktemp(f"contacts_{request.param}"), ingested(request.param))
-    stages = pd.read_parquet(outcome.stage_dir / "stages.parquet")
+    stages = pd.read_parquet(outcome.stage_dir / "contact_stages.parquet")
     points = pd.read_parquet(outcome.stage_dir / "contact_points.parquet")
     return folder, stages, points
 
@@ -80,13 +80,14 @@ def test_support_reference_and_priorities_follow_the_rule(demo):
 
 def test_contact_points_near_the_true_ones(demo):
     folder, _stages, points = demo
-    truth = pd.read_csv(folder / "truth" / "contact_points.csv")
-    merged = points.merge(truth, on=["stage", "link"], suffixes=("", "_true"))
+    # the synthetic truth keeps its own column name for the contact stage
+    truth = pd.read_csv(folder / "truth" / "contact_points.csv").rename(columns={"stage": "contact_stage"})
+    merged = points.merge(truth, on=["contact_stage", "link"], suffixes=("", "_true"))
     assert len(merged) == len(truth)
     assert (merged["surface"] == merged["surface_true"]).all()
     error = np.linalg.norm(merged[["x", "y", "z"]].to_numpy() - merged[["x_true", "y_true", "z_true"]].to_numpy(),
                            axis=1)
-    assert error.max() < 0.01, merged.assign(error=error)[["stage", "link", "error"]].sort_values("error").tail()
+    assert error.max() < 0.01, merged.assign(error=error)[["contact_stage", "link", "error"]].sort_values("error").tail()
 
 
 def _linked_copy(folder: Path, dest: Path) -> Path:
@@ -108,7 +109,7 @@ def test_tags_force_a_different_sequence(tmp_path, ingested):
                                      f"0,{t_rhand - 0.3:.3f},LHand,free,\n")
     outcome = run_contacts(folder, tmp_path / "out", ingested("table_climb"))
     assert outcome.manifest["summary"]["tagged"]
-    stages = pd.read_parquet(outcome.stage_dir / "stages.parquet")
+    stages = pd.read_parquet(outcome.stage_dir / "contact_stages.parquet")
     assert [list(a) for a in stages["added"][:3]] == [[], ["RHand"], ["LHand"]]
     assert stages["t_start"][1] == pytest.approx(t_lhand - 0.5, abs=0.02)
 
@@ -119,7 +120,7 @@ def test_tags_holding_every_link_still_give_one_stage(tmp_path, ingested):
     rows += [f"0,1000,{link},free," for link in ("LHand", "RHand", "LElbow", "RElbow", "LKnee", "RKnee")]
     (folder / "tags.csv").write_text("\n".join(rows) + "\n")
     outcome = run_contacts(folder, tmp_path / "out", ingested("table_climb"))
-    stages = pd.read_parquet(outcome.stage_dir / "stages.parquet")
+    stages = pd.read_parquet(outcome.stage_dir / "contact_stages.parquet")
     assert len(stages) == 1 and set(stages["contacts"][0]) == {"LFoot", "RFoot"}
 
 

@@ -13,7 +13,8 @@ from mcplan.config import load_config
 from mcplan.mcap_io import read_messages, summarize_mcap
 from mcplan.errors import StageError
 from schemas import LINKS
-from schemas.contacts import CONTACT_POINTS_SCHEMA, CONTACTS_SCHEMA, STAGES_SCHEMA, TOPIC_SCENE, TOPIC_STAGE
+from schemas.contacts import (CONTACT_POINTS_SCHEMA, CONTACT_STAGES, CONTACT_STAGES_SCHEMA, CONTACTS_SCHEMA,
+                              TOPIC_CONTACT_STAGE, TOPIC_SCENE)
 from schemas.ingest import marker_columns
 from stages.contacts import format_contact_stage_table
 from stages.runner import run_stage
@@ -61,25 +62,25 @@ def test_artifacts_follow_their_schemas(stage_run):
     _demo, out, outcome = stage_run
     folder = out / "contacts"
     assert outcome.status == "ran" and outcome.stage_dir == folder
-    assert set(outcome.manifest["outputs"]) == {"contacts.parquet", "stages.parquet", "contact_points.parquet",
+    assert set(outcome.manifest["outputs"]) == {"contacts.parquet", CONTACT_STAGES, "contact_points.parquet",
                                                 "contacts.mcap"}
-    for name, schema in (("contacts.parquet", CONTACTS_SCHEMA), ("stages.parquet", STAGES_SCHEMA),
+    for name, schema in (("contacts.parquet", CONTACTS_SCHEMA), (CONTACT_STAGES, CONTACT_STAGES_SCHEMA),
                          ("contact_points.parquet", CONTACT_POINTS_SCHEMA)):
         assert pq.read_schema(folder / name).remove_metadata().equals(schema), name
         assert parquet_metadata(folder / name)["stage"] == "contacts"
-    assert outcome.manifest["summary"]["stages"] == 9
+    assert outcome.manifest["summary"]["contact_stages"] == 9
 
 
 def test_stage_table_from_the_files(stage_run):
     _demo, out, _outcome = stage_run
-    stages = pd.read_parquet(out / "contacts" / "stages.parquet")
+    stages = pd.read_parquet(out / "contacts" / CONTACT_STAGES)
     errors_ms = (stages["t_start"].to_numpy()[1:] - TRUE_BOUNDARIES) * 1000
     assert np.all(np.abs(errors_ms) <= 65), errors_ms
     assert [list(a) + [f"-{r}" for r in b] for a, b in zip(stages["added"], stages["removed"])] == [
         [], ["LHand"], ["RHand"], ["LElbow"], ["RElbow"], ["-LFoot"], ["LKnee"], ["-RFoot"], ["RKnee"]]
     text = format_contact_stage_table(stages)
     assert text.count("\n") == 10 and "C8" in text
-    offsets = parquet_metadata(out / "contacts" / "stages.parquet")["rest_offsets_m"]
+    offsets = parquet_metadata(out / "contacts" / CONTACT_STAGES)["rest_offsets_m"]
     assert offsets["LKnee"] == pytest.approx(0.02, abs=0.003)
 
 
@@ -87,9 +88,9 @@ def test_mcap_shows_contacts_and_stages(stage_run):
     _demo, out, _outcome = stage_run
     path = out / "contacts" / "contacts.mcap"
     summary = summarize_mcap(path)
-    assert summary["topics"][TOPIC_STAGE]["messages"] == 9
+    assert summary["topics"][TOPIC_CONTACT_STAGE]["messages"] == 9
     assert summary["topics"][TOPIC_SCENE]["schema"] == "foxglove.SceneUpdate"
-    texts = [m["entities"][0]["texts"][0]["text"] for _topic, _t, m in read_messages(path, TOPIC_STAGE)]
+    texts = [m["entities"][0]["texts"][0]["text"] for _topic, _t, m in read_messages(path, TOPIC_CONTACT_STAGE)]
     assert texts[0].startswith("C0: LFoot RFoot") and "+RKnee" in texts[-1]
     # at 12 s every link but the feet is in contact: 6 red spheres
     late = [m for _topic, t, m in read_messages(path, TOPIC_SCENE) if 12.0 <= t < 12.05][0]

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from mcplan.artifacts import read_manifest
+from schemas.contacts import CONTACT_STAGES
 
 DEMO = Path(__file__).resolve().parents[1] / "data" / "raw" / "table_climb_small"
 pytestmark = pytest.mark.slow  # Prefect flows over the sample demo
@@ -43,7 +44,7 @@ def test_flow_runs_each_stage_once_then_reuses_it(prefect_harness, tmp_path):
                       sets=["contacts.mcap_rate_hz=20"])
     assert [r["status"] for r in third] == ["cached", "ran"]
     assert read_manifest(tmp_path / "ingest")["outputs"] == digests["ingest"]
-    assert read_manifest(tmp_path / "contacts")["outputs"]["stages.parquet"] == digests["contacts"]["stages.parquet"]
+    assert read_manifest(tmp_path / "contacts")["outputs"][CONTACT_STAGES] == digests["contacts"][CONTACT_STAGES]
 
 
 def test_a_postures_parameter_reruns_postures_and_nothing_before(prefect_harness, tmp_path):

@@ -46,7 +46,7 @@ def solved(request, pipeline):
                         obstacle_height=HEIGHT)  # a cache hit: the outcome with its manifest
     assert outcome.status == "cached" and outcome.stage_dir == stage_dir
     table = pd.read_parquet(stage_dir / S.POSTURES)
-    stages = pd.read_parquet(pipeline.out_root(request.param) / "contacts" / "stages.parquet")
+    stages = pd.read_parquet(pipeline.out_root(request.param) / "contacts" / "contact_stages.parquet")
     return outcome, table, stages
 
 
@@ -66,7 +66,7 @@ def achieved(robot, data, link):
 
 def test_all_nine_stages_solve_with_the_demo_contact_sets(solved):
     outcome, table, stages = solved
-    assert outcome.manifest["status"] == "ok" and list(table["stage"]) == list(range(9))
+    assert outcome.manifest["status"] == "ok" and list(table["contact_stage"]) == list(range(9))
     assert [list(c) for c in table["contacts"]] == [list(c) for c in stages["contacts"]]
     assert (table["status"] == "solved").all()
     assert set(S.postures_schema(load_robot(CONFIG["model"]).joint_names).names) <= set(table.columns)
@@ -81,12 +81,12 @@ def test_supports_never_move_and_new_contacts_reach_their_targets(solved, robot)
             target = np.array([row[S.link_column("target", link, a)] for a in S.AXES])
             error = np.linalg.norm(achieved(robot, data, link) - target)
             if link in stage["added"]:
-                assert error <= P["tolerances"]["new_contact_m"], (row["stage"], link, error)
+                assert error <= P["tolerances"]["new_contact_m"], (row["contact_stage"], link, error)
             else:
-                assert error <= P["tolerances"]["support_m"], (row["stage"], link, error)
+                assert error <= P["tolerances"]["support_m"], (row["contact_stage"], link, error)
             if previous is not None and link in stage["support"]:  # the exact target of the stage before
                 before = np.array([previous[S.link_column("target", link, a)] for a in S.AXES])
-                assert np.array_equal(target, before), (row["stage"], link)
+                assert np.array_equal(target, before), (row["contact_stage"], link)
         for foot in FEET:  # soles flat on the floor while they are contacts
             if foot in stage["contacts"]:
                 z_axis = data.oMf[robot.contact_links[foot].frame_id].rotation[:, 2]
@@ -100,7 +100,7 @@ def test_targets_lie_on_their_surfaces(solved):
     for (_, row), (_, stage) in zip(table.iterrows(), stages.iterrows()):
         for link, name in zip(stage["contacts"], stage["surfaces"]):
             target = np.array([row[S.link_column("target", link, a)] for a in S.AXES])
-            assert abs(faces[surface_key(name)].height(target)) <= 1e-3, (row["stage"], link)
+            assert abs(faces[surface_key(name)].height(target)) <= 1e-3, (row["contact_stage"], link)
 
 
 def scene_objects():
@@ -123,7 +123,7 @@ def test_joints_within_limits_and_shapes_clear(solved, robot):
         assert np.all(joints >= robot.lower - 1e-6) and np.all(joints <= robot.upper + 1e-6)
         data = robot.forward(q)
         self_d = min(d.distance for d in robot.pair_distances(data, objects=objects))
-        assert self_d >= col["self_safety_distance"] - 1e-3, (row["stage"], self_d)
+        assert self_d >= col["self_safety_distance"] - 1e-3, (row["contact_stage"], self_d)
         touching = {(robot.contact_links[l].shape, "floor" if surface_key(s) == "floor" else "obstacle")
                     for l, s in zip(stage["contacts"], stage["surfaces"])}
         # shapes on a touching shape's body or its parent body (the upper arm over an elbow on the table)
@@ -144,9 +144,9 @@ def test_joints_within_limits_and_shapes_clear(solved, robot):
                     worst_adjacent = min(worst_adjacent, d)
                 else:
                     worst = min(worst, d)
-        assert worst >= col["obstacle_safety_distance"] - 1e-3, (row["stage"], worst)
-        assert worst_adjacent >= P["stage_adjacent_safety_distance_m"] - 1e-3, (row["stage"], worst_adjacent)
-        assert deepest <= col["contact_penetration"] + 1e-3, (row["stage"], deepest)
+        assert worst >= col["obstacle_safety_distance"] - 1e-3, (row["contact_stage"], worst)
+        assert worst_adjacent >= P["stage_adjacent_safety_distance_m"] - 1e-3, (row["contact_stage"], worst_adjacent)
+        assert deepest <= col["contact_penetration"] + 1e-3, (row["contact_stage"], deepest)
         assert row["min_obstacle_distance_m"] == pytest.approx(min(worst, worst_adjacent), abs=2e-3)
 
 
@@ -166,10 +166,10 @@ def test_stable_within_torque_limits_and_placement_never_worse(solved, robot):
             contacts += [ContactPoint(link, joint, data.oMf[frame].act(p), faces[surface_key(name)].normal)
                          for p in local]
         result = evaluator.evaluate(q, contacts)
-        assert result.margin_n > 0 and result.torque_ratio <= 1.0, (row["stage"], result.status)
+        assert result.margin_n > 0 and result.torque_ratio <= 1.0, (row["contact_stage"], result.status)
         assert row["stability_margin_n"] == pytest.approx(result.margin_n, rel=1e-3, abs=1e-3)
         if np.isfinite(row["reference_margin_n"]):
-            assert row["stability_margin_n"] >= row["reference_margin_n"] - 1e-6, row["stage"]
+            assert row["stability_margin_n"] >= row["reference_margin_n"] - 1e-6, row["contact_stage"]
 
 
 def test_mcap_holds_one_posture_per_stage(solved):
@@ -181,7 +181,7 @@ def test_mcap_holds_one_posture_per_stage(solved):
     links = list(read_messages(path, S.TOPIC_LINKS))
     scenes = list(read_messages(path, S.TOPIC_CONTACTS))
     assert len(links) == len(scenes) == len(table)
-    assert [t for _, t, _ in links] == [float(k) for k in table["stage"]]
+    assert [t for _, t, _ in links] == [float(k) for k in table["contact_stage"]]
     arrows = [e for _, _, m in scenes[:1] for e in m["entities"] if e["id"] == "contacts"][0]["arrows"]
     assert len(arrows) == 2  # C0: one force arrow per sole
 

@@ -26,8 +26,8 @@ def _fake_outputs(out):
         rows.append(pd.DataFrame({"time_s": t, "link": link, "in_contact": (t >= on) & (t < off),
                                   "surface": "floor", "distance_m": 0.0, "speed_mps": 0.0}))
     write_parquet(pd.concat(rows), contacts / "contacts.parquet", metadata={"stage": "contacts"})
-    write_parquet(pd.DataFrame({"stage": [0, 1], "t_start": [0.0, 1.2], "t_end": [1.2, 4.0]}),
-                  contacts / "stages.parquet", metadata={"stage": "contacts"})
+    write_parquet(pd.DataFrame({"contact_stage": [0, 1], "t_start": [0.0, 1.2], "t_end": [1.2, 4.0]}),
+                  contacts / "contact_stages.parquet", metadata={"stage": "contacts"})
     write_json_atomic(contacts / "manifest.json", {"stage": "contacts", "status": "ok", "demo": "fake"})
     validate = out / "robot_h0.250" / "validate"
     validate.mkdir(parents=True)
@@ -35,7 +35,7 @@ def _fake_outputs(out):
         "no_fall": {"value": 0.03, "threshold": 0.1, "passed": True},
         "penetration_m": {"value": 0.009, "threshold": 0.005, "passed": False},
         "support_slip": {"value": 0.0137, "threshold": 0.01, "passed": False, "detail": {"largest_slides": [
-            {"link": "RElbow", "stage": 8, "phase": "settle", "time_s": [173.07, 186.32], "slide_m": 0.01254}]}}}})
+            {"link": "RElbow", "contact_stage": 8, "phase": "settle", "time_s": [173.07, 186.32], "slide_m": 0.01254}]}}}})
     write_parquet(_fake_sim(), validate / "sim.parquet", metadata={"stage": "validate"})
     write_json_atomic(validate / "manifest.json", {"stage": "validate", "status": "ok", "demo": "fake"})
 
@@ -45,7 +45,7 @@ def _fake_sim() -> pd.DataFrame:
     from schemas import LINKS
 
     t = np.round(np.arange(0, 2.0001, 0.01), 9)
-    columns = {"time_s": t, "stage": (t >= 1.0).astype(np.int32)}
+    columns = {"time_s": t, "contact_stage": (t >= 1.0).astype(np.int32)}
     for link in LINKS:
         columns.update({f"force_{link}_n": 0.0, f"friction_{link}_n": 0.0, f"slide_{link}_mps": 0.0})
     columns["force_LFoot_n"] = np.full(len(t), 140.0)

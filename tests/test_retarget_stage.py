@@ -15,7 +15,7 @@ import schemas.retarget as S
 from mcplan.artifacts import parquet_metadata, sha256_file
 from mcplan.mcap_io import read_messages, summarize_mcap
 from schemas import BASE_COLUMNS
-from schemas.contacts import CONTACT_POINTS_SCHEMA, STAGES_SCHEMA
+from schemas.contacts import CONTACT_POINTS_SCHEMA, CONTACT_STAGES_SCHEMA
 from schemas.ingest import segment_columns
 from stages.retarget import rotations as rot
 from stages.runner import run_stage
@@ -68,24 +68,24 @@ def fake_upstream(out_root):
             columns[name] = values
     _write(out_root / "ingest", {"xsens_segments.parquet": pa.Table.from_pydict(columns)})
     stages = pa.Table.from_pylist([
-        {"stage": 0, "t_start": 0.0, "t_end": 2.0, "contacts": ["LFoot", "RFoot"], "surfaces": ["floor", "floor"],
+        {"contact_stage": 0, "t_start": 0.0, "t_end": 2.0, "contacts": ["LFoot", "RFoot"], "surfaces": ["floor", "floor"],
          "support": ["LFoot", "RFoot"], "added": [], "removed": [], "reference_link": "RFoot",
          "high": ["LFoot", "RFoot"], "low": [], "dominant": ["LFoot", "RFoot"], "weights": [1.0, 1.0]},
-        {"stage": 1, "t_start": 2.0, "t_end": DURATION, "contacts": ["LFoot", "RFoot", "LHand"],
+        {"contact_stage": 1, "t_start": 2.0, "t_end": DURATION, "contacts": ["LFoot", "RFoot", "LHand"],
          "surfaces": ["floor", "floor", "obstacle_top"], "support": ["LFoot", "RFoot"], "added": ["LHand"], "removed": [],
          "reference_link": "RFoot", "high": ["LFoot", "RFoot"], "low": ["LHand"],
          "dominant": ["LFoot", "RFoot", "LHand"], "weights": [1.0, 1.0, 1.0]},
-    ], schema=STAGES_SCHEMA)
+    ], schema=CONTACT_STAGES_SCHEMA)
     rows = []
     for stage in (0, 1):
-        rows += [{"stage": stage, "link": "LFoot", "surface": "floor", "x": -0.55, "y": 0.40, "z": 0.0},
-                 {"stage": stage, "link": "RFoot", "surface": "floor", "x": -0.55, "y": 0.20, "z": 0.0}]
-    rows.append({"stage": 1, "link": "LHand", "surface": "obstacle_top", "x": 0.30, "y": 0.45, "z": 0.65})
-    rows.append({"stage": 1, "link": "RHand", "surface": "obstacle_front", "x": 0.0, "y": 0.1, "z": 0.40})
+        rows += [{"contact_stage": stage, "link": "LFoot", "surface": "floor", "x": -0.55, "y": 0.40, "z": 0.0},
+                 {"contact_stage": stage, "link": "RFoot", "surface": "floor", "x": -0.55, "y": 0.20, "z": 0.0}]
+    rows.append({"contact_stage": 1, "link": "LHand", "surface": "obstacle_top", "x": 0.30, "y": 0.45, "z": 0.65})
+    rows.append({"contact_stage": 1, "link": "RHand", "surface": "obstacle_front", "x": 0.0, "y": 0.1, "z": 0.40})
     for r in rows:
         r.update({"nx": 0.0, "ny": 0.0, "nz": 1.0, "samples": 10, "spread_m": 0.001})
     points = pa.Table.from_pylist(rows, schema=CONTACT_POINTS_SCHEMA)
-    _write(out_root / "contacts", {"stages.parquet": stages, "contact_points.parquet": points})
+    _write(out_root / "contacts", {"contact_stages.parquet": stages, "contact_points.parquet": points})
     return t, rotations
 
 
@@ -160,7 +160,7 @@ def test_posture_hints_per_stage(stage_run, robot):
     _, _, outcome, _ = stage_run
     hints = pd.read_parquet(outcome.stage_dir / S.POSTURE_HINTS)
     joints = pd.read_parquet(outcome.stage_dir / S.COMAN_JOINTS)
-    assert hints["stage"].tolist() == [0, 1]
+    assert hints["contact_stage"].tolist() == [0, 1]
     assert list(hints.columns) == S.posture_hints_schema(robot.joint_names).names
     start = hints.iloc[0]
     assert (start["base_x"], start["base_y"]) == (pytest.approx(-0.22), pytest.approx(0.0))
@@ -179,11 +179,11 @@ def test_contact_refs_scaled_onto_the_robot_obstacle(stage_run):
     assert s == pytest.approx(0.5168 / (0.52 * 1.75), abs=1e-3)      # COMAN hip height / human hip height
     anchor = scaling["anchor_xy"]                                     # the human pelvis at mid-C0 (1 s)
     assert anchor == pytest.approx([-0.6 + 0.1 * 1.0 / DURATION, 0.3], abs=1e-3)
-    hand = refs[(refs["stage"] == 1) & (refs["link"] == "LHand")].iloc[0]
+    hand = refs[(refs["contact_stage"] == 1) & (refs["link"] == "LHand")].iloc[0]
     assert (hand["x"], hand["z"]) == (pytest.approx(s * 0.30), pytest.approx(0.25))
     assert hand["y"] == pytest.approx(s * (0.45 - 0.3))
     assert (hand["nx"], hand["ny"], hand["nz"]) == (0.0, 0.0, 1.0)
-    foot = refs[(refs["stage"] == 0) & (refs["link"] == "LFoot")].iloc[0]
+    foot = refs[(refs["contact_stage"] == 0) & (refs["link"] == "LFoot")].iloc[0]
     assert foot["x"] == pytest.approx(-0.22 + s * (-0.55 - anchor[0]))
     assert foot["z"] == 0.0 and foot["x"] < -0.12
     front = refs[refs["link"] == "RHand"].iloc[0]                     # 0.40 m up a 0.65 m face

@@ -102,7 +102,7 @@ def test_hints_and_contact_refs_cover_every_stage(demo):
     stage_dir = demo["outcome"].stage_dir
     hints = pd.read_parquet(stage_dir / S.POSTURE_HINTS)
     refs = pd.read_parquet(stage_dir / S.CONTACT_REFS)
-    assert hints["stage"].tolist() == list(range(9))
+    assert hints["contact_stage"].tolist() == list(range(9))
     assert np.isfinite(hints[list(BASE_COLUMNS) + demo["robot"].joint_names].to_numpy()).all()
     height = 0.25
     on_top = refs[refs["surface"] == "obstacle_top"]
@@ -112,4 +112,4 @@ def test_hints_and_contact_refs_cover_every_stage(demo):
     assert np.allclose(floor["z"], 0.0) and (floor["x"] < -0.12).all()
     # every contact of every stage has a reference
     assert len(refs) == sum(len(c) for c in pd.read_parquet(
-        demo["outcome"].stage_dir.parents[1] / "contacts" / "stages.parquet")["contacts"])
+        demo["outcome"].stage_dir.parents[1] / "contacts" / "contact_stages.parquet")["contacts"])

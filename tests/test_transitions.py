@@ -20,7 +20,7 @@ from mcplan.artifacts import sha256_file, write_json_atomic
 from mcplan.errors import StageError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from schemas import BASE_COLUMNS, LINKS
-from schemas.contacts import STAGES_SCHEMA
+from schemas.contacts import CONTACT_STAGES_SCHEMA
 from schemas.transitions import PHASES, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_LINKS, TOPIC_SCENE
 from stages.ik import (CollisionModel, ConfigurationLimit, FrameTask, Kinematics, NormalAlignmentTask, PointTask,
                        PostureTask, VelocityLimit, box_obstacle, floor_obstacle, robot_damper, robot_shapes, step,
@@ -70,7 +70,7 @@ def _write_upstream(out_root, robot, postures, contacts_of, surfaces_of):
     for stage in range(len(postures)):
         contacts = contacts_of[stage]
         before = contacts_of[max(stage - 1, 0)]
-        stages.append({"stage": stage, "t_start": float(stage), "t_end": float(stage + 1), "contacts": contacts,
+        stages.append({"contact_stage": stage, "t_start": float(stage), "t_end": float(stage + 1), "contacts": contacts,
                        "surfaces": [surfaces_of[l] for l in contacts],
                        "support": [l for l in contacts if l in before],
                        "added": [l for l in contacts if l not in before],
@@ -79,12 +79,12 @@ def _write_upstream(out_root, robot, postures, contacts_of, surfaces_of):
     rows = []
     for stage, q in enumerate(postures):
         pos, quat = robot.base_from_q(q)
-        row = {"stage": stage, **dict(zip(BASE_COLUMNS, [*pos, *quat])), **robot.joints_from_q(q), "status": "solved"}
+        row = {"contact_stage": stage, **dict(zip(BASE_COLUMNS, [*pos, *quat])), **robot.joints_from_q(q), "status": "solved"}
         rows.append(row)
     folders = {"contacts": out_root / "contacts", "postures": out_root / "robot_h0.250" / "postures"}
     for name, folder in folders.items():
         folder.mkdir(parents=True)
-    pq.write_table(pa.Table.from_pylist(stages, schema=STAGES_SCHEMA), folders["contacts"] / "stages.parquet")
+    pq.write_table(pa.Table.from_pylist(stages, schema=CONTACT_STAGES_SCHEMA), folders["contacts"] / "contact_stages.parquet")
     pq.write_table(pa.Table.from_pylist(rows), folders["postures"] / "postures.parquet")
     for name, folder in folders.items():
         outputs = {p.name: sha256_file(p) for p in folder.glob("*.parquet")}
@@ -160,12 +160,12 @@ def test_a_moving_knee_carries_its_foot_in_its_limb(robot):
 def test_the_trajectory_holds_both_postures_and_moves_the_hand_between(outcome, trajectory, hand_plan, robot):
     _, _, (q0, q1) = hand_plan
     assert outcome.manifest["status"] == "ok"
-    assert set(trajectory["stage"]) == {0, 1}
+    assert set(trajectory["contact_stage"]) == {0, 1}
     phases = list(dict.fromkeys(trajectory["phase"]))
     assert trajectory["phase"].iloc[0] == "hold" and trajectory["phase"].iloc[-1] == "hold"
     assert {"move", "place", "settle"} <= set(phases) <= set(PHASES)
     for stage, q in ((0, q0), (1, q1)):
-        hold = trajectory[(trajectory["stage"] == stage) & (trajectory["phase"] == "hold")]
+        hold = trajectory[(trajectory["contact_stage"] == stage) & (trajectory["phase"] == "hold")]
         assert len(hold) >= 100  # hold_s >= 1 s at 100 Hz
         assert np.abs(hold[robot.joint_names].to_numpy() - robot.joint_array(q)).max() < 1e-12
     moving = trajectory[trajectory["phase"].isin(["move", "place"])]
@@ -210,7 +210,7 @@ def test_timing_is_smooth_capped_and_chosen_from_the_path(trajectory, robot, con
 def test_artifacts_summary_and_recording(outcome, trajectory, robot, config):
     folder = outcome.stage_dir
     contacts = pd.read_parquet(folder / "stage_contacts.parquet")
-    assert sorted(zip(contacts["stage"], contacts["link"])) == [(0, "LFoot"), (0, "RFoot"), (1, "LFoot"),
+    assert sorted(zip(contacts["contact_stage"], contacts["link"])) == [(0, "LFoot"), (0, "RFoot"), (1, "LFoot"),
                                                                  (1, "LHand"), (1, "RFoot")]
     hand = contacts[contacts["link"] == "LHand"].iloc[0]
     assert hand["surface"] == "obstacle_top" and hand["nz"] == 1.0
@@ -229,7 +229,7 @@ def test_artifacts_summary_and_recording(outcome, trajectory, robot, config):
     assert len(first["transforms"]) == robot.model.njoints - 1
     # the validate stage reads the plan as it is
     plan = load_plan(folder / "trajectory.parquet", folder / "stage_contacts.parquet", robot.joint_names)
-    assert sorted({c.stage for c in plan.contacts}) == [0, 1]
+    assert sorted({c.contact_stage for c in plan.contacts}) == [0, 1]
     assert plan.mid_hold_time(1) > plan.mid_hold_time(0)
 
 

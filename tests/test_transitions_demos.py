@@ -26,7 +26,7 @@ HEIGHT = 0.25
 def planned(request, pipeline, robot):
     """(demo name, its stage specs from the contacts and postures artifacts)."""
     postures_dir = pipeline.run(request.param, "postures", obstacle_height=HEIGHT)
-    specs = read_contact_stage_specs(pipeline.out_root(request.param) / "contacts" / "stages.parquet",
+    specs = read_contact_stage_specs(pipeline.out_root(request.param) / "contacts" / "contact_stages.parquet",
                              postures_dir / "postures.parquet", robot)
     return request.param, specs
 
@@ -36,10 +36,10 @@ def test_a_continuous_trajectory_through_all_stages(planned, robot, config):
     motion = plan_motion(robot, specs, (0.8, 1.2, HEIGHT), config["transitions"], config["postures"],
                          config["model"])
     trajectory = trajectory_table(robot, motion).to_pandas()
-    reached = sorted(set(trajectory["stage"]))
+    reached = sorted(set(trajectory["contact_stage"]))
     assert reached == list(range(9)), demo
     stage_contacts = stage_contacts_table(robot, specs).to_pandas()
-    holds = trajectory[trajectory["phase"] == "hold"].groupby("stage").size()
+    holds = trajectory[trajectory["phase"] == "hold"].groupby("contact_stage").size()
     assert (holds >= 100).all() and list(holds.index) == reached
     verify_timing(trajectory, robot, config)
     worst = verify_trajectory(robot, trajectory, stage_contacts, (0.8, 1.2, HEIGHT), config, step=4,

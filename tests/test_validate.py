@@ -57,7 +57,7 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     assert _value(validation, "no_fall_base_angle") < 2.0              # deg
     assert _value(validation, "no_fall_trunk_contact") == 0.0
     # both soles carry COMAN's weight, about half each, and stay on their planned points
-    stage = validation["stages"][0]
+    stage = validation["contact_stages"][0]
     forces = {c["link"]: c["force_n"] for c in stage["contacts"]}
     assert set(forces) == {"LFoot", "RFoot"}
     assert sum(forces.values()) == pytest.approx(COMAN_WEIGHT_N, rel=0.03)
@@ -72,7 +72,7 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     # where it slid, per plan phase: the plan's hold and the final hold are measured apart
     slides = validation["criteria"]["support_slip"]["detail"]["largest_slides"]
     assert 0 < len(slides) <= load_config(None, ())["validate"]["slip_report_count"]
-    assert {s["link"] for s in slides} <= {"LFoot", "RFoot"} and {s["stage"] for s in slides} == {0}
+    assert {s["link"] for s in slides} <= {"LFoot", "RFoot"} and {s["contact_stage"] for s in slides} == {0}
     assert {s["phase"] for s in slides} <= {"hold", "final_hold"}
     assert [s["slide_m"] for s in slides] == sorted((s["slide_m"] for s in slides), reverse=True)
     assert max(s["slide_m"] for s in slides) <= _value(validation, "support_slip") + 1e-5  # a part of its phase
@@ -97,7 +97,7 @@ def test_standing_plan_passes_every_criterion(tmp_path, robot):
     # sim.parquet: 100 Hz over 5 s, base, joints, forces, tracking errors, provenance metadata
     sim = pd.read_parquet(outcome.stage_dir / "sim.parquet")
     assert len(sim) == 501 and sim["time_s"].iloc[-1] == pytest.approx(5.0)
-    for column in ("time_s", "segment", "stage", *BASE_COLUMNS, *robot.joint_names, *FORCE_COLUMNS,
+    for column in ("time_s", "segment", "contact_stage", *BASE_COLUMNS, *robot.joint_names, *FORCE_COLUMNS,
                    *TRACK_COLUMNS, *SLIDE_COLUMNS, *FRICTION_COLUMNS, *SIM_METRICS):
         assert column in sim.columns
     assert sim["slide_LFoot_mps"].max() < 0.01 and sim["slide_LHand_mps"].max() == 0.0  # standing still
@@ -142,11 +142,11 @@ def test_hand_contact_never_made_fails_contact_fidelity(tmp_path, robot):
     assert "contact_fidelity_force" in validation["failed"]
     assert "contact_fidelity_position" in validation["failed"]
     assert not any(name.startswith("no_fall") for name in validation["failed"])
-    hand = next(c for c in validation["stages"][0]["contacts"] if c["link"] == "LHand")
+    hand = next(c for c in validation["contact_stages"][0]["contacts"] if c["link"] == "LHand")
     assert hand["force_n"] == 0.0 and hand["touching_surface"] is None and not hand["passed"]
     assert hand["distance_m"] > 0.3              # the hand hangs at the side, 0.35 m from the table top
     assert validation["criteria"]["contact_fidelity_force"]["detail"] == {
-        "stage": 0, "link": "LHand", "surface": "obstacle_top"}
+        "contact_stage": 0, "link": "LHand", "surface": "obstacle_top"}
     summary = outcome.manifest["summary"]
     assert summary["verdict"] == "fail"
     assert summary["failed_values"]["contact_fidelity_force"] == {"value": 0.0, "comparison": ">=", "threshold": 1.0,
@@ -164,7 +164,7 @@ def test_contact_left_out_of_plan_is_unplanned(tmp_path, robot):
         p.name: sha256_file(p) for p in (upstream / "trajectory.parquet", upstream / "stage_contacts.parquet")}})
     validation = json.loads((run_stage("validate", demo, out_root=out).stage_dir / "validation.json").read_text())
     assert validation["failed"] == ["unplanned_contact", "final_floor_contact"]
-    assert validation["criteria"]["unplanned_contact"]["detail"] == {"stage": 0, "shape": "RFoot"}
+    assert validation["criteria"]["unplanned_contact"]["detail"] == {"contact_stage": 0, "shape": "RFoot"}
     assert _value(validation, "unplanned_contact") == pytest.approx(COMAN_WEIGHT_N / 2, rel=0.1)
 
 
@@ -454,7 +454,7 @@ def _validate_directly(plan):
 def test_hand_placed_on_the_table_top_passes(tmp_path, robot):
     validation, log, series, _ = _validate_directly(_hand_on_table_plan(robot, tmp_path))
     assert validation["verdict"] == "pass", validation["failed"]
-    stage0, stage1 = validation["stages"]
+    stage0, stage1 = validation["contact_stages"]
     assert (stage0["time_s"], stage1["time_s"]) == (0.5, pytest.approx(6.25, abs=0.01))  # mid-holds
     hand = next(c for c in stage1["contacts"] if c["link"] == "LHand")
     assert hand["touching_surface"] == "obstacle_top"
@@ -465,14 +465,14 @@ def test_hand_placed_on_the_table_top_passes(tmp_path, robot):
     feet = sum(c["force_n"] for c in stage1["contacts"] if c["link"] != "LHand")
     assert feet + hand["force_n"] == pytest.approx(COMAN_WEIGHT_N, rel=0.03)
     assert _value(validation, "no_fall_base_angle") < 5.0
-    assert series["stage"][0] == 0 and series["stage"][-1] == 1
+    assert series["contact_stage"][0] == 0 and series["contact_stage"][-1] == 1
 
 
 def test_hand_contact_removed_from_the_plan_is_an_unplanned_contact(tmp_path, robot):
     """Negative control: the same motion, but stage C1's LHand contact left out of stage_contacts."""
     validation, *_ = _validate_directly(_hand_on_table_plan(robot, tmp_path, plan_the_hand=False))
     assert validation["failed"] == ["unplanned_contact"]
-    assert validation["criteria"]["unplanned_contact"]["detail"] == {"stage": 1, "shape": "LForearm"}
+    assert validation["criteria"]["unplanned_contact"]["detail"] == {"contact_stage": 1, "shape": "LForearm"}
     assert 5.0 < _value(validation, "unplanned_contact") < 30.0
 
 
@@ -537,5 +537,5 @@ def test_contact_press_loads_the_planned_hand_in_physics(tmp_path, robot, config
     for target in (0.0, 10.0):
         params = {**config["validate"], "press_force_n": target}
         validation, *_ = validate_plan(plan, params, config["model"], (0.8, 1.2, TABLE_HEIGHT))
-        forces[target] = next(c["force_n"] for c in validation["stages"][1]["contacts"] if c["link"] == "LHand")
+        forces[target] = next(c["force_n"] for c in validation["contact_stages"][1]["contacts"] if c["link"] == "LHand")
     assert forces[10.0] > forces[0.0] + 5.0, forces

@@ -37,13 +37,13 @@ def _raw_replay(root, out, robot_dir, robot) -> pa.Table:
     """The retarget stage's joint trajectory as a plan: every sample labelled with its demonstrated stage and
     contact set, the base left at the planned start (the servos play the joints; the base is free)."""
     joints = pd.read_parquet(robot_dir / "retarget" / "coman_joints.parquet")
-    stages = pd.read_parquet(out / "contacts" / "stages.parquet")
+    stages = pd.read_parquet(out / "contacts" / "contact_stages.parquet")
     start = pd.read_parquet(robot_dir / "transitions" / "trajectory.parquet").iloc[0]
     t = joints["time_s"].to_numpy(float) - float(joints["time_s"].iloc[0])
     stage = np.searchsorted(stages["t_start"].to_numpy(float) - float(stages["t_start"].iloc[0]), t,
                             side="right") - 1
     n = len(t)
-    columns = {"time_s": pa.array(t), "stage": pa.array(stage.astype(np.int32)), "phase": pa.array(["hold"] * n),
+    columns = {"time_s": pa.array(t), "contact_stage": pa.array(stage.astype(np.int32)), "phase": pa.array(["hold"] * n),
                "contacts": pa.array([list(stages["contacts"].iloc[k]) for k in stage], pa.list_(pa.string())),
                "moving_link": pa.array([""] * n)}
     columns.update({name: pa.array(np.full(n, float(start[name]))) for name in BASE_COLUMNS})
@@ -57,7 +57,7 @@ def test_the_planned_reach_passes_and_the_raw_retargeted_demonstration_falls(pla
     plan = load_plan(robot_dir / "transitions" / "trajectory.parquet", stage_contacts, robot.joint_names)
     validation, *_ = validate_plan(plan, config["validate"], config["model"], OBSTACLE)
     assert validation["verdict"] == "pass", validation["failed"]
-    hand = next(c for c in validation["stages"][1]["contacts"] if c["link"] == "LHand")
+    hand = next(c for c in validation["contact_stages"][1]["contacts"] if c["link"] == "LHand")
     assert hand["force_n"] > 1.0 and hand["distance_m"] < 0.02
 
     pq.write_table(_raw_replay(root, out, robot_dir, robot), tmp_path / "raw.parquet")

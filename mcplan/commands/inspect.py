@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 
 from mcplan.artifacts import MANIFEST, parquet_metadata, read_manifest
 from mcplan.errors import InputError
-from schemas.contacts import STAGES
+from schemas.contacts import CONTACT_STAGES
 
 
 def configure(parser) -> None:
@@ -116,12 +116,12 @@ def describe_stage(folder: Path, brief: bool = False) -> str:
 
 def _stage_specific(stage: str | None, folder: Path) -> str | None:
     """The stage's own readable table, where it offers one (the contact stages' priority table)."""
-    if stage == "contacts" and (folder / STAGES).is_file():
+    if stage == "contacts" and (folder / CONTACT_STAGES).is_file():
         import pandas as pd
 
         from stages.contacts.report import format_contact_stage_table
 
-        return format_contact_stage_table(pd.read_parquet(folder / STAGES))
+        return format_contact_stage_table(pd.read_parquet(folder / CONTACT_STAGES))
     return None
 
 

@@ -2,7 +2,7 @@
 
 Reads ingest's xsens_segments.parquet and/or markers.parquet (obstacle frame)
 and, when present, the demo's tags.csv; writes contacts.parquet,
-stages.parquet, contact_points.parquet and contacts.mcap (schemas/contacts.py).
+contact_stages.parquet, contact_points.parquet and contacts.mcap (schemas/contacts.py).
 
     tracks.py      each link's contact point over time (Xsens body model and/or skin markers)
     detect.py      distance to the nearest surface, speed, hysteresis contact state
@@ -20,8 +20,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mcplan.errors import InputError, StageError
-from schemas.contacts import (CONTACT_POINTS, CONTACT_POINTS_SCHEMA, CONTACTS, CONTACTS_SCHEMA, MCAP, STAGES,
-                              STAGES_SCHEMA)
+from schemas.contacts import (CONTACT_POINTS, CONTACT_POINTS_SCHEMA, CONTACT_STAGES, CONTACT_STAGES_SCHEMA, CONTACTS,
+                              CONTACTS_SCHEMA, MCAP)
 from schemas.ingest import MARKERS, XSENS_SEGMENTS
 from stages.contacts.analysis import analyse
 from stages.contacts.priorities import load_chain_table
@@ -77,7 +77,7 @@ def run(ctx) -> dict:
     result = analyse(times, tracks, size, params, load_chain_table(), tags)
 
     ctx.write_parquet(_table(result.contacts, CONTACTS_SCHEMA), CONTACTS)
-    ctx.write_parquet(_table(result.contact_stages, STAGES_SCHEMA), STAGES,
+    ctx.write_parquet(_table(result.contact_stages, CONTACT_STAGES_SCHEMA), CONTACT_STAGES,
                       rest_offsets_m={k: round(v, 6) for k, v in result.offsets.items()})
     ctx.write_parquet(_table(result.contact_points, CONTACT_POINTS_SCHEMA), CONTACT_POINTS)
     states = {link: group["in_contact"].to_numpy()
@@ -85,7 +85,7 @@ def run(ctx) -> dict:
     write_mcap(ctx.out_dir / MCAP, times, tracks, states, result.contact_stages, size,
                params["mcap_rate_hz"], params["mcap_sphere_radius_m"], ctx.metadata())
     return {
-        "stages": len(result.contact_stages),
+        "contact_stages": len(result.contact_stages),
         "sequence": [_change(row) for _, row in result.contact_stages.iterrows()],
         "boundaries_s": [round(float(t), 4) for t in result.contact_stages["t_start"].iloc[1:]],
         "tagged": bool(tags),

@@ -127,7 +127,7 @@ def analyse(times, tracks: dict[str, LinkTrack], size, params: dict, table: Chai
     for stage, rule in zip(contact_stages, rules):
         surfaces = [contact_stage_surface(detected, link, stage) for link in rule.contacts]
         contact_stage_rows.append({
-            "stage": stage.index, "t_start": stage.t_start, "t_end": stage.t_end,
+            "contact_stage": stage.index, "t_start": stage.t_start, "t_end": stage.t_end,
             "contacts": list(rule.contacts), "surfaces": surfaces, "support": list(rule.support),
             "added": list(rule.added), "removed": list(rule.removed), "reference_link": rule.reference_link,
             "high": list(rule.high), "low": list(rule.low), "dominant": list(rule.dominant),
@@ -141,7 +141,7 @@ def analyse(times, tracks: dict[str, LinkTrack], size, params: dict, table: Chai
                 continue
             mean, count, spread = found
             normal = NORMALS[surface]
-            point_rows.append({"stage": stage.index, "link": link, "surface": surface,
+            point_rows.append({"contact_stage": stage.index, "link": link, "surface": surface,
                                "x": mean[0], "y": mean[1], "z": mean[2],
                                "nx": normal[0], "ny": normal[1], "nz": normal[2],
                                "samples": count, "spread_m": spread})

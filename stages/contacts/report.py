@@ -9,7 +9,7 @@ import pandas as pd
 
 from mcplan.mcap_io import FoxgloveMcapWriter, color, pose, stamp, vec3
 from schemas import LINKS
-from schemas.contacts import TOPIC_SCENE, TOPIC_STAGE
+from schemas.contacts import TOPIC_CONTACT_STAGE, TOPIC_SCENE
 
 SHORT = {"LFoot": "LF", "RFoot": "RF", "LHand": "LH", "RHand": "RH",
          "LElbow": "LE", "RElbow": "RE", "LKnee": "LK", "RKnee": "RK"}
@@ -32,11 +32,11 @@ def _soft(row) -> str:
 
 
 def format_contact_stage_table(contact_stages: pd.DataFrame) -> str:
-    """The stage table of stages.parquet as aligned text: one line per stage, a legend below."""
+    """The table of contact_stages.parquet as aligned text: one line per stage, a legend below."""
     header = ["stage", "t_start", "t_end", "change", "contacts", "support", "ref", "high", "low", "soft"]
     rows = []
     for _, row in contact_stages.iterrows():
-        rows.append([f"C{int(row['stage'])}", f"{row['t_start']:.3f}", f"{row['t_end']:.3f}", _changes(row),
+        rows.append([f"C{int(row['contact_stage'])}", f"{row['t_start']:.3f}", f"{row['t_end']:.3f}", _changes(row),
                      _links(row["contacts"]), _links(row["support"]),
                      SHORT.get(row["reference_link"], row["reference_link"] or "-"),
                      _links(row["high"]), _links(row["low"]), _soft(row)])
@@ -78,11 +78,11 @@ def _links_entity(t: float, points: dict, state: dict, radius: float) -> dict:
 
 
 def _contact_stage_entity(t: float, row, size) -> dict:
-    text = f"C{int(row['stage'])}: {' '.join(row['contacts']) or '(no contact)'}"
+    text = f"C{int(row['contact_stage'])}: {' '.join(row['contacts']) or '(no contact)'}"
     change = _changes(row, names={})
     if change != "(start)":
         text += f"   [{change}]"
-    return {"timestamp": stamp(t), "frame_id": FRAME, "id": "stage", "frame_locked": True,
+    return {"timestamp": stamp(t), "frame_id": FRAME, "id": "contact_stage", "frame_locked": True,
             "texts": [{"pose": pose((0.0, 0.0, size[2] + 1.2)), "billboard": True, "font_size": 0.08,
                        "scale_invariant": False, "color": color(1, 1, 1), "text": text}]}
 
@@ -97,7 +97,7 @@ def write_mcap(path: Path, times, tracks: dict, states: dict, contact_stages: pd
     messages = [(t0, 0, TOPIC_SCENE, {"entities": [_obstacle_entity(t0, size)]})]
     for _, row in contact_stages.iterrows():
         entity = _contact_stage_entity(row["t_start"], row, size)
-        messages.append((float(row["t_start"]), 1, TOPIC_STAGE, {"entities": [entity]}))
+        messages.append((float(row["t_start"]), 1, TOPIC_CONTACT_STAGE, {"entities": [entity]}))
     for i in range(0, len(times), step):
         points = {link: tracks[link].points[i] for link in LINKS}
         state = {link: bool(states[link][i]) for link in LINKS}

@@ -1,6 +1,6 @@
 """Stage postures: one optimised whole-body posture per contact stage.
 
-Reads contacts/stages.parquet (contact sets, supports, reference links,
+Reads contacts/contact_stages.parquet (contact sets, supports, reference links,
 soft weights) and retarget/contact_refs.parquet + posture_hints.parquet (the
 scaled demonstrated contact points and the per-stage joint hints); writes
 postures.parquet and postures.mcap (schemas/postures.py).
@@ -22,10 +22,10 @@ import pandas as pd
 
 from mcplan.errors import StageError
 from models import load_robot
-from schemas.contacts import STAGES
+from schemas.contacts import CONTACT_STAGES
 from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 
-CONSUMES = {"contacts": (STAGES,), "retarget": (CONTACT_REFS, POSTURE_HINTS)}  # files read, per upstream stage
+CONSUMES = {"contacts": (CONTACT_STAGES,), "retarget": (CONTACT_REFS, POSTURE_HINTS)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("postures", "model")
 
@@ -46,20 +46,20 @@ def run(ctx) -> dict:
     from stages.postures.sequence import solve_sequence, contact_stage_plans
 
     scene = build_scene(ctx)
-    contact_stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
+    contact_stages = pd.read_parquet(ctx.upstream_file("contacts", CONTACT_STAGES))
     refs = pd.read_parquet(ctx.upstream_file("retarget", R.CONTACT_REFS))
     hints = pd.read_parquet(ctx.upstream_file("retarget", R.POSTURE_HINTS))
     if contact_stages.empty:
-        raise StageError(f"contacts/{STAGES} holds no stage", stage="postures")
+        raise StageError(f"contacts/{CONTACT_STAGES} holds no contact stage", stage="postures")
     plans = contact_stage_plans(scene.robot, contact_stages, refs, hints)
     results, advance, attempts = solve_sequence(scene, plans)
-    tried = [{"foot_advance_m": a, "stage": f.stage, "binding": f.report.binding, "excess": f.report.excess}
+    tried = [{"foot_advance_m": a, "contact_stage": f.stage, "binding": f.report.binding, "excess": f.report.excess}
              for a, f in attempts]
     table = postures_table(scene.robot, results)
     ctx.write_parquet(table, S.POSTURES, foot_advance_m=advance, attempts=tried)
     write_mcap(ctx.out_dir / S.MCAP, scene.robot, results, scene.obstacle_size,
                float(ctx.params["mcap_force_scale_m_per_n"]), metadata={"stage": "postures", "demo": ctx.demo})
-    return {"stages": len(results), "foot_advance_m": advance, "attempts": tried,
+    return {"contact_stages": len(results), "foot_advance_m": advance, "attempts": tried,
             "min_margin_n": round(float(min(r.report.stability.margin_n for r in results)), 3),
             "max_torque_ratio": round(float(max(r.report.stability.torque_ratio for r in results)), 4),
             "solves": int(sum(r.solves for r in results)),

@@ -111,16 +111,16 @@ class ContactStageResult:
 def contact_stage_plans(robot, contact_stages: pd.DataFrame, refs: pd.DataFrame,
                         hints: pd.DataFrame) -> list[ContactStagePlan]:
     plans = []
-    hint_rows = {int(r["stage"]): r for _, r in hints.iterrows()}
-    for _, row in contact_stages.sort_values("stage").iterrows():
-        k = int(row["stage"])
+    hint_rows = {int(r["contact_stage"]): r for _, r in hints.iterrows()}
+    for _, row in contact_stages.sort_values("contact_stage").iterrows():
+        k = int(row["contact_stage"])
         if k not in hint_rows:
             raise StageError(f"C{k}: no posture hint in {POSTURE_HINTS}", stage="postures")
         hint = hint_rows[k]
         q_hint = robot.q_from_joints((hint["base_x"], hint["base_y"], hint["base_z"]),
                                      (hint["base_qw"], hint["base_qx"], hint["base_qy"], hint["base_qz"]),
                                      {j: float(hint[j]) for j in robot.joint_names})
-        contact_stage_refs = refs[refs["stage"] == k]
+        contact_stage_refs = refs[refs["contact_stage"] == k]
         ref_points = {str(r["link"]): np.array([r["x"], r["y"], r["z"]], float)
                       for _, r in contact_stage_refs.iterrows()}
         contacts = [str(c) for c in row["contacts"]]

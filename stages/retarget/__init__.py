@@ -1,7 +1,7 @@
 """Stage retarget: Xsens segment orientations -> COMAN joint trajectories within limits,
 contact references scaled to the robot's obstacle, and a posture hint per stage.
 
-Reads ingest's xsens_segments.parquet and contacts' stages.parquet and
+Reads ingest's xsens_segments.parquet and contacts' contact_stages.parquet and
 contact_points.parquet; writes the artifacts listed in schemas/retarget.py.
 The joint map is models/xsens_to_coman.yaml (applied by mapping.py), the
 limits are COMAN's (limits.py), the scene scaling is documented in scaling.py.
@@ -17,14 +17,14 @@ import pyarrow.parquet as pq
 import schemas.retarget as S
 from mcplan.errors import StageError
 from schemas import BASE_COLUMNS
-from schemas.contacts import CONTACT_POINTS, STAGES
+from schemas.contacts import CONTACT_POINTS, CONTACT_STAGES
 from schemas.ingest import XSENS_SEGMENTS
 from stages.retarget.limits import apply_limits
 from stages.retarget.mapping import XsensToComan
 from stages.retarget.rotations import matrix_to_quat, quat_to_matrix
 from stages.retarget.scaling import SceneScaling, human_hip_height, robot_hip_height
 
-CONSUMES = {"ingest": (XSENS_SEGMENTS,), "contacts": (STAGES, CONTACT_POINTS)}  # files read, per upstream stage
+CONSUMES = {"ingest": (XSENS_SEGMENTS,), "contacts": (CONTACT_STAGES, CONTACT_POINTS)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("retarget", "model")
 
@@ -48,7 +48,7 @@ def run(ctx) -> dict:
     ctx.write_parquet(coman_joints_table(time_s, robot.joint_names, joints, report.clamped, mapped),
                       S.COMAN_JOINTS, joints=list(robot.joint_names), clamp_report=clamp_summary)
 
-    contact_stages = pd.read_parquet(ctx.upstream_file("contacts", STAGES))
+    contact_stages = pd.read_parquet(ctx.upstream_file("contacts", CONTACT_STAGES))
     points = pd.read_parquet(ctx.upstream_file("contacts", CONTACT_POINTS))
     if contact_stages.empty:
         raise StageError("the contacts stage found no contact stage", stage="retarget")
@@ -66,7 +66,7 @@ def run(ctx) -> dict:
                metadata=ctx.metadata())
 
     worst = max(clamp_summary, key=lambda j: clamp_summary[j]["fraction_clamped"])
-    return {"frames": int(len(time_s)), "stages": int(len(contact_stages)), "contact_refs": int(len(refs)),
+    return {"frames": int(len(time_s)), "contact_stages": int(len(contact_stages)), "contact_refs": int(len(refs)),
             "scale": round(scaling.scale, 4),
             "fraction_clamped_any": round(float(report.clamped.any(axis=1).mean()), 4),
             "most_clamped_joint": worst, "most_clamped_fraction": clamp_summary[worst]["fraction_clamped"],
@@ -131,7 +131,7 @@ def clamp_report(joint_names, report) -> dict:
 
 
 def scene_scaling(scene, params, robot, contact_stages, time_s, pelvis_pos) -> SceneScaling:
-    first = contact_stages.sort_values("stage").iloc[0]
+    first = contact_stages.sort_values("contact_stage").iloc[0]
     mid = 0.5 * (float(first["t_start"]) + float(first["t_end"]))
     anchor = pelvis_pos[int(np.argmin(np.abs(time_s - mid)))]
     scale = robot_hip_height(robot) / human_hip_height(scene["human"]["body_height"], params)
@@ -150,9 +150,9 @@ def scaling_metadata(s: SceneScaling) -> dict:
 
 def contact_refs(points: pd.DataFrame, scaling: SceneScaling) -> pd.DataFrame:
     rows = []
-    for row in points.sort_values(["stage", "link"]).itertuples(index=False):
+    for row in points.sort_values(["contact_stage", "link"]).itertuples(index=False):
         target, normal = scaling.contact_point(str(row.surface), (row.x, row.y, row.z))
-        rows.append({"stage": int(row.stage), "link": str(row.link), "surface": str(row.surface),
+        rows.append({"contact_stage": int(row.contact_stage), "link": str(row.link), "surface": str(row.surface),
                      "x": target[0], "y": target[1], "z": target[2],
                      "nx": normal[0], "ny": normal[1], "nz": normal[2],
                      "human_x": float(row.x), "human_y": float(row.y), "human_z": float(row.z)})
@@ -165,7 +165,7 @@ def posture_hints(contact_stages, time_s, joints, joint_names, params, scaling, 
     fraction = float(params["hint_window_fraction"])
     base_pos = scaling.base_position(pelvis_pos)
     rows = []
-    for stage in contact_stages.sort_values("stage").itertuples(index=False):
+    for stage in contact_stages.sort_values("contact_stage").itertuples(index=False):
         t0, t1 = float(stage.t_start), float(stage.t_end)
         mid = 0.5 * (t0 + t1)
         half = 0.5 * fraction * (t1 - t0)
@@ -176,10 +176,10 @@ def posture_hints(contact_stages, time_s, joints, joint_names, params, scaling, 
             window[nearest] = True
         position = base_pos[nearest].copy()
         quat = pelvis_quat[nearest]
-        if int(stage.stage) == 0:
+        if int(stage.contact_stage) == 0:
             position[:2] = (-scaling.start_distance, 0.0)   # COMAN's start, facing +x
             quat = _without_yaw(quat)
-        row = {"stage": int(stage.stage), "t_start": t0, "t_end": t1, "t_hint": mid}
+        row = {"contact_stage": int(stage.contact_stage), "t_start": t0, "t_end": t1, "t_hint": mid}
         row.update(dict(zip(BASE_COLUMNS, [*position, *quat])))
         row.update(dict(zip(joint_names, joints[window].mean(axis=0))))
         rows.append(row)

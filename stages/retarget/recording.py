@@ -74,7 +74,7 @@ def _scene(refs, obstacle_size) -> dict:
     spheres = [{"pose": pose((r.x, r.y, r.z)), "size": vec3((0.03, 0.03, 0.03)), "color": color(0.9, 0.1, 0.1)}
                for r in refs.itertuples(index=False)]
     texts = [{"pose": pose((r.x, r.y, r.z + 0.04)), "billboard": True, "font_size": 12.0,
-              "scale_invariant": True, "color": color(1, 1, 1), "text": f"C{r.stage} {r.link}"}
+              "scale_invariant": True, "color": color(1, 1, 1), "text": f"C{r.contact_stage} {r.link}"}
              for r in refs.itertuples(index=False)]
     return {"deletions": [], "entities": [
         {"timestamp": stamp(0.0), "frame_id": S.WORLD_FRAME, "id": "robot_obstacle",

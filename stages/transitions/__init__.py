@@ -1,6 +1,6 @@
 """Stage transitions: collision-free, quasi-static motions between the stage postures, as one trajectory.
 
-For every transition Ci -> Ci+1 (contacts stage's stages.parquet, postures
+For every transition Ci -> Ci+1 (contacts stage's contact_stages.parquet, postures
 stage's q*), a sequence of IK-tracked phases with the supports held by the
 hard priority level — shift, lift, move, place, settle — and a hold of each
 stage posture (phases.py), time-parameterised with minimum-jerk scaling under
@@ -8,7 +8,7 @@ a joint speed cap at rate_hz (timing.py), then every sample checked with FCL
 and the stability measure (checks.py).  A transition that cannot be made
 collision-free or stable raises a StageError naming the transition and phase.
 
-    inputs.py    stages.parquet + postures.parquet -> ContactStageSpec per stage
+    inputs.py    contact_stages.parquet + postures.parquet -> ContactStageSpec per contact stage
     geometry.py  obstacles, surfaces, limbs, contact points
     tracking.py  the IK of one phase (levels, dampers) and its node-by-node tracking
     phases.py    the phases of one transition
@@ -23,14 +23,14 @@ Artifacts: schemas/transitions.py.
 from __future__ import annotations
 
 from models import load_robot
-from schemas.contacts import STAGES
+from schemas.contacts import CONTACT_STAGES
 from schemas.postures import POSTURES
 from schemas.transitions import MCAP, STAGE_CONTACTS, SUMMARY, TRAJECTORY
 from stages.transitions.artifacts import stage_contacts_table, summary_table, trajectory_table, write_mcap
 from stages.transitions.inputs import ContactStageSpec, read_contact_stage_specs
 from stages.transitions.motion import Motion, plan_motion
 
-CONSUMES = {"contacts": (STAGES,), "postures": (POSTURES,)}  # files read, per upstream stage
+CONSUMES = {"contacts": (CONTACT_STAGES,), "postures": (POSTURES,)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("transitions", "postures", "model")
 
@@ -41,7 +41,7 @@ __all__ = ["CONSUMES", "RAW_INPUTS", "PARAM_SECTIONS", "run", "plan_motion", "re
 def run(ctx) -> dict:
     model_params = ctx.section("model")
     robot = load_robot(model_params)
-    specs = read_contact_stage_specs(ctx.upstream_file("contacts", STAGES),
+    specs = read_contact_stage_specs(ctx.upstream_file("contacts", CONTACT_STAGES),
                              ctx.upstream_file("postures", POSTURES), robot)
     obstacle_size = [float(v) for v in ctx.scene["robot"]["obstacle"]["size"]]
     motion = plan_motion(robot, specs, obstacle_size, ctx.params, ctx.section("postures"), model_params)
@@ -52,7 +52,7 @@ def run(ctx) -> dict:
     ctx.write_parquet(summary, SUMMARY)
     write_mcap(ctx.out_dir / MCAP, robot, motion, obstacle_size, float(ctx.params["mcap_rate_hz"]), ctx.metadata())
     m = motion.metrics
-    return {"stages": len(specs), "samples": int(len(motion.time_s)),
+    return {"contact_stages": len(specs), "samples": int(len(motion.time_s)),
             "duration_s": round(float(motion.time_s[-1]), 3),
             "min_clearance_m": round(float(m.clearance_m.min()), 5),
             "min_margin_n": round(float(m.stability_margin_n.min()), 3),

@@ -26,7 +26,7 @@ def trajectory_table(robot, motion) -> pa.Table:
     q = motion.q
     base = np.column_stack([q[:, :3], q[:, 6], q[:, 3], q[:, 4], q[:, 5]])  # w, x, y, z
     m = motion.metrics
-    columns = {"time_s": pa.array(motion.time_s), "stage": pa.array(motion.stage, pa.int32()),
+    columns = {"time_s": pa.array(motion.time_s), "contact_stage": pa.array(motion.contact_stage, pa.int32()),
                "phase": pa.array(motion.phase, pa.string()),
                "contacts": pa.array([list(c) for c in motion.contacts], _links),
                "moving_link": pa.array(motion.moving_link, pa.string())}
@@ -48,10 +48,10 @@ def stage_contacts_table(robot, specs) -> pa.Table:
             point = data.oMf[robot.contact_links[link].frame_id].translation
             surface = spec.surfaces[link]
             normal = SURFACE_NORMALS[surface]
-            rows.append({"stage": spec.stage, "link": link, "surface": surface, "x": float(point[0]),
+            rows.append({"contact_stage": spec.stage, "link": link, "surface": surface, "x": float(point[0]),
                          "y": float(point[1]), "z": float(point[2]), "nx": normal[0], "ny": normal[1],
                          "nz": normal[2]})
-    schema = pa.schema([("stage", pa.int32()), ("link", pa.string()), ("surface", pa.string()),
+    schema = pa.schema([("contact_stage", pa.int32()), ("link", pa.string()), ("surface", pa.string()),
                         *[(c, pa.float64()) for c in ("x", "y", "z", "nx", "ny", "nz")]])
     return pa.Table.from_pylist(rows, schema=schema)
 
@@ -65,7 +65,7 @@ def summary_table(robot, motion, specs, rate_hz: float) -> pa.Table:
     for before, after in zip(specs[:-1], specs[1:]):
         name = f"C{before.stage}->C{after.stage}"
         rows_of = transitions == name
-        row = {"transition": name, "stage": after.stage, "added": after.added, "removed": after.removed}
+        row = {"transition": name, "contact_stage": after.stage, "added": after.added, "removed": after.removed}
         for phase in PHASES:
             row[f"{phase}_s"] = float(np.sum(rows_of & (phases == phase)) / rate_hz)
         row["duration_s"] = float(rows_of.sum() / rate_hz)
@@ -78,7 +78,8 @@ def summary_table(robot, motion, specs, rate_hz: float) -> pa.Table:
                    max_support_drift_m=float(m.drift_m[rows_of].max()),
                    max_joint_speed_rps=float(speed[rows_of].max()))
         rows.append(row)
-    schema = pa.schema([("transition", pa.string()), ("stage", pa.int32()), ("added", _links), ("removed", _links),
+    schema = pa.schema([("transition", pa.string()), ("contact_stage", pa.int32()),
+                        ("added", _links), ("removed", _links),
                         *[(f"{p}_s", pa.float64()) for p in PHASES], ("duration_s", pa.float64()),
                         *[(k, pa.float64()) for k in ("min_clearance_m", "min_limb_clearance_m",
                                                       "min_self_distance_m", "min_margin_n", "max_torque_ratio",
@@ -156,7 +157,7 @@ def write_mcap(path: Path, robot, motion, obstacle_size, rate_hz: float, metadat
                 for link in motion.moving_link[k].split(","):
                     spheres.append({"pose": pose(np.round(data.oMf[robot.contact_links[link].frame_id].translation, 5)),
                                     "size": vec3((0.03,) * 3), "color": MOVING_COLOR})
-            label = f"C{int(motion.stage[k])} {motion.phase[k]}" + (f" {motion.moving_link[k]}"
+            label = f"C{int(motion.contact_stage[k])} {motion.phase[k]}" + (f" {motion.moving_link[k]}"
                                                                      if motion.moving_link[k] else "")
             writer.write(TOPIC_CONTACTS, "foxglove.SceneUpdate", t, {"deletions": [], "entities": [
                 {"timestamp": stamp(t), "frame_id": WORLD_FRAME, "id": "contacts", "frame_locked": False,

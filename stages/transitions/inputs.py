@@ -51,25 +51,27 @@ def _ordered(links) -> list[str]:
 
 def read_postures(path: Path, robot) -> dict[int, np.ndarray]:
     """stage -> q* from postures.parquet (base pose columns and the joint columns)."""
-    rows = _read(path, ("stage", *BASE_COLUMNS, *robot.joint_names))
+    rows = _read(path, ("contact_stage", *BASE_COLUMNS, *robot.joint_names))
     postures = {}
     for row in rows:
         status = str(row.get("status", "ok") or "ok")
         if status.startswith("fail"):
-            raise StageError(f"stage {row['stage']} has no posture (status {status!r})", stage=STAGE, file=path)
+            raise StageError(f"C{row['contact_stage']} has no posture (status {status!r})", stage=STAGE, file=path)
         values = np.array([row[c] for c in (*BASE_COLUMNS, *robot.joint_names)], dtype=float)
         if not np.isfinite(values).all():
-            raise StageError(f"stage {row['stage']}: posture is not finite", stage=STAGE, file=path)
-        postures[int(row["stage"])] = robot.q_from_joints(values[:3], values[3:len(BASE_COLUMNS)], values[len(BASE_COLUMNS):])
+            raise StageError(f"C{row['contact_stage']}: posture is not finite", stage=STAGE, file=path)
+        base = len(BASE_COLUMNS)
+        postures[int(row["contact_stage"])] = robot.q_from_joints(values[:3], values[3:base], values[base:])
     return postures
 
 
 def read_contact_stage_specs(contact_stages_path: Path, postures_path: Path, robot) -> list[ContactStageSpec]:
-    rows = sorted(_read(contact_stages_path, ("stage", "contacts", "surfaces")), key=lambda r: r["stage"])
+    rows = sorted(_read(contact_stages_path, ("contact_stage", "contacts", "surfaces")),
+                  key=lambda r: r["contact_stage"])
     postures = read_postures(postures_path, robot)
     specs, previous = [], None
     for row in rows:
-        stage = int(row["stage"])
+        stage = int(row["contact_stage"])
         contacts = list(row["contacts"] or [])
         surfaces = list(row["surfaces"] or [])
         if len(surfaces) != len(contacts):

@@ -26,7 +26,7 @@ from stages.transitions.tracking import Tracker
 @dataclass
 class Motion:
     time_s: np.ndarray
-    stage: np.ndarray
+    contact_stage: np.ndarray
     phase: list[str]
     contacts: list[dict]          # per sample: active link -> surface
     moving_link: list[str]
@@ -43,12 +43,13 @@ class MotionBuilder:
         self.model = model
         self.data = model.createData()
         self.rate = float(params["rate_hz"])
-        self.rows = {k: [] for k in ("stage", "phase", "contacts", "moving_link", "transition", "moving_surface", "q")}
+        columns = ("contact_stage", "phase", "contacts", "moving_link", "transition", "moving_surface", "q")
+        self.rows = {k: [] for k in columns}
 
     def add(self, q_samples, stage, phase, contacts, moving, transition, moving_surface=""):
         for q in q_samples:
             self.rows["q"].append(q)
-            self.rows["stage"].append(stage)
+            self.rows["contact_stage"].append(stage)
             self.rows["phase"].append(phase)
             self.rows["contacts"].append(dict(contacts))
             self.rows["moving_link"].append(moving)
@@ -73,7 +74,8 @@ class MotionBuilder:
 
     def motion(self) -> Motion:
         n = len(self.rows["q"])
-        return Motion(time_s=np.round(np.arange(n) / self.rate, 9), stage=np.array(self.rows["stage"], np.int32),
+        return Motion(time_s=np.round(np.arange(n) / self.rate, 9),
+                      contact_stage=np.array(self.rows["contact_stage"], np.int32),
                       phase=self.rows["phase"], contacts=self.rows["contacts"],
                       moving_link=self.rows["moving_link"], transition=self.rows["transition"],
                       moving_surface=self.rows["moving_surface"],
@@ -136,7 +138,7 @@ def before_transition(motion: Motion, transition: str) -> Motion:
     end = motion.transition.index(transition) if transition else 0
     cut = slice(0, end)
     metrics = Metrics(**{name: values[cut] for name, values in vars(motion.metrics).items()})
-    return Motion(time_s=motion.time_s[cut], stage=motion.stage[cut], phase=motion.phase[cut],
+    return Motion(time_s=motion.time_s[cut], contact_stage=motion.contact_stage[cut], phase=motion.phase[cut],
                   contacts=motion.contacts[cut], moving_link=motion.moving_link[cut],
                   transition=motion.transition[cut], moving_surface=motion.moving_surface[cut], q=motion.q[cut],
                   metrics=metrics)

@@ -74,4 +74,4 @@ def run(ctx) -> dict:
     return {**extra, "verdict": validation["verdict"], "failed": validation["failed"],
             "failed_values": {name: {k: criteria[name][k] for k in ("value", "comparison", "threshold", "unit")}
                               for name in validation["failed"]},
-            "simulated_s": validation["duration_s"], "stages": len(validation["stages"])}
+            "simulated_s": validation["duration_s"], "contact_stages": len(validation["contact_stages"])}

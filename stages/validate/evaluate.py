@@ -46,7 +46,7 @@ def _trunk_indices(shape_names: list[str], trunk: list[str]) -> list[int]:
 
 def _contact_stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int], params: dict) -> list[dict]:
     details = []
-    for stage in sorted({c.stage for c in plan.contacts}):
+    for stage in sorted({c.contact_stage for c in plan.contacts}):
         mid = plan.mid_hold_time(stage) - plan.time_s[0]
         mask = C.window_mask(log.time_s, mid, float(params["fidelity_window_s"]))
         planned = [{"link": LINKS.index(c.link), "surface": SURFACES.index(c.surface), "point": c.point}
@@ -62,7 +62,7 @@ def _contact_stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int],
                                                   if entry["touching_surface"] >= 0 else None),
                              "passed": bool(ok)})
         unplanned = {log.shape_names[s]: round(f, 3) for s, f in sorted(result["unplanned"].items())}
-        details.append({"stage": int(stage), "time_s": round(float(mid), 4), "contacts": contacts,
+        details.append({"contact_stage": int(stage), "time_s": round(float(mid), 4), "contacts": contacts,
                         "unplanned": unplanned,
                         "passed": bool(all(c["passed"] for c in contacts)
                                        and all(f <= params["unplanned_force_max_n"] for f in unplanned.values()))})
@@ -71,7 +71,7 @@ def _contact_stage_details(plan: Plan, log: SimLog, link_shapes: dict[int, int],
 
 def _final_floor_shapes(plan: Plan, link_shapes: dict[int, int]) -> set[int]:
     """Shapes allowed on the floor in the final hold: the final stage's planned floor contacts."""
-    final_contact_stage = int(plan.stage[-1])
+    final_contact_stage = int(plan.contact_stage[-1])
     planned = plan.contacts_of(final_contact_stage)
     if planned:
         return {link_shapes[LINKS.index(c.link)] for c in planned if c.surface == "floor"}
@@ -91,14 +91,14 @@ def _no_fall(log: SimLog, base_error: np.ndarray, base_angle: np.ndarray, params
 
 def _fidelity(contact_stages: list[dict], params: dict) -> dict:
     """The weakest and the farthest planned contact, and the strongest unplanned one, over all mid-holds."""
-    planned = [{**c, "stage": s["stage"]} for s in contact_stages for c in s["contacts"]]
+    planned = [{**c, "contact_stage": s["contact_stage"]} for s in contact_stages for c in s["contacts"]]
     weakest = min(planned, key=lambda c: c["force_n"], default=None)
     farthest = max(planned, key=lambda c: c["distance_m"], default=None)
-    unplanned = max(((f, s["stage"], shape) for s in contact_stages for shape, f in s["unplanned"].items()),
+    unplanned = max(((f, s["contact_stage"], shape) for s in contact_stages for shape, f in s["unplanned"].items()),
                     default=(0.0, None, None))
 
     def where(contact):
-        return None if contact is None else {k: contact[k] for k in ("stage", "link", "surface")}
+        return None if contact is None else {k: contact[k] for k in ("contact_stage", "link", "surface")}
 
     return {
         "contact_fidelity_force": C.criterion(None if weakest is None else weakest["force_n"],
@@ -108,7 +108,7 @@ def _fidelity(contact_stages: list[dict], params: dict) -> dict:
                                                  where(farthest)),
         "unplanned_contact": C.criterion(unplanned[0], params["unplanned_force_max_n"], "<=", "N",
                                          None if unplanned[1] is None else
-                                         {"stage": unplanned[1], "shape": unplanned[2]}),
+                                         {"contact_stage": unplanned[1], "shape": unplanned[2]}),
     }
 
 
@@ -157,7 +157,8 @@ def _execution(plan: Plan, log: SimLog, robot, link_shapes: dict[int, int], plan
             "per_link_m": _per_link(slip), "hold_slide_m": _per_link(hold_slide),
             "frame_travel_m": _per_link(frame_travel), "friction_limit_s": _per_link(at_friction_limit),
             "at_friction_limit_m": _per_link(sliding), "below_friction_limit_m": _per_link(creeping),
-            "largest_slides": [{"link": LINKS[link], "stage": int(contact_stage_of[a]), "phase": str(phase_of[a]),
+            "largest_slides": [{"link": LINKS[link], "contact_stage": int(contact_stage_of[a]),
+                                "phase": str(phase_of[a]),
                                 "time_s": [round(float(log.time_s[a]), 3), round(float(log.time_s[b - 1]), 3)],
                                 "slide_m": round(distance, 5)} for distance, a, b, link in slides]}),
         "tracking_error": C.criterion(track_mean, params["tracking_error_mean_m"], "<=", "m",
@@ -180,10 +181,11 @@ def evaluate(plan: Plan, log: SimLog, robot, params: dict) -> tuple[dict, dict]:
                **_execution(plan, log, robot, link_shapes, plan_times, plan_frames, params)}
     assert tuple(results) == CRITERIA
     outcome, failed = C.verdict(results)
-    validation = {"verdict": outcome, "failed": failed, "criteria": results, "stages": contact_stages,
+    validation = {"verdict": outcome, "failed": failed, "criteria": results, "contact_stages": contact_stages,
                   "settle": log.settle, "duration_s": round(float(log.time_s[-1]), 4),
                   "samples": int(len(log.time_s))}
-    series = {"stage": plan.contact_stage_at(plan_times), "base_error_m": base_error, "base_angle_deg": base_angle,
+    series = {"contact_stage": plan.contact_stage_at(plan_times), "base_error_m": base_error,
+              "base_angle_deg": base_angle,
               "track": np.linalg.norm(log.frame_pos - plan_frames, axis=-1),
               "torque_ratio": (np.abs(log.torque) / robot.effort_limit[None, :]).max(axis=1)}
     return validation, series

@@ -24,7 +24,7 @@ from schemas.transitions import STAGE_CONTACT_COLUMNS, SURFACES, TRAJECTORY_COLU
 
 @dataclass
 class PlannedContact:
-    stage: int
+    contact_stage: int
     link: str
     surface: str
     point: np.ndarray   # (3,) m, robot obstacle frame
@@ -34,7 +34,7 @@ class PlannedContact:
 @dataclass
 class Plan:
     time_s: np.ndarray          # (T,) strictly increasing, from the plan's own axis
-    stage: np.ndarray           # (T,) int
+    contact_stage: np.ndarray   # (T,) int
     phase: np.ndarray           # (T,) str
     active: np.ndarray          # (T, L) bool: link in the planned contact set
     base: np.ndarray            # (T, 7) x, y, z, qw, qx, qy, qz
@@ -63,7 +63,7 @@ class Plan:
         return pos, quat / np.linalg.norm(quat, axis=1, keepdims=True)
 
     def contact_stage_at(self, t: np.ndarray) -> np.ndarray:
-        return self.stage[self._sample_index(t)]
+        return self.contact_stage[self._sample_index(t)]
 
     def phase_at(self, t: np.ndarray) -> np.ndarray:
         return self.phase[self._sample_index(t)]
@@ -80,7 +80,7 @@ class Plan:
         return robot.q_from_joints(base[:3], base[3:] / np.linalg.norm(base[3:]), joints)
 
     def contacts_of(self, stage: int) -> list[PlannedContact]:
-        return [c for c in self.contacts if c.stage == stage]
+        return [c for c in self.contacts if c.contact_stage == stage]
 
     def active_contacts_at(self, t: float) -> dict[str, PlannedContact]:
         """The planned contact of every link active at instant t (its stage's, or the previous stage's: a
@@ -93,9 +93,9 @@ class Plan:
 
     def mid_hold_time(self, stage: int) -> float:
         """The middle of the stage's hold phase (of all its samples if it has no hold)."""
-        rows = (self.stage == stage) & (self.phase == "hold")
+        rows = (self.contact_stage == stage) & (self.phase == "hold")
         if not rows.any():
-            rows = self.stage == stage
+            rows = self.contact_stage == stage
         if not rows.any():
             return float("nan")
         times = self.time_s[rows]
@@ -147,7 +147,7 @@ def read_trajectory(path: Path, joint_names: list[str]) -> dict:
             raise InputError(f"unknown contact links {unknown}", file=path, frame=row)
         for link in links or ():
             active[row, LINKS.index(link)] = True
-    return {"time_s": time_s, "stage": np.asarray(table.column("stage").to_numpy(), dtype=int),
+    return {"time_s": time_s, "contact_stage": np.asarray(table.column("contact_stage").to_numpy(), dtype=int),
             "phase": np.asarray(table.column("phase").to_pylist(), dtype=object), "active": active,
             "base": base, "joints": joints}
 
@@ -165,7 +165,7 @@ def read_stage_contacts(path: Path) -> list[PlannedContact]:
         normal = np.array([rec["nx"], rec["ny"], rec["nz"]], dtype=float)
         if not (np.isfinite(point).all() and np.isfinite(normal).all()):
             raise InputError("contact point or normal is not finite", file=path, frame=row)
-        contacts.append(PlannedContact(int(rec["stage"]), rec["link"], rec["surface"], point, normal))
+        contacts.append(PlannedContact(int(rec["contact_stage"]), rec["link"], rec["surface"], point, normal))
     return contacts
 
 
@@ -173,8 +173,8 @@ def load_plan(trajectory_path: Path, stage_contacts_path: Path, joint_names: lis
     traj = read_trajectory(Path(trajectory_path), joint_names)
     contacts = read_stage_contacts(Path(stage_contacts_path))
     plan = Plan(contacts=contacts, joint_names=list(joint_names), **traj)
-    for stage in sorted({c.stage for c in contacts}):
-        if not (plan.stage == stage).any():
+    for stage in sorted({c.contact_stage for c in contacts}):
+        if not (plan.contact_stage == stage).any():
             raise InputError(f"stage {stage} has planned contacts but no trajectory samples",
                              file=stage_contacts_path)
     return plan

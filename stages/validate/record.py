@@ -33,7 +33,7 @@ def sim_table(log: SimLog, series: dict, robot, joint_names: list[str]) -> pa.Ta
     link_force = log.shape_force[:, link_shapes, :].sum(axis=2)
     columns = {"time_s": pa.array(np.round(log.time_s, 9)),
                "segment": pa.array(np.where(log.final_hold, "final_hold", "plan")),
-               "stage": pa.array(series["stage"].astype(np.int32))}
+               "contact_stage": pa.array(series["contact_stage"].astype(np.int32))}
     base = np.hstack([log.base_pos, log.base_quat])
     columns.update({name: pa.array(base[:, k]) for k, name in enumerate(BASE_COLUMNS)})
     columns.update({name: pa.array(log.joints[:, j]) for j, name in enumerate(joint_names)})

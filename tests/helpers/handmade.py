@@ -29,7 +29,7 @@ def trajectory_table(robot, q: np.ndarray, duration_s: float, contacts: list[str
     pos, quat = robot.base_from_q(q)
     joints = robot.joints_from_q(q)
     base = np.concatenate([pos, quat])
-    columns = {"time_s": pa.array(np.arange(n) / rate_hz), "stage": pa.array(np.full(n, stage, np.int32)),
+    columns = {"time_s": pa.array(np.arange(n) / rate_hz), "contact_stage": pa.array(np.full(n, stage, np.int32)),
                "phase": pa.array(["hold"] * n), "contacts": pa.array([list(contacts)] * n, pa.list_(pa.string())),
                "moving_link": pa.array([""] * n)}
     columns.update({name: pa.array(np.full(n, base[k])) for k, name in enumerate(BASE_COLUMNS)})
@@ -51,9 +51,9 @@ def stage_contacts_table(robot, q: np.ndarray, surfaces: dict[str, str], points:
         if point is None:
             point = robot.frame_position(data, robot.contact_links[link].frame)
         normal = SURFACE_NORMALS[SURFACES.index(surface)]
-        rows.append({"stage": stage, "link": link, "surface": surface, "x": float(point[0]), "y": float(point[1]),
+        rows.append({"contact_stage": stage, "link": link, "surface": surface, "x": float(point[0]), "y": float(point[1]),
                      "z": float(point[2]), "nx": float(normal[0]), "ny": float(normal[1]), "nz": float(normal[2])})
-    return pa.Table.from_pylist(rows, schema=pa.schema([("stage", pa.int32()), ("link", pa.string()),
+    return pa.Table.from_pylist(rows, schema=pa.schema([("contact_stage", pa.int32()), ("link", pa.string()),
                                                         ("surface", pa.string()), *[(c, pa.float64()) for c in
                                                                                     ("x", "y", "z", "nx", "ny", "nz")]]))
 

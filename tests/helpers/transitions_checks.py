@@ -81,12 +81,12 @@ def verify_trajectory(robot, trajectory: pd.DataFrame, stage_contacts: pd.DataFr
     request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
     box = fcl.CollisionObject(fcl.Box(depth, width, height), fcl.Transform(np.array([depth / 2, 0.0, height / 2])))
     evaluator = StabilityEvaluator(model, config["postures"]["stability"], friction=config["model"]["friction"])
-    surfaces = {(int(r.stage), r.link): r.surface for r in stage_contacts.itertuples()}
+    surfaces = {(int(r.contact_stage), r.link): r.surface for r in stage_contacts.itertuples()}
     joints = trajectory[robot.joint_names].to_numpy()
     base = trajectory[list(BASE_COLUMNS)].to_numpy()
     worst = {"clearance": np.inf, "limb": np.inf, "self": np.inf, "sink": np.inf, "drift": 0.0,
              "margin": np.inf, "torque": 0.0}
-    anchors, stages = {}, trajectory["stage"].to_numpy()
+    anchors, stages = {}, trajectory["contact_stage"].to_numpy()
     chosen = set(_samples(trajectory, step).tolist())
     for k in range(len(trajectory)):
         q = robot.q_from_joints(base[k, :3], base[k, 3:], joints[k])
