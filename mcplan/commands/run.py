@@ -16,6 +16,7 @@ def configure(parser) -> None:
 
 def run(args) -> int:
     from flows.pipeline import demo_flow  # imports Prefect: only when running
+    from mcplan.artifacts import MANIFEST
     from mcplan.errors import ConfigError, McplanError
     from mcplan.report import write_report
     from stages.runner import available_stages, default_out_root
@@ -30,7 +31,7 @@ def run(args) -> int:
         results = demo_flow(demo_dir=args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
                             obstacle_height=args.obstacle_height, stages=stages, force=args.force, wait=args.wait)
     except McplanError:
-        if any(out_root.rglob("manifest.json")):  # the user still gets the report of what was made
+        if any(out_root.rglob(MANIFEST)):  # the user still gets the report of what was made
             print(f"report of the stages that ran: {write_report(out_root)}")
         raise
     print(f"{'stage':<12} {'status':<7} {'wall s':>8}  folder")
