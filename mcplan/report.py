@@ -23,6 +23,11 @@ import pandas as pd  # noqa: E402
 from mcplan.artifacts import MANIFEST, read_manifest, write_bytes_atomic  # noqa: E402
 from mcplan.errors import InputError  # noqa: E402
 from schemas import LINKS  # noqa: E402
+from schemas import contacts as C  # noqa: E402
+from schemas import postures as P  # noqa: E402
+from schemas import retarget as R  # noqa: E402
+from schemas import transitions as T  # noqa: E402
+from schemas import validate as V  # noqa: E402
 from stages.validate.criteria import integrated  # noqa: E402
 
 
@@ -44,7 +49,7 @@ def _png(fig) -> str:
 
 
 def fig_contact_timeline(contacts_dir: Path, demo_dir: Path | None):
-    path = contacts_dir / "contacts.parquet"
+    path = contacts_dir / C.CONTACTS
     if not path.is_file():
         return None
     df = pd.read_parquet(path)
@@ -60,11 +65,11 @@ def fig_contact_timeline(contacts_dir: Path, demo_dir: Path | None):
     for row, link in enumerate(links):
         for start, end in truth.get(link, []):
             ax.barh(row + 0.33, end - start, left=start, height=0.12, color="tab:orange")
-    stages_path = contacts_dir / "stages.parquet"
-    if stages_path.is_file():
-        for _, s in pd.read_parquet(stages_path).iterrows():
+    contact_stages_path = contacts_dir / C.CONTACT_STAGES
+    if contact_stages_path.is_file():
+        for _, s in pd.read_parquet(contact_stages_path).iterrows():
             ax.axvline(s["t_start"], color="grey", lw=0.6, ls="--")
-            ax.text(s["t_start"], len(links) - 0.4, f"C{int(s['stage'])}", fontsize=8)
+            ax.text(s["t_start"], len(links) - 0.4, f"C{int(s['contact_stage'])}", fontsize=8)
     ax.set_yticks(range(len(links)), links)
     ax.set_xlabel("time (s)")
     ax.set_title("Contact timeline (blue: detected" + (", orange: ground truth)" if truth else ")"))
@@ -127,20 +132,20 @@ def fig_joints(table: Path, title: str):
 
 def fig_margins(postures_dir: Path | None, transitions_dir: Path | None):
     series = []
-    if postures_dir and (postures_dir / "postures.parquet").is_file():
-        p = pd.read_parquet(postures_dir / "postures.parquet")
+    if postures_dir and (postures_dir / P.POSTURES).is_file():
+        p = pd.read_parquet(postures_dir / P.POSTURES)
         if "stability_margin_n" in p:
             series.append(("per stage", p))
     traj = None
-    if transitions_dir and (transitions_dir / "trajectory.parquet").is_file():
-        traj = pd.read_parquet(transitions_dir / "trajectory.parquet")
+    if transitions_dir and (transitions_dir / T.TRAJECTORY).is_file():
+        traj = pd.read_parquet(transitions_dir / T.TRAJECTORY)
     if not series and traj is None:
         return None
     fig, axes = plt.subplots(1, 2 if traj is not None else 1, figsize=(11, 3.2), squeeze=False)
     if series:
         p = series[0][1]
-        axes[0, 0].bar(p["stage"].astype(str), p["stability_margin_n"])
-        axes[0, 0].set_xlabel("stage")
+        axes[0, 0].bar(p["contact_stage"].astype(str), p["stability_margin_n"])
+        axes[0, 0].set_xlabel("contact stage")
         axes[0, 0].set_ylabel("stability margin (N)")
         axes[0, 0].set_title("Stability margin per stage posture")
     if traj is not None:
@@ -156,9 +161,9 @@ def fig_margins(postures_dir: Path | None, transitions_dir: Path | None):
 
 
 def fig_com(postures_dir: Path | None):
-    if not postures_dir or not (postures_dir / "postures.parquet").is_file():
+    if not postures_dir or not (postures_dir / P.POSTURES).is_file():
         return None
-    p = pd.read_parquet(postures_dir / "postures.parquet")
+    p = pd.read_parquet(postures_dir / P.POSTURES)
     if not {"com_x", "com_y"} <= set(p.columns):
         return None
     fig, ax = plt.subplots(figsize=(5, 4))
@@ -169,7 +174,7 @@ def fig_com(postures_dir: Path | None):
             xs, ys = zip(*pts)
             ax.scatter(xs, ys, s=8, alpha=0.5)
         ax.plot(row["com_x"], row["com_y"], "k+")
-        ax.annotate(f"C{int(row['stage'])}", (row["com_x"], row["com_y"]), fontsize=7)
+        ax.annotate(f"C{int(row['contact_stage'])}", (row["com_x"], row["com_y"]), fontsize=7)
     ax.axvline(0, color="brown", lw=0.8)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -198,14 +203,14 @@ def contact_traces(sim: pd.DataFrame) -> dict[str, pd.DataFrame]:
 
 def fig_sim_contacts(validate_dir: Path | None):
     """The simulated contacts link by link: normal force and friction, and how far each has slid."""
-    path = validate_dir / "sim.parquet" if validate_dir else None
+    path = validate_dir / V.SIM if validate_dir else None
     if not path or not path.is_file():
         return None
     sim = pd.read_parquet(path)
     traces = contact_traces(sim)
     if not traces:
         return None
-    changes = sim["time_s"].to_numpy()[np.flatnonzero(np.diff(sim["stage"].to_numpy())) + 1]
+    changes = sim["time_s"].to_numpy()[np.flatnonzero(np.diff(sim["contact_stage"].to_numpy())) + 1]
     fig, axes = plt.subplots(len(traces), 1, figsize=(11, 1.5 * len(traces)), sharex=True, squeeze=False)
     for ax, (link, d) in zip(axes[:, 0], traces.items()):
         ax.plot(d["time_s"], d["force_n"], lw=0.6, label="normal force (N)")
@@ -219,14 +224,14 @@ def fig_sim_contacts(validate_dir: Path | None):
     axes[0, 0].legend(loc="upper left", fontsize=7, ncol=2)
     axes[0, 0].set_title("Simulated contacts: normal force and friction (N); path slid at the contacts since the start "
                          "(mm, black)")
-    axes[-1, 0].set_xlabel("time (s); grey lines: stage changes")
+    axes[-1, 0].set_xlabel("time (s); grey lines: contact-stage changes")
     return _png(fig)
 
 
 def verdict_table(validate_dir: Path | None) -> str | None:
-    if not validate_dir or not (validate_dir / "validation.json").is_file():
+    if not validate_dir or not (validate_dir / V.VALIDATION).is_file():
         return None
-    data = json.loads((validate_dir / "validation.json").read_text())
+    data = json.loads((validate_dir / V.VALIDATION).read_text())
     rows = "".join(
         f"<tr class='{'ok' if c.get('passed') else 'bad'}'><td>{html.escape(name)}</td>"
         f"<td>{html.escape(str(c.get('value')))}</td><td>{html.escape(str(c.get('threshold')))}</td>"
@@ -241,7 +246,7 @@ def slide_table(criteria: dict) -> str:
     """The slip criterion's largest_slides (the contacts that slid most within one plan phase) as a table;
     empty when validation.json has none."""
     slides = ((criteria.get("support_slip") or {}).get("detail") or {}).get("largest_slides") or []
-    rows = "".join(f"<tr><td>{html.escape(s['link'])}</td><td>{s['stage']} {html.escape(s['phase'])}</td>"
+    rows = "".join(f"<tr><td>{html.escape(s['link'])}</td><td>{s['contact_stage']} {html.escape(s['phase'])}</td>"
                    f"<td>{s['time_s'][0]:.2f}–{s['time_s'][1]:.2f}</td><td>{1000 * s['slide_m']:.1f}</td></tr>"
                    for s in slides)
     return ("<p>Largest slips within one plan phase:</p><table><tr><th>contact</th><th>stage, phase</th>"
@@ -269,10 +274,10 @@ def build_report(out_dir: Path) -> str:
     add("Contact timeline", fig_contact_timeline(pick("contacts"), demo_dir) if pick("contacts") else None,
         missing="run the contacts stage")
     add("Retargeted joints against their limits",
-        fig_joints(pick("retarget") / "coman_joints.parquet", "Retargeted COMAN joints") if pick("retarget") else None,
+        fig_joints(pick("retarget") / R.COMAN_JOINTS, "Retargeted COMAN joints") if pick("retarget") else None,
         missing="run the retarget stage")
     add("Planned joints against their limits",
-        fig_joints(pick("transitions") / "trajectory.parquet", "Planned trajectory") if pick("transitions") else None,
+        fig_joints(pick("transitions") / T.TRAJECTORY, "Planned trajectory") if pick("transitions") else None,
         missing="run the transitions stage")
     add("Stability margin and clearance", fig_margins(pick("postures"), pick("transitions")),
         missing="run the postures stage")

@@ -1,6 +1,6 @@
 """Stage postures: one optimised whole-body posture per contact stage.
 
-Reads contacts/stages.parquet (contact sets, supports, reference links,
+Reads contacts/contact_stages.parquet (contact sets, supports, reference links,
 soft weights) and retarget/contact_refs.parquet + posture_hints.parquet (the
 scaled demonstrated contact points and the per-stage joint hints); writes
 postures.parquet and postures.mcap (schemas/postures.py).
@@ -9,7 +9,7 @@ postures.parquet and postures.mcap (schemas/postures.py).
     formulation.py  a stage as priority levels of stages.ik tasks, and its solve loop
     evaluate.py     the checks a posture must pass, and the binding one when it fails
     placement.py    contact placement: pattern search of new targets for the stability margin
-    sequence.py     the stages in order, supports held, C0 foot look-ahead
+    sequence.py     the contact stages in order, supports held, C0 foot look-ahead
     artifacts.py    the Parquet table and the MCAP recording
 
 A stage that cannot be solved raises StageError naming the stage, the check
@@ -22,10 +22,10 @@ import pandas as pd
 
 from mcplan.errors import StageError
 from models import load_robot
-from schemas.contacts import STAGES
+from schemas.contacts import CONTACT_STAGES
 from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 
-CONSUMES = {"contacts": (STAGES,), "retarget": (CONTACT_REFS, POSTURE_HINTS)}  # files read, per upstream stage
+CONSUMES = {"contacts": (CONTACT_STAGES,), "retarget": (CONTACT_REFS, POSTURE_HINTS)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("postures", "model")
 
@@ -43,23 +43,23 @@ def run(ctx) -> dict:
     import schemas.postures as S
     import schemas.retarget as R
     from stages.postures.artifacts import postures_table, write_mcap
-    from stages.postures.sequence import solve_sequence, stage_plans
+    from stages.postures.sequence import solve_sequence, contact_stage_plans
 
     scene = build_scene(ctx)
-    stages = pd.read_parquet(ctx.upstream_file("contacts", "stages.parquet"))
+    contact_stages = pd.read_parquet(ctx.upstream_file("contacts", CONTACT_STAGES))
     refs = pd.read_parquet(ctx.upstream_file("retarget", R.CONTACT_REFS))
     hints = pd.read_parquet(ctx.upstream_file("retarget", R.POSTURE_HINTS))
-    if stages.empty:
-        raise StageError("contacts/stages.parquet holds no stage", stage="postures")
-    plans = stage_plans(scene.robot, stages, refs, hints)
+    if contact_stages.empty:
+        raise StageError(f"contacts/{CONTACT_STAGES} holds no contact stage", stage="postures")
+    plans = contact_stage_plans(scene.robot, contact_stages, refs, hints)
     results, advance, attempts = solve_sequence(scene, plans)
-    tried = [{"foot_advance_m": a, "stage": f.stage, "binding": f.report.binding, "excess": f.report.excess}
+    tried = [{"foot_advance_m": a, "contact_stage": f.stage, "binding": f.report.binding, "excess": f.report.excess}
              for a, f in attempts]
     table = postures_table(scene.robot, results)
     ctx.write_parquet(table, S.POSTURES, foot_advance_m=advance, attempts=tried)
     write_mcap(ctx.out_dir / S.MCAP, scene.robot, results, scene.obstacle_size,
                float(ctx.params["mcap_force_scale_m_per_n"]), metadata={"stage": "postures", "demo": ctx.demo})
-    return {"stages": len(results), "foot_advance_m": advance, "attempts": tried,
+    return {"contact_stages": len(results), "foot_advance_m": advance, "attempts": tried,
             "min_margin_n": round(float(min(r.report.stability.margin_n for r in results)), 3),
             "max_torque_ratio": round(float(max(r.report.stability.torque_ratio for r in results)), 4),
             "solves": int(sum(r.solves for r in results)),
