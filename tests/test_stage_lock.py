@@ -9,8 +9,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from filelock import FileLock
 
 from mcplan.artifacts import MANIFEST, folder_lock, lock_holder, read_manifest
+from flows.server import STARTUP_LOCK
 from mcplan.config import PROJECT_ROOT
 from helpers.ingest_files import write_demo
 
@@ -82,4 +84,45 @@ def test_a_waiting_run_says_who_it_waits_for_then_finds_the_stage_current(demo, 
     code, stdout, err = _finish(waiting)
     assert code == 0, err
     assert stdout.startswith(f"ingest: up to date -> {out / 'ingest'}")
+    assert _artifacts(out / "ingest") == _artifacts(single_run)
+
+
+def _env_without_prefect_server(prefect_home: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
+    return {**env, "PYTHONPATH": str(PROJECT_ROOT), "PREFECT_HOME": str(prefect_home)}
+
+
+def _start_run(demo: Path, out: Path, prefect_home: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "mcplan.cli", "run", str(demo), "--out", str(out),
+                             "--until", "ingest"], cwd=PROJECT_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=_env_without_prefect_server(prefect_home))
+
+
+@pytest.mark.slow  # two Prefect servers
+def test_two_flow_runs_on_a_new_prefect_home_both_succeed(demo, single_run, tmp_path):
+    """Both runs start an embedded Prefect server on one new SQLite database: they start one after the other
+    (two servers creating it at once failed with "no such index"), then both find or write the same stage."""
+    home, out = tmp_path / "prefect", tmp_path / "out"
+    runs = [_start_run(demo, out, home), _start_run(demo, out, home)]
+    results = [_finish(p) for p in runs]
+    for code, _, err in results:
+        assert code == 0, err
+        assert "Traceback" not in err and "Error" not in err, err
+    assert sorted(line.split()[1] for _, stdout, _ in results for line in stdout.splitlines()
+                  if line.startswith("ingest ")) == ["cached", "ran"]
+    assert _artifacts(out / "ingest") == _artifacts(single_run)
+
+
+@pytest.mark.slow  # a Prefect server
+def test_a_flow_run_starts_its_prefect_server_only_when_no_other_is_starting(demo, single_run, tmp_path):
+    home, out = tmp_path / "prefect", tmp_path / "out"
+    home.mkdir()
+    with FileLock(home / STARTUP_LOCK):  # another run's server is starting
+        run = _start_run(demo, out, home)
+        notice = next((line for line in run.stderr if line.startswith("waiting")), "")  # after 2 s
+        assert notice.startswith(f"waiting for another run's Prefect server to start on {home}"), notice
+        assert run.poll() is None and not (out / "ingest").exists()
+    code, stdout, err = _finish(run)
+    assert code == 0, err
+    assert ["ingest", "ran"] in [line.split()[:2] for line in stdout.splitlines()], stdout
     assert _artifacts(out / "ingest") == _artifacts(single_run)

@@ -16,6 +16,7 @@ def configure(parser) -> None:
 
 def run(args) -> int:
     from flows.pipeline import demo_flow  # imports Prefect: only when running
+    from flows.server import start_embedded_server
     from mcplan.artifacts import MANIFEST
     from mcplan.errors import ConfigError, McplanError
     from mcplan.report import write_report
@@ -27,6 +28,7 @@ def run(args) -> int:
             raise ConfigError(f"--until: no stage '{args.until}' (stages: {', '.join(stages)})")
         stages = stages[: stages.index(args.until) + 1]
     out_root = Path(args.out) if args.out else default_out_root(Path(args.demo_dir))
+    start_embedded_server()
     try:
         results = demo_flow(demo_dir=args.demo_dir, out_root=args.out, config_file=args.config, sets=args.sets,
                             obstacle_height=args.obstacle_height, stages=stages, force=args.force, wait=args.wait)
