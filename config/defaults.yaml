@@ -333,3 +333,16 @@ synth:                              # `mcplan synth`: the synthetic demonstratio
   xsens_error_m: 0.03               # the true translation differs from the nominal by up to this, per axis (m)
   xsens_error_deg: 1.5              # the true yaw differs from the nominal by up to this (deg)
   robot_obstacle_height_m: 0.25     # COMAN's obstacle height written to scene.yaml (m)
+
+report:                             # `mcplan report` (also written at the end of `mcplan run`): its pictures (not a stage)
+  image_size: [400, 300]            # width, height of a filmstrip picture (pixels)
+  views:                            # the filmstrip's cameras, looking at the pelvis (MuJoCo's free camera: azimuth
+                                    # 90 looks along +y, i.e. from COMAN's right; the obstacle's near face is x = 0)
+    side: {azimuth_deg: 90.0, elevation_deg: -10.0, distance_m: 2.4}
+    three_quarter: {azimuth_deg: 135.0, elevation_deg: -20.0, distance_m: 2.4}
+  contact_point_radius_m: 0.025     # sphere drawn at a contact point, coloured by link (m)
+  force_arrow_m_per_n: 0.003        # length of a contact-force arrow per newton (m/N)
+  bone_radius_m: 0.025              # the demonstrator's stick figure: capsule radius (m, before scaling to COMAN)
+  preview_frames: 40                # the animated preview of the simulated run (without --video): frames ...
+  preview_fps: 10.0                 # ... played at this rate (a 4 s loop over the whole run)
+  preview_size: [320, 240]          # width, height (pixels)

@@ -11,6 +11,7 @@ import base64
 import html
 import io
 import json
+import os
 from pathlib import Path
 
 import matplotlib
@@ -21,8 +22,10 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from mcplan.artifacts import MANIFEST, read_manifest, write_bytes_atomic  # noqa: E402
+from mcplan.config import load_config, load_yaml  # noqa: E402
 from mcplan.errors import InputError  # noqa: E402
 from schemas import LINKS  # noqa: E402
+from schemas import ingest as I  # noqa: E402
 from schemas import contacts as C  # noqa: E402
 from schemas import postures as P  # noqa: E402
 from schemas import retarget as R  # noqa: E402
@@ -253,24 +256,219 @@ def slide_table(criteria: dict) -> str:
             f"<th>time (s)</th><th>slip (mm)</th></tr>{rows}</table>") if rows else ""
 
 
-def build_report(out_dir: Path) -> str:
+SERIES_CRITERIA = {"no_fall_base_position": "base_error_m", "no_fall_base_angle": "base_angle_deg",
+                   "max_penetration": "penetration_m"}  # criteria judged on a sim.parquet column
+
+
+def failure_time(name: str, criterion: dict, validation: dict, sim: pd.DataFrame | None) -> float | None:
+    """When criterion ``name`` is first violated in the simulated run (s, the log's clock; None: unknown)."""
+    column = SERIES_CRITERIA.get(name)
+    if sim is not None and column in sim:
+        over = np.flatnonzero(sim[column].to_numpy() > float(criterion["threshold"]))
+        if len(over):
+            return float(sim["time_s"].iloc[over[0]])
+    if name.startswith("contact_fidelity"):
+        failed = [e for e in validation.get("contact_stages") or [] if not e.get("passed")]
+        if failed:
+            return float(failed[0]["time_s"])
+    detail = criterion.get("detail") or {}
+    slides = [s for s in detail.get("largest_slides") or [] if s["slide_m"] > float(criterion["threshold"])]
+    if slides:
+        return float(min(s["time_s"][1] for s in slides))  # the end of the first slide beyond the threshold
+    t = detail.get("time_s")
+    return float(t[0] if isinstance(t, list) else t) if t is not None else None
+
+
+def first_failure(validation: dict, sim: pd.DataFrame | None) -> tuple[float, str] | None:
+    """(time, criterion) of the earliest failure of a failed verdict; None for a pass."""
+    failed = validation.get("failed") or [n for n, c in validation.get("criteria", {}).items() if not c.get("passed")]
+    if validation.get("verdict") != "fail" or not failed:
+        return None
+    times = [(t, name) for name in failed
+             if (t := failure_time(name, validation["criteria"][name], validation, sim)) is not None]
+    end = float(sim["time_s"].iloc[-1]) if sim is not None and len(sim) else float(validation.get("duration_s", 0.0))
+    return min(times) if times else (end, failed[0])
+
+
+def _img(png: bytes, alt: str, **data) -> str:
+    attrs = "".join(f" data-{k.replace('_', '-')}='{html.escape(str(v))}'" for k, v in data.items())
+    return (f"<img class='picture'{attrs} alt='{html.escape(alt)}' "
+            f"src='data:image/png;base64,{base64.b64encode(png).decode()}'>")
+
+
+def _cell(picture, view: str, source: str) -> str:
+    if picture is None or view not in picture.png:
+        return "<td class='missing'>—</td>"
+    return (f"<td>{_img(picture.png[view], picture.caption, source=source, contact_stage=picture.contact_stage, view=view)}"
+            f"<div class='caption'>{html.escape(picture.caption)}</div></td>")
+
+
+class Pictures:
+    """Everything the report renders offscreen, for one demo output folder; ``skipped`` says why when nothing was."""
+
+    def __init__(self, stages: dict[str, list[Path]], demo_dir: Path | None, params: dict):
+        self.params, self.skipped = params, None
+        self.plan, self.sim, self.human, self.failure, self.preview = [], [], [], None, None
+        pick = lambda name: stages.get(name, [None])[0]  # noqa: E731
+        postures_dir, validate_dir = pick("postures"), pick("validate")
+        if postures_dir is None:
+            self.skipped = "run the postures stage"
+            return
+        from mcplan import pictures, render
+        from models import build_mujoco_scene
+
+        self.views = render.views(params)
+        try:
+            obstacle = (read_manifest(postures_dir) or {})["params"]["robot_scene"]["obstacle"]["size"]
+            scene = build_mujoco_scene(obstacle_size=tuple(float(v) for v in obstacle))
+            width, height = (int(v) for v in params["image_size"])
+            postures = pd.read_parquet(postures_dir / P.POSTURES)
+            validation, sim = self._validation(validate_dir)
+            with render.Renderer(render.robot_model(scene), width, height, "the report's pictures") as renderer:
+                self.plan = pictures.plan_pictures(renderer, scene, postures, self.views, params)
+                if sim is not None and {"base_x", *scene.robot.joint_names} <= set(sim.columns):
+                    self.sim = pictures.sim_pictures(renderer, scene, sim, validation, self.views, params)
+                    failure = first_failure(validation, sim)
+                    if failure:
+                        t, name = failure
+                        self.failure = (t, name, pictures.sim_picture(
+                            renderer, scene, sim, t, validation, self.views, params, f"t = {t:.2f} s: {name}"))
+            if sim is not None and "base_x" in sim and not (validate_dir / V.VIDEO).is_file():
+                self.preview = pictures.preview(scene, sim, params)
+            self.human = self._human(stages, demo_dir, postures)
+        except render.OffscreenUnavailable as exc:
+            self.skipped = str(exc)
+
+    @staticmethod
+    def _validation(validate_dir: Path | None):
+        if validate_dir is None or not (validate_dir / V.VALIDATION).is_file():
+            return {}, None
+        return json.loads((validate_dir / V.VALIDATION).read_text()), pd.read_parquet(validate_dir / V.SIM)
+
+    def _human(self, stages, demo_dir: Path | None, postures: pd.DataFrame) -> list:
+        """The demonstrator at each demonstrated stage (side view), when ingest and contacts have run."""
+        from mcplan import pictures
+        from mcplan.synth.skeleton import PARENT_JOINT
+
+        ingest_dir, contacts_dir = stages.get("ingest", [None])[0], stages.get("contacts", [None])[0]
+        if (ingest_dir is None or contacts_dir is None or demo_dir is None
+                or not (ingest_dir / I.XSENS_SEGMENTS).is_file() or not (Path(demo_dir) / "scene.yaml").is_file()):
+            return []
+        segments = pd.read_parquet(ingest_dir / I.XSENS_SEGMENTS)
+        if "Pelvis_z" not in segments:
+            return []
+        human_obstacle = load_yaml(Path(demo_dir) / "scene.yaml")["human"]["obstacle"]["size"]
+        contact_stages = pd.read_parquet(contacts_dir / C.CONTACT_STAGES)
+        points = pd.read_parquet(contacts_dir / C.CONTACT_POINTS) if (contacts_dir / C.CONTACT_POINTS).is_file() else None
+        scale = float(np.nanmedian(segments["Pelvis_z"])) / float(postures["base_z"].iloc[0])
+        parents = {child: parent for child, (parent, _) in PARENT_JOINT.items()}
+        return pictures.human_pictures(segments, contact_stages, points, [float(v) for v in human_obstacle],
+                                       parents, self.views[:1], scale, self.params)
+
+    # -- HTML ----------------------------------------------------------------------------------------------
+    def failure_section(self, validation: dict) -> str | None:
+        if self.failure is None:
+            return None
+        t, name, picture = self.failure
+        rows = "".join(f"<li><b>{html.escape(n)}</b>: {html.escape(str(c.get('value')))} {html.escape(c.get('unit', ''))}"
+                       f" (threshold {html.escape(str(c.get('threshold')))})</li>"
+                       for n, c in sorted(validation.get("criteria", {}).items()) if not c.get("passed"))
+        images = "".join(_img(png, picture.caption, source="failure", view=view) for view, png in picture.png.items())
+        return (f"<p class='verdict-fail'>Verdict: <b>fail</b>. The first failure is <b>{html.escape(name)}</b> "
+                f"at t = {t:.2f} s of the simulated run, shown here:</p><div class='row'>{images}</div>"
+                f"<p>Failed criteria:</p><ul>{rows}</ul>")
+
+    def filmstrip_section(self) -> str | None:
+        if self.skipped:
+            return f"<p class='missing'>pictures skipped: {html.escape(self.skipped)}</p>"
+        by_stage = lambda pics: {p.contact_stage: p for p in pics}  # noqa: E731
+        plan, sim, human = by_stage(self.plan), by_stage(self.sim), by_stage(self.human)
+        human_view = self.views[0].name
+        header = ("<tr><th>demonstration</th>" * bool(human)
+                  + "".join(f"<th>plan, {v.name}</th>" for v in self.views)
+                  + "".join(f"<th>physics at mid-hold, {v.name}</th>" for v in self.views) * bool(sim) + "</tr>")
+        rows = []
+        for stage in sorted(set(plan) | set(sim) | set(human)):
+            cells = [_cell(human.get(stage), human_view, "demonstration")] if human else []
+            cells += [_cell(plan.get(stage), v.name, "plan") for v in self.views]
+            cells += [_cell(sim.get(stage), v.name, "physics") for v in self.views] if sim else []
+            rows.append(f"<tr>{''.join(cells)}</tr>")
+        return f"<table class='filmstrip'>{header}{''.join(rows)}</table>"
+
+    def run_section(self, validate_dir: Path | None, report_path: Path) -> str | None:
+        if validate_dir is not None and (validate_dir / V.VIDEO).is_file():
+            src = os.path.relpath(validate_dir / V.VIDEO, report_path.parent)
+            return (f"<video id='sim-video' controls preload='metadata' src='{html.escape(Path(src).as_posix())}'>"
+                    "</video><p>The simulated run (sim.mp4): plan time, contact stage and phase in the corner.</p>")
+        if self.preview is None:
+            return None
+        data, mime = self.preview
+        return (f"<img class='preview' alt='preview of the simulated run' "
+                f"src='data:{mime};base64,{base64.b64encode(data).decode()}'>"
+                "<p>A preview of the whole simulated run; `--video` renders it in full as sim.mp4.</p>")
+
+
+def fig_contact_sequences(contacts_dir: Path | None, postures_dir: Path | None):
+    """The demonstrated contact stages and the robot's, side by side stage by stage; a robot stage whose contact
+    set differs from the demonstrated one is marked as an edit."""
+    if contacts_dir is None or not (contacts_dir / C.CONTACT_STAGES).is_file():
+        return None
+    demo = pd.read_parquet(contacts_dir / C.CONTACT_STAGES)
+    robot = (pd.read_parquet(postures_dir / P.POSTURES, columns=["contact_stage", "contacts", "added"])
+             if postures_dir and (postures_dir / P.POSTURES).is_file() else None)
+    rows = [("demonstration", demo)] + ([("robot plan", robot)] if robot is not None else [])
+    n = max(len(d) for _, d in rows)
+    fig, ax = plt.subplots(figsize=(min(2 + 1.3 * n, 14), 1.2 + 0.9 * len(rows)))
+    demo_sets = {int(r["contact_stage"]): set(r["contacts"]) for _, r in demo.iterrows()}
+    for y, (label, table) in enumerate(reversed(rows)):
+        for i, (_, r) in enumerate(table.iterrows()):
+            edited = label == "robot plan" and set(r["contacts"]) != demo_sets.get(int(r["contact_stage"]))
+            ax.add_patch(plt.Rectangle((i + 0.05, y + 0.1), 0.9, 0.8, fill=True, lw=2 if edited else 0.8,
+                                       facecolor="#fdd" if edited else "#dde8f6", edgecolor="red" if edited else "k"))
+            added = " ".join(f"+{l}" for l in r["added"]) if len(r["added"]) else "start"
+            ax.text(i + 0.5, y + 0.62, f"C{int(r['contact_stage'])}", ha="center", fontsize=8, weight="bold")
+            ax.text(i + 0.5, y + 0.32, added + (" (edited)" if edited else ""), ha="center", fontsize=6.5)
+    ax.set_xlim(0, n)
+    ax.set_ylim(0, len(rows))
+    ax.set_yticks([y + 0.5 for y in range(len(rows))], [label for label, _ in reversed(rows)])
+    ax.set_xticks([])
+    ax.set_title("Contact sequences, stage by stage (red: the robot's stage differs from the demonstrated one)")
+    return _png(fig)
+
+
+def build_report(out_dir: Path, report_path: Path | None = None, params: dict | None = None) -> str:
+    """The page for ``out_dir``; ``report_path`` is where it will be written (links to sim.mp4 are relative to it),
+    ``params`` the report's config section (default: config/defaults.yaml's)."""
     out_dir = Path(out_dir)
+    report_path = Path(report_path) if report_path else out_dir / "report.html"
     stages = find_stage_dirs(out_dir)
     if not stages:
         raise InputError("no stage artifacts found (run the pipeline first)", file=out_dir)
     first = read_manifest(next(iter(stages.values()))[0]) or {}
     demo_dir = Path(first["demo_dir"]) if first.get("demo_dir") else None
     pick = lambda name: stages.get(name, [None])[0]  # noqa: E731 - the first robot scene, when several
+    pictures = Pictures(stages, demo_dir, params or load_config()["report"])
+    validation = Pictures._validation(pick("validate"))[0] if pick("validate") else {}
 
     sections = []
     def add(title, png=None, body=None, missing=""):
         if png:
-            sections.append(f"<h2>{title}</h2><img alt='{html.escape(title)}' src='data:image/png;base64,{png}'>")
+            sections.append(f"<h2>{title}</h2><img class='figure' alt='{html.escape(title)}' "
+                            f"src='data:image/png;base64,{png}'>")
         elif body:
             sections.append(f"<h2>{title}</h2>{body}")
         else:
             sections.append(f"<h2>{title}</h2><p class='missing'>not available: {missing}</p>")
 
+    failure = pictures.failure_section(validation)
+    if failure:
+        add("Where the plan fails", body=failure)
+    add("Contact stages: the demonstration, the plan, physics", body=pictures.filmstrip_section(),
+        missing="run the postures stage")
+    add("The simulated run", body=pictures.run_section(pick("validate"), report_path),
+        missing="run the validate stage")
+    add("Contact sequences: demonstrated and planned", fig_contact_sequences(pick("contacts"), pick("postures")),
+        missing="run the contacts stage")
     add("Contact timeline", fig_contact_timeline(pick("contacts"), demo_dir) if pick("contacts") else None,
         missing="run the contacts stage")
     add("Retargeted joints against their limits",
@@ -291,16 +489,33 @@ def build_report(out_dir: Path) -> str:
     title = f"mcplan report: {html.escape(first.get('demo', out_dir.name))}"
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>{title}</title>
-<style>body{{font-family:sans-serif;max-width:1100px;margin:auto}} img{{max-width:100%}}
+<style>body{{font-family:sans-serif;max-width:1700px;margin:auto}} img.figure{{max-width:100%}}
 table{{border-collapse:collapse}} td,th{{border:1px solid #ccc;padding:2px 8px}} tr.bad{{background:#fdd}}
-.missing{{color:#888}}</style></head>
+.missing{{color:#888}} .filmstrip img{{width:260px}} .caption{{font-size:11px;max-width:260px}}
+.row img{{width:400px;margin-right:8px}} .verdict-fail{{color:#a00}} video{{max-width:640px}}</style>
+<script>
+// what a test (or a user's console) reads back: images loaded, errors, the video's duration
+var pageErrors = [];
+window.addEventListener('error', function (e) {{ pageErrors.push(String(e.message || (e.target && e.target.src))); }}, true);
+</script></head>
 <body><h1>{title}</h1>
 {''.join(sections)}
 <script>
-window.addEventListener('load', function () {{
+function settle() {{
   var imgs = Array.from(document.images);
   document.body.dataset.figures = imgs.length;
   document.body.dataset.rendered = imgs.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }}).length;
+  document.body.dataset.errors = pageErrors.length;
+  document.body.dataset.errorText = pageErrors.join(' | ');
+}}
+window.addEventListener('load', function () {{
+  settle();
+  var video = document.getElementById('sim-video');
+  if (video) {{
+    var done = function () {{ document.body.dataset.videoDuration = video.duration || 0; settle(); }};
+    if (video.readyState >= 1) {{ done(); }} else {{ video.addEventListener('loadedmetadata', done); }}
+    video.addEventListener('error', function () {{ pageErrors.push('video: ' + (video.error && video.error.code)); settle(); }});
+  }}
 }});
 </script></body></html>
 """
@@ -308,5 +523,5 @@ window.addEventListener('load', function () {{
 
 def write_report(out_dir: Path, path: Path | None = None) -> Path:
     path = Path(path) if path else Path(out_dir) / "report.html"
-    write_bytes_atomic(path, build_report(out_dir).encode())
+    write_bytes_atomic(path, build_report(out_dir, path).encode())
     return path

@@ -134,7 +134,7 @@ def _add_self_contacts(spec: mujoco.MjSpec, robot: Robot, friction: float) -> No
         spec.add_pair(geomname1=a, geomname2=b, condim=3, friction=[friction, friction, 0.005, 0.0001, 0.0001])
 
 
-def _add_world(spec: mujoco.MjSpec, obstacle_size, obstacle_origin, friction: float) -> None:
+def add_world(spec: mujoco.MjSpec, obstacle_size, obstacle_origin, friction: float) -> None:
     world = spec.worldbody
     world.add_light(pos=[0, 0, 3], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], density=0,
@@ -183,7 +183,7 @@ def build_mujoco_scene(obstacle_size="default", friction=None, kp=None, kd=None,
     _add_contact_sites(spec, robot)
     _add_servos(spec, robot, kp, kd, armature)
     _add_self_contacts(spec, robot, friction)
-    _add_world(spec, obstacle_size, obstacle_origin, friction)
+    add_world(spec, obstacle_size, obstacle_origin, friction)
     model = spec.compile()
     data = mujoco.MjData(model)
     scene = MujocoScene(

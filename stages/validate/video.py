@@ -13,38 +13,21 @@ are encoded as H.264 by the ffmpeg that the imageio-ffmpeg package carries.
 
 from __future__ import annotations
 
-import importlib
-import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from mcplan.errors import StageError
+from mcplan import render
 from stages.validate.plan_input import Plan
 from stages.validate.simulate import SimLog
 
-BACKENDS = ("egl", "osmesa")
-ARROW_RGBA = np.array([0.9, 0.2, 0.1, 1.0], np.float32)
-ROBOT_RGBA = np.array([0.55, 0.65, 0.9, 0.75])  # a little transparent: the force arrows start inside the shapes
+ARROW_RGBA = np.array(render.ARROW_RGBA, np.float32)
 
 
 def gl_context(width: int, height: int):
-    """A current offscreen OpenGL context (MUJOCO_GL's backend, else the first of BACKENDS that works)."""
-    chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
-    if chosen and chosen not in BACKENDS:
-        raise StageError(f"--video renders offscreen: MUJOCO_GL must be one of {', '.join(BACKENDS)} "
-                         f"(or unset), not {chosen!r}", stage="validate")
-    failures = []
-    for backend in [chosen] if chosen else BACKENDS:
-        try:
-            context = importlib.import_module(f"mujoco.{backend}").GLContext(width, height)
-            context.make_current()
-            return context
-        except Exception as exc:  # a missing library surfaces as ImportError, OSError or a GL error
-            failures.append(f"{backend}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
-    raise StageError("--video needs offscreen OpenGL (EGL or OSMesa), none could be started ("
-                     + "; ".join(failures) + "); `make system` installs Mesa's EGL", stage="validate")
+    """A current offscreen OpenGL context for sim.mp4 (mcplan.render's, errors naming validate)."""
+    return render.gl_context(width, height, "--video", stage="validate")
 
 
 def check_offscreen() -> None:
@@ -107,7 +90,7 @@ def prepare_model(scene, width: int, height: int):
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
     model.vis.headlight.ambient[:] = 0.35
     model.vis.headlight.diffuse[:] = 0.6
-    model.geom_rgba[list(scene.geom_index.values())] = ROBOT_RGBA
+    model.geom_rgba[list(scene.geom_index.values())] = render.ROBOT_RGBA
     return model
 
 
