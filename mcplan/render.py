@@ -127,6 +127,9 @@ class Renderer:
         self.context = gl_context(self.width, self.height, purpose)
         self.data = mujoco.MjData(model)
         self.scene = mujoco.MjvScene(model, maxgeom=2000)
+        # shadows and floor reflections cost most of a software-rendered frame and tell little here
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self.render_context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.render_context)
         self.viewport = mujoco.MjrRect(0, 0, self.width, self.height)

@@ -12,6 +12,7 @@ import html
 import io
 import json
 import os
+import pickle
 from pathlib import Path
 
 import matplotlib
@@ -303,67 +304,103 @@ def _cell(picture, view: str, source: str) -> str:
             f"<div class='caption'>{html.escape(picture.caption)}</div></td>")
 
 
-class Pictures:
-    """Everything the report renders offscreen, for one demo output folder; ``skipped`` says why when nothing was."""
+PICTURE_STAGES = ("ingest", "contacts", "postures", "validate")  # the stage folders the pictures are drawn from
+PICTURE_CACHE = ".report-pictures"  # in the demo output folder: the last pictures, keyed on what they show
 
-    def __init__(self, stages: dict[str, list[Path]], demo_dir: Path | None, params: dict):
+
+def demonstration_pictures(stages, demo_dir: Path | None, postures: pd.DataFrame, views, params: dict) -> list:
+    """The demonstrator at each demonstrated stage (side view), when ingest and contacts have run."""
+    from mcplan import pictures
+    from mcplan.synth.skeleton import PARENT_JOINT
+
+    ingest_dir, contacts_dir = stages.get("ingest", [None])[0], stages.get("contacts", [None])[0]
+    if (ingest_dir is None or contacts_dir is None or demo_dir is None
+            or not (ingest_dir / I.XSENS_SEGMENTS).is_file() or not (Path(demo_dir) / "scene.yaml").is_file()):
+        return []
+    segments = pd.read_parquet(ingest_dir / I.XSENS_SEGMENTS)
+    if "Pelvis_z" not in segments:
+        return []
+    human_obstacle = ((load_yaml(Path(demo_dir) / "scene.yaml").get("human") or {}).get("obstacle") or {}).get("size")
+    if human_obstacle is None:
+        return []
+    contact_stages = pd.read_parquet(contacts_dir / C.CONTACT_STAGES)
+    points = pd.read_parquet(contacts_dir / C.CONTACT_POINTS) if (contacts_dir / C.CONTACT_POINTS).is_file() else None
+    scale = float(np.nanmedian(segments["Pelvis_z"])) / float(postures["base_z"].iloc[0])
+    parents = {child: parent for child, (parent, _) in PARENT_JOINT.items()}
+    return pictures.human_pictures(segments, contact_stages, points, [float(v) for v in human_obstacle],
+                                   parents, views[:1], scale, params)
+
+
+class Pictures:
+    """Everything the report renders offscreen, for one demo output folder; ``skipped`` says why when nothing was.
+
+    Rendering takes seconds, so the pictures are kept in OUT/.report-pictures/ under a key digesting what
+    they are drawn from (the manifests' input and output digests of PICTURE_STAGES, the report's parameters and
+    the code that draws them): a report of unchanged artifacts reuses them.
+    """
+
+    def __init__(self, stages: dict[str, list[Path]], demo_dir: Path | None, params: dict, cache_dir: Path | None = None):
         self.params, self.skipped = params, None
         self.plan, self.sim, self.human, self.failure, self.preview = [], [], [], None, None
-        pick = lambda name: stages.get(name, [None])[0]  # noqa: E731
-        postures_dir, validate_dir = pick("postures"), pick("validate")
-        if postures_dir is None:
+        from mcplan import render
+        self.views = render.views(params)
+        if stages.get("postures") is None:
             self.skipped = "run the postures stage"
             return
+        key = self._key(stages, params)
+        cached = cache_dir / f"{key}.pickle" if cache_dir is not None else None
+        if cached is not None and cached.is_file():
+            self.plan, self.sim, self.human, self.failure, self.preview = pickle.loads(cached.read_bytes())
+            return
+        try:
+            self._render(stages, demo_dir)
+        except render.OffscreenUnavailable as exc:
+            self.skipped = str(exc)  # this machine's, not the artifacts': not cached
+            return
+        if cached is not None:
+            for old in cache_dir.glob("*.pickle"):
+                old.unlink()
+            write_bytes_atomic(cached, pickle.dumps((self.plan, self.sim, self.human, self.failure, self.preview)))
+
+    @staticmethod
+    def _key(stages, params: dict) -> str:
+        from mcplan.code_version import code_digest
+        from mcplan.config import PROJECT_ROOT, digest
+
+        drawn_from = {name: {k: (read_manifest(stages[name][0]) or {}).get(k) for k in ("inputs", "outputs")}
+                      for name in PICTURE_STAGES if stages.get(name)}
+        code = code_digest(PROJECT_ROOT, ["mcplan.report", "mcplan.pictures"])
+        return digest({"drawn_from": drawn_from, "params": params, "code": code})
+
+    def _render(self, stages, demo_dir: Path | None) -> None:
         from mcplan import pictures, render
         from models import build_mujoco_scene
 
-        self.views = render.views(params)
-        try:
-            obstacle = (read_manifest(postures_dir) or {})["params"]["robot_scene"]["obstacle"]["size"]
-            scene = build_mujoco_scene(obstacle_size=tuple(float(v) for v in obstacle))
-            width, height = (int(v) for v in params["image_size"])
-            postures = pd.read_parquet(postures_dir / P.POSTURES)
-            validation, sim = self._validation(validate_dir)
-            with render.Renderer(render.robot_model(scene), width, height, "the report's pictures") as renderer:
-                self.plan = pictures.plan_pictures(renderer, scene, postures, self.views, params)
-                if sim is not None and {"base_x", *scene.robot.joint_names} <= set(sim.columns):
-                    self.sim = pictures.sim_pictures(renderer, scene, sim, validation, self.views, params)
-                    failure = first_failure(validation, sim)
-                    if failure:
-                        t, name = failure
-                        self.failure = (t, name, pictures.sim_picture(
-                            renderer, scene, sim, t, validation, self.views, params, f"t = {t:.2f} s: {name}"))
-            if sim is not None and "base_x" in sim and not (validate_dir / V.VIDEO).is_file():
-                self.preview = pictures.preview(scene, sim, params)
-            self.human = self._human(stages, demo_dir, postures)
-        except render.OffscreenUnavailable as exc:
-            self.skipped = str(exc)
+        params = self.params
+        postures_dir, validate_dir = stages["postures"][0], stages.get("validate", [None])[0]
+        obstacle = (read_manifest(postures_dir) or {})["params"]["robot_scene"]["obstacle"]["size"]
+        scene = build_mujoco_scene(obstacle_size=tuple(float(v) for v in obstacle))
+        width, height = (int(v) for v in params["image_size"])
+        postures = pd.read_parquet(postures_dir / P.POSTURES)
+        validation, sim = self._validation(validate_dir)
+        with render.Renderer(render.robot_model(scene), width, height, "the report's pictures") as renderer:
+            self.plan = pictures.plan_pictures(renderer, scene, postures, self.views, params)
+            if sim is not None and {"base_x", *scene.robot.joint_names} <= set(sim.columns):
+                self.sim = pictures.sim_pictures(renderer, scene, sim, validation, self.views, params)
+                failure = first_failure(validation, sim)
+                if failure:
+                    t, name = failure
+                    self.failure = (t, name, pictures.sim_picture(
+                        renderer, scene, sim, t, validation, self.views, params, f"t = {t:.2f} s: {name}"))
+        if self.sim and not (validate_dir / V.VIDEO).is_file():
+            self.preview = pictures.preview(scene, sim, params)
+        self.human = demonstration_pictures(stages, demo_dir, postures, self.views, params)
 
     @staticmethod
     def _validation(validate_dir: Path | None):
         if validate_dir is None or not (validate_dir / V.VALIDATION).is_file():
             return {}, None
         return json.loads((validate_dir / V.VALIDATION).read_text()), pd.read_parquet(validate_dir / V.SIM)
-
-    def _human(self, stages, demo_dir: Path | None, postures: pd.DataFrame) -> list:
-        """The demonstrator at each demonstrated stage (side view), when ingest and contacts have run."""
-        from mcplan import pictures
-        from mcplan.synth.skeleton import PARENT_JOINT
-
-        ingest_dir, contacts_dir = stages.get("ingest", [None])[0], stages.get("contacts", [None])[0]
-        if (ingest_dir is None or contacts_dir is None or demo_dir is None
-                or not (ingest_dir / I.XSENS_SEGMENTS).is_file() or not (Path(demo_dir) / "scene.yaml").is_file()):
-            return []
-        segments = pd.read_parquet(ingest_dir / I.XSENS_SEGMENTS)
-        if "Pelvis_z" not in segments:
-            return []
-        human_obstacle = load_yaml(Path(demo_dir) / "scene.yaml")["human"]["obstacle"]["size"]
-        contact_stages = pd.read_parquet(contacts_dir / C.CONTACT_STAGES)
-        points = pd.read_parquet(contacts_dir / C.CONTACT_POINTS) if (contacts_dir / C.CONTACT_POINTS).is_file() else None
-        scale = float(np.nanmedian(segments["Pelvis_z"])) / float(postures["base_z"].iloc[0])
-        parents = {child: parent for child, (parent, _) in PARENT_JOINT.items()}
-        return pictures.human_pictures(segments, contact_stages, points, [float(v) for v in human_obstacle],
-                                       parents, self.views[:1], scale, self.params)
 
     # -- HTML ----------------------------------------------------------------------------------------------
     def failure_section(self, validation: dict) -> str | None:
@@ -447,7 +484,7 @@ def build_report(out_dir: Path, report_path: Path | None = None, params: dict | 
     first = read_manifest(next(iter(stages.values()))[0]) or {}
     demo_dir = Path(first["demo_dir"]) if first.get("demo_dir") else None
     pick = lambda name: stages.get(name, [None])[0]  # noqa: E731 - the first robot scene, when several
-    pictures = Pictures(stages, demo_dir, params or load_config()["report"])
+    pictures = Pictures(stages, demo_dir, params or load_config()["report"], out_dir / PICTURE_CACHE)
     validation = Pictures._validation(pick("validate"))[0] if pick("validate") else {}
 
     sections = []

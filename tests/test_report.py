@@ -264,3 +264,23 @@ def test_report_renders_every_picture_and_the_video_in_headless_chromium(tmp_pat
     result = _chromium(tmp_path, path.as_uri(), f"--screenshot={shot}", "--window-size=1400,2400")
     assert result.returncode == 0, result.stderr[-2000:]
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
+
+
+@needs_gl
+def test_pictures_of_unchanged_artifacts_are_reused_and_redrawn_when_an_artifact_changes(tmp_path, robot, monkeypatch):
+    from mcplan import pictures
+    from mcplan.report import PICTURE_CACHE
+
+    out = tmp_path / "out"
+    _fake_outputs(out, robot)
+    first = build_report(out)
+    assert len(list((out / PICTURE_CACHE).glob("*.pickle"))) == 1
+    drawn = []
+    original = pictures.plan_pictures
+    monkeypatch.setattr(pictures, "plan_pictures", lambda *a: drawn.append(1) or original(*a))
+    assert build_report(out) == first and drawn == []           # nothing changed: nothing drawn
+    manifest = json.loads((out / "robot_h0.250" / "postures" / "manifest.json").read_text())
+    manifest["outputs"] = {"postures.parquet": "another digest"}
+    write_json_atomic(out / "robot_h0.250" / "postures" / "manifest.json", manifest)
+    build_report(out)
+    assert drawn == [1] and len(list((out / PICTURE_CACHE).glob("*.pickle"))) == 1  # redrawn, the old ones gone
