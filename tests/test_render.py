@@ -5,24 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from helpers.offscreen import needs_gl
 from mcplan import render
 from models import build_mujoco_scene
 
 WIDTH, HEIGHT = 320, 240
 SIDE = render.View("side", azimuth_deg=90.0, elevation_deg=-10.0, distance_m=2.4)
 LOOKAT = (0.0, 0.0, 0.4)
-
-
-def _gl_missing() -> str | None:
-    try:
-        render.gl_context(8, 8).free()
-    except render.OffscreenUnavailable as exc:
-        return str(exc)
-    return None
-
-
-UNAVAILABLE = _gl_missing()
-needs_gl = pytest.mark.skipif(UNAVAILABLE is not None, reason=f"no offscreen OpenGL here: {UNAVAILABLE}")
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The HTML report, loaded in a real headless browser: every figure must render."""
+"""The HTML report: its pictures of every contact stage, the first failure, the video, and the page in headless Chromium."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from helpers.offscreen import needs_gl
 from mcplan.artifacts import write_json_atomic, write_parquet
 from mcplan.report import build_report, write_report
 
@@ -147,19 +148,6 @@ def test_contact_traces_integrate_the_sliding_speed():
     assert traces["LFoot"]["friction_n"].max() == 70.0
     older = contact_traces(_fake_sim().drop(columns=[c for c in _fake_sim() if c.startswith("friction_")]))
     assert older["LFoot"]["friction_n"].isna().all()   # a sim.parquet from before friction was measured
-
-
-def _gl_missing() -> str | None:
-    from mcplan.render import OffscreenUnavailable, gl_context
-    try:
-        gl_context(8, 8).free()
-    except OffscreenUnavailable as exc:
-        return str(exc)
-    return None
-
-
-GL_MISSING = _gl_missing()
-needs_gl = pytest.mark.skipif(GL_MISSING is not None, reason=f"no offscreen OpenGL here: {GL_MISSING}")
 
 
 def test_report_contains_what_exists_and_says_what_is_missing(tmp_path):

@@ -9,23 +9,11 @@ import numpy as np
 import pytest
 
 from helpers import handmade
+from helpers.offscreen import needs_gl
 from mcplan.config import load_config
 from mcplan.errors import StageError
 from stages.validate import validate_plan
 from stages.validate.plan_input import load_plan
-
-
-def _offscreen_available() -> str | None:
-    from stages.validate.video import gl_context
-    try:
-        gl_context(8, 8).free()
-    except StageError as exc:
-        return str(exc)
-    return None
-
-
-UNAVAILABLE = _offscreen_available()
-needs_gl = pytest.mark.skipif(UNAVAILABLE is not None, reason=f"no offscreen OpenGL here: {UNAVAILABLE}")
 
 
 def _read(path):

@@ -8,4 +8,5 @@ contacts        contact sequences with a known answer (a made-up climb, the samp
 handmade        hand-made plans in the transitions stage's format (and a demo folder ready for validate)
 transitions_checks  the transitions stage's checks redone independently on a trajectory
 synth_truth     a synthetic demo folder checked against its truth/ files
+offscreen       needs_gl: skip a rendering test without offscreen OpenGL
 """
