@@ -421,9 +421,9 @@ class Pictures:
         by_stage = lambda pics: {p.contact_stage: p for p in pics}  # noqa: E731
         plan, sim, human = by_stage(self.plan), by_stage(self.sim), by_stage(self.human)
         human_view = self.views[0].name
-        header = ("<tr><th>demonstration</th>" * bool(human)
-                  + "".join(f"<th>plan, {v.name}</th>" for v in self.views)
-                  + "".join(f"<th>physics at mid-hold, {v.name}</th>" for v in self.views) * bool(sim) + "</tr>")
+        header = ("<tr>" + ("<th>demonstration</th>" if human else "")
+                  + "".join(f"<th>plan, {v.name.replace('_', ' ')}</th>" for v in self.views)
+                  + ("".join(f"<th>physics at mid-hold, {v.name.replace('_', ' ')}</th>" for v in self.views) if sim else "") + "</tr>")
         rows = []
         for stage in sorted(set(plan) | set(sim) | set(human)):
             cells = [_cell(human.get(stage), human_view, "demonstration")] if human else []

@@ -198,6 +198,8 @@ def test_the_report_shows_each_contact_stage_demonstrated_planned_and_simulated(
         for stage in (0, 1):
             assert page.count(f"data-source='{source}' data-contact-stage='{stage}'") == views, (source, stage)
     assert "C1: LFoot RFoot LHand · margin 31 N" in page
+    assert ("<tr><th>demonstration</th><th>plan, side</th><th>plan, three quarter</th>"
+            "<th>physics at mid-hold, side</th><th>physics at mid-hold, three quarter</th></tr>") in page
     assert "The first failure is <b>max_penetration</b> at t = 0.80 s" in page  # the sim's first sample over 5 mm
     assert page.index("Where the plan fails") < page.index("Contact timeline")  # failure first
     assert page.count("data-source='failure'") == 2
