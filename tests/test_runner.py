@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 import types
 
 import pandas as pd
@@ -113,6 +115,10 @@ def test_manifest_and_parquet_metadata(setup):
     assert meta["stage"] == "ingest" and meta["demo"] == "demo1"
     assert meta["provenance"] == manifest["inputs"]
     assert "wall_s" in manifest["timings"]
+    umask = os.umask(0)
+    os.umask(umask)
+    for written in (path, outcome.stage_dir / "manifest.json"):  # ordinary files, readable as the umask allows
+        assert stat.S_IMODE(written.stat().st_mode) == 0o666 & ~umask, written
 
 
 def test_failed_stage_leaves_previous_artifacts_byte_identical(setup):
