@@ -558,7 +558,15 @@ window.addEventListener('load', function () {{
 """
 
 
-def write_report(out_dir: Path, path: Path | None = None) -> Path:
+def write_report(out_dir: Path, path: Path | None = None, params: dict | None = None) -> Path:
+    """Write the page (unless the one at ``path`` is drawn from the same artifacts, parameters and code);
+    ``params``: the report's config section (default: config/defaults.yaml's)."""
+    from mcplan.report_digest import is_current, meta_tag, report_digest
+
     path = Path(path) if path else Path(out_dir) / "report.html"
-    write_bytes_atomic(path, build_report(out_dir, path).encode())
+    params = params or load_config()["report"]
+    key = report_digest(out_dir, params)
+    if not is_current(path, key):
+        page = build_report(out_dir, path, params).replace("<head>", "<head>" + meta_tag(key), 1)
+        write_bytes_atomic(path, page.encode())
     return path

@@ -185,6 +185,53 @@ def _is_current(manifest: dict | None, inputs: dict, params_digest: str, code: s
     return True
 
 
+@dataclass
+class _StageRun:
+    """What a stage run of ``name`` is decided on: its folder, upstream folders, parameters and code."""
+    name: str
+    module: object
+    demo_dir: Path
+    scene: dict
+    final_dir: Path
+    upstream: dict[str, Path]
+    params: dict
+    params_digest: str
+    code: str
+
+    @classmethod
+    def prepare(cls, name: str, demo_dir, out_root, config: dict, obstacle_height: float | None) -> "_StageRun":
+        module = stage_module(name)
+        demo_dir = Path(demo_dir)
+        if not demo_dir.is_dir():
+            raise InputError("demo folder not found", file=demo_dir)
+        scene = load_scene(demo_dir / "scene.yaml", obstacle_height=obstacle_height)
+        out_root = Path(out_root) if out_root else default_out_root(demo_dir)
+        params = _params(module, config, scene, name)
+        return cls(name, module, demo_dir, scene, stage_dir(out_root, name, scene),
+                   {up: stage_dir(out_root, up, scene) for up in consumed(module)}, params, digest(params),
+                   code_version(name))
+
+    def current(self) -> dict | None:
+        """The folder's manifest when it is up to date with the inputs, parameters and code, else None."""
+        inputs = _input_digests(self.module, self.demo_dir, self.upstream, self.name)
+        previous = read_manifest(self.final_dir)
+        return previous if _is_current(previous, inputs, self.params_digest, self.code, self.final_dir) else None
+
+
+def stage_status(name: str, demo_dir, *, out_root=None, config: dict | None = None,
+                 obstacle_height: float | None = None) -> StageOutcome | None:
+    """The cached outcome of stage ``name`` when its folder is up to date, else None (it would run).
+
+    Reads only: no lock is taken, so a folder another process is rewriting may read as out of date."""
+    config = config if config is not None else load_config()
+    stage = _StageRun.prepare(name, demo_dir, out_root, config, obstacle_height)
+    try:
+        previous = stage.current()
+    except (InputError, UpstreamMissing):
+        return None  # the run itself says what is missing
+    return None if previous is None else StageOutcome(name, "cached", stage.final_dir, previous)
+
+
 def run_stage(name: str, demo_dir, *, out_root=None, config: dict | None = None, config_file=None,
               sets=(), obstacle_height: float | None = None, force: bool = False, wait: bool = True) -> StageOutcome:
     """Run stage ``name`` on ``demo_dir`` (or reuse its artifacts when inputs, params and code are unchanged).
@@ -192,31 +239,23 @@ def run_stage(name: str, demo_dir, *, out_root=None, config: dict | None = None,
     ``wait``: when another process is writing the same stage folder, wait for it (then, usually, reuse what it
     wrote) rather than fail with FolderBusy.
     """
-    module = stage_module(name)
-    demo_dir = Path(demo_dir)
-    if not demo_dir.is_dir():
-        raise InputError("demo folder not found", file=demo_dir)
     config = config if config is not None else load_config(config_file, sets)
-    scene = load_scene(demo_dir / "scene.yaml", obstacle_height=obstacle_height)
-    out_root = Path(out_root) if out_root else default_out_root(demo_dir)
-    final_dir = stage_dir(out_root, name, scene)
-    upstream = {up: stage_dir(out_root, up, scene) for up in consumed(module)}
-    params = _params(module, config, scene, name)
-    params_digest = digest(params)
-    code = code_version(name)
+    stage = _StageRun.prepare(name, demo_dir, out_root, config, obstacle_height)
+    final_dir = stage.final_dir
     with folder_lock(final_dir, wait=wait, stage=name):
-        inputs = _input_digests(module, demo_dir, upstream, name)
+        inputs = _input_digests(stage.module, stage.demo_dir, stage.upstream, name)
         clean_leftovers(final_dir)  # a killed earlier run may have left its temporary folder
         previous = read_manifest(final_dir)
-        if not force and _is_current(previous, inputs, params_digest, code, final_dir):
+        if not force and _is_current(previous, inputs, stage.params_digest, stage.code, final_dir):
             return StageOutcome(name, "cached", final_dir, previous)
-        key = {"inputs": inputs, "params": params, "params_digest": params_digest, "code_version": code}
+        key = {"inputs": inputs, "params": stage.params, "params_digest": stage.params_digest,
+               "code_version": stage.code}
         started, t0 = time.time(), time.perf_counter()
         with atomic_directory(final_dir) as tmp:
-            ctx = StageContext(name=name, demo=demo_dir.resolve().name, demo_dir=demo_dir, out_dir=tmp,
-                               params=config.get(name, {}), config=config, scene=scene,
-                               upstream_dirs=upstream, consumes=consumed(module), input_digests=inputs)
-            summary = module.run(ctx) or {}
+            ctx = StageContext(name=name, demo=stage.demo_dir.resolve().name, demo_dir=stage.demo_dir, out_dir=tmp,
+                               params=config.get(name, {}), config=config, scene=stage.scene,
+                               upstream_dirs=stage.upstream, consumes=consumed(stage.module), input_digests=inputs)
+            summary = stage.module.run(ctx) or {}
             manifest = _manifest(ctx, key, summary, started, time.perf_counter() - t0)
             write_json_atomic(tmp / MANIFEST, manifest)
         return StageOutcome(name, "ran", final_dir, manifest)
