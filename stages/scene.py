@@ -18,8 +18,8 @@ REQUIRED = {
     ("robot", "obstacle", "size"): "triple",
 }
 
+# human.optitrack.up_axis has no default here: it depends on the marker file's format (stages/ingest)
 DEFAULTS = {
-    ("human", "optitrack", "up_axis"): "y",
     ("robot", "start_distance"): 0.22,
 }
 

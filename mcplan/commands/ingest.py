@@ -1,7 +1,8 @@
-"""`mcplan ingest FILE... --out DIR`: convert MVNX / Motive CSV files to Parquet (+ MCAP) on their own.
+"""`mcplan ingest FILE... --out DIR`: convert MVNX / Motive CSV / C3D files to Parquet (+ MCAP) on their own.
 
-No scene is needed: each file stays in its native frame (Xsens world; Motive's
-world turned Z-up by ``--up-axis``), on its own clock.  Every input is read
+No scene is needed: each file stays in its native frame (Xsens world; the
+marker world turned Z-up by ``--up-axis``: by default y for a Motive CSV,
+z for a C3D file), on its own clock.  Every input is read
 and checked before anything is written; each file's artifacts then appear
 atomically in ``DIR/<file stem>/`` (schemas/ingest.py describes them).
 """
@@ -18,12 +19,15 @@ from mcplan.errors import InputError
 from schemas import SCHEMA_VERSION
 from schemas import ingest as S
 
+C3D_MAGIC = 0x50  # the second byte of every C3D file
+
 
 def configure(parser) -> None:
-    parser.add_argument("files", nargs="+", metavar="FILE", help="MVNX (.mvnx) or Motive CSV (.csv) exports")
+    parser.add_argument("files", nargs="+", metavar="FILE", help="MVNX (.mvnx), Motive CSV (.csv) or C3D (.c3d) files")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (one sub-folder per file)")
-    parser.add_argument("--up-axis", default="y", choices=("x", "y", "z"),
-                        help="Motive's up axis, turned into Z-up (default: y, Motive's default)")
+    parser.add_argument("--up-axis", default=None, choices=("x", "y", "z"),
+                        help="the marker recording's up axis, turned into Z-up (default: y for a Motive CSV, "
+                             "Motive's default; z for a C3D file)")
     parser.add_argument("--no-mcap", action="store_true", help="write the Parquet tables only")
     parser.add_argument("--config", metavar="FILE", help="YAML file overriding config/defaults.yaml")
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="ingest.KEY=VALUE",
@@ -31,7 +35,7 @@ def configure(parser) -> None:
 
 
 def file_kind(path: Path) -> str:
-    """'mvnx' or 'motive', from the first bytes (the suffix only breaks ties)."""
+    """'mvnx', 'motive' or 'c3d', from the first bytes (the suffix only breaks ties)."""
     try:
         with open(path, "rb") as fh:
             head = fh.read(256)
@@ -44,16 +48,21 @@ def file_kind(path: Path) -> str:
         return "motive"
     if text.startswith(b"<"):
         return "mvnx"
+    if len(head) > 1 and head[1] == C3D_MAGIC and 2 <= head[0] < 0x20:  # parameter-block pointer, then 'P'
+        return "c3d"
     suffix = path.suffix.lower()
     if suffix in (".mvnx", ".xml"):
         return "mvnx"
     if suffix == ".csv":
         return "motive"
-    raise InputError("neither an MVNX file nor a Motive CSV export (unknown file type)", file=path, line=1)
+    if suffix == ".c3d":
+        return "c3d"
+    raise InputError("neither an MVNX file, a Motive CSV export nor a C3D file (unknown file type)", file=path, line=1)
 
 
-def convert(path: Path, kind: str, params: dict, up_axis: str):
+def convert(path: Path, kind: str, params: dict, up_axis: str | None):
     """Read one file; returns (artifact name -> (table, metadata), mcap arguments, one-line summary)."""
+    from stages.ingest.c3d import read_c3d
     from stages.ingest.frames import up_axis_rotation
     from stages.ingest.motive import read_motive_csv
     from stages.ingest.mvnx import read_mvnx
@@ -72,7 +81,8 @@ def convert(path: Path, kind: str, params: dict, up_axis: str):
                 "marker_names": [], "frame": "xsens_world", "metadata": meta}
         line = f"{rec.n_frames} frames at {rec.frame_rate:g} Hz, {len(rec.segments)} segments, {len(rec.joints)} joints"
         return tables, mcap, line
-    take = read_motive_csv(path)
+    take = read_c3d(path) if kind == "c3d" else read_motive_csv(path)
+    up_axis = up_axis or take.default_up_axis
     R = up_axis_rotation(up_axis)
     meta = {**base, "frame": f"optitrack_zup_from_{up_axis}", "clock": "optitrack", "frame_rate_hz": take.frame_rate,
             "units_from": take.length_unit}

@@ -1,9 +1,14 @@
-"""Stage ingest: Xsens MVNX and OptiTrack Motive CSV to normalised Parquet and MCAP.
+"""Stage ingest: Xsens MVNX and OptiTrack / Vicon markers to normalised Parquet and MCAP.
 
-Reads the demo folder's ``xsens.mvnx`` and/or ``optitrack.csv`` (at least
-one) with ``scene.yaml``, and writes (schemas/ingest.py):
+Reads the demo folder's ``xsens.mvnx`` and/or one marker recording (at least
+one of the two) with ``scene.yaml``.  The marker recording is a Motive CSV
+export ``optitrack.csv`` or a C3D file ``optitrack.c3d`` / ``markers.c3d``
+(stages/ingest/c3d.py; two of them in one folder is an error).  The up axis
+of the marker recording is scene.yaml ``human.optitrack.up_axis``; when it
+is not given, ``y`` for a Motive CSV (Motive's default) and ``z`` for a C3D
+file (Vicon's lab frame).  It writes (schemas/ingest.py):
 
-* ``markers.parquet`` — OptiTrack markers in the obstacle frame, which the
+* ``markers.parquet`` — the markers in the obstacle frame, which the
   table markers define (scene.yaml ``human.obstacle``), short gaps filled;
 * ``xsens_segments.parquet`` / ``xsens_joints.parquet`` — Xsens segment poses
   in the obstacle frame, joint angles in radians;
@@ -23,6 +28,7 @@ import numpy as np
 from mcplan.errors import InputError, StageError
 from schemas import ingest as S
 from stages.ingest import frames as F
+from stages.ingest.c3d import read_c3d
 from stages.ingest.motive import read_motive_csv
 from stages.ingest.mvnx import read_mvnx
 from stages.ingest.tables import (empty_table, markers_table, rigid_bodies_table, write_mcap,
@@ -30,22 +36,23 @@ from stages.ingest.tables import (empty_table, markers_table, rigid_bodies_table
 
 CONSUMES: dict = {}  # upstream stage -> the files of it this stage reads
 RAW_INPUTS = ("scene.yaml",)
-OPTIONAL_INPUTS = ("xsens.mvnx", "optitrack.csv")
+MARKER_FILES = {"optitrack.csv": read_motive_csv, "optitrack.c3d": read_c3d, "markers.c3d": read_c3d}
+OPTIONAL_INPUTS = ("xsens.mvnx", *MARKER_FILES)
 PARAM_SECTIONS = ("ingest",)
 
 XSENS_STREAMS = ("orientation", "position", "jointAngle", "centerOfMass", "footContacts")
 
 
 def run(ctx) -> dict:
-    mvnx_path, csv_path = ctx.raw("xsens.mvnx"), ctx.raw("optitrack.csv")
-    if mvnx_path is None and csv_path is None:
-        raise InputError("the demo folder has neither xsens.mvnx nor optitrack.csv (at least one is required)",
-                         file=ctx.demo_dir)
+    mvnx_path, marker_path = ctx.raw("xsens.mvnx"), _marker_recording(ctx)
+    if mvnx_path is None and marker_path is None:
+        raise InputError("the demo folder has neither xsens.mvnx nor optitrack.csv (or optitrack.c3d / markers.c3d); "
+                         "at least one is required", file=ctx.demo_dir)
     scene_file = ctx.demo_dir / "scene.yaml"
     human = ctx.scene["human"]
     params = ctx.params
     rec = read_mvnx(mvnx_path, streams=XSENS_STREAMS) if mvnx_path else None
-    take = read_motive_csv(csv_path) if csv_path else None
+    take = MARKER_FILES[marker_path.name](marker_path) if marker_path else None
     _check_plausible(rec, take, params["max_abs_position_m"])
     summary: dict = {"xsens": None, "optitrack": None}
 
@@ -93,7 +100,7 @@ def run(ctx) -> dict:
         bodies = rigid_bodies_table(take, R_o, t_o, time_s)
         if bodies is not None:
             ctx.write_parquet(bodies, S.RIGID_BODIES, **marker_meta, obstacle_from_optitrack=obstacle_report)
-        summary["optitrack"] = {"frames": take.n_frames, "frame_rate_hz": take.frame_rate,
+        summary["optitrack"] = {"file": marker_path.name, "frames": take.n_frames, "frame_rate_hz": take.frame_rate,
                                 "length_unit": take.length_unit, "format_version": take.format_version,
                                 "encoding": take.encoding,
                                 "markers": len(take.markers), "rigid_bodies": len(take.rigid_bodies),
@@ -103,7 +110,7 @@ def run(ctx) -> dict:
                                 "markers_never_seen": sorted(k for k, s in stats.items() if s["valid"] == 0),
                                 "obstacle_frame": obstacle_report}
     else:
-        ctx.write_parquet(empty_table("frame"), S.MARKERS, **meta, markers=[], note="no optitrack.csv")
+        ctx.write_parquet(empty_table("frame"), S.MARKERS, **meta, markers=[], note="no marker recording")
 
     write_mcap(ctx.out_dir / S.MCAP, segments=seg_table, segment_names=rec.segments if rec is not None else [],
                markers=marker_table, marker_names=marker_names, obstacle_size=human["obstacle"]["size"],
@@ -112,6 +119,15 @@ def run(ctx) -> dict:
     summary["markers_clock"] = marker_clock if take is not None else None
     summary["xsens_to_obstacle"] = xsens_pose
     return summary
+
+
+def _marker_recording(ctx):
+    """The demo folder's one marker recording, or None; two are ambiguous."""
+    present = [name for name in MARKER_FILES if ctx.raw(name) is not None]
+    if len(present) > 1:
+        raise InputError(f"the demo folder has two marker recordings, {' and '.join(present)}: keep one",
+                         file=ctx.demo_dir)
+    return ctx.raw(present[0]) if present else None
 
 
 # -- scene -----------------------------------------------------------------------
@@ -171,7 +187,8 @@ def _optitrack_in_obstacle(take, human, scene_file):
     """(R, t) from Motive's raw axes to the obstacle frame, and a report of how it was found."""
     names = _scene_value(human, ("obstacle", "markers"), scene_file, "names")
     _scene_value(human, ("obstacle", "corner_marker_position"), scene_file, "triple")
-    up = F.up_axis_rotation(human.get("optitrack", {}).get("up_axis", "y"), file=scene_file)
+    up_axis = (human.get("optitrack") or {}).get("up_axis", take.default_up_axis)
+    up = F.up_axis_rotation(up_axis, file=scene_file)
     table_xyz = {}
     for name in names:
         marker = take.marker(name)
@@ -185,7 +202,7 @@ def _optitrack_in_obstacle(take, human, scene_file):
     R, t = frame.R @ up, frame.t
     report = {"rotation": R.round(12).tolist(), "translation": t.round(9).tolist(), "method": frame.method,
               "residual_m": round(frame.residual_m, 6), "edge_yaw_spread_deg": round(frame.yaw_spread_deg, 4),
-              "up_axis": human.get("optitrack", {}).get("up_axis", "y")}
+              "up_axis": up_axis}
     return R, t, report
 
 

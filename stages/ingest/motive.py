@@ -78,8 +78,9 @@ class MotiveTake:
     timecode: list[str] | None
     markers: list[MotiveMarker]
     rigid_bodies: list[MotiveRigidBody]
-    ignored_columns: list[str] = field(default_factory=list)
-    encoding: str = "utf-8"         # "latin-1" when the file was not valid UTF-8 (a recovered export)  # (Type/Name/quantity) the reader does not use
+    ignored_columns: list[str] = field(default_factory=list)  # Type/Name the reader does not use
+    encoding: str = "utf-8"         # "latin-1" when the file was not valid UTF-8 (a recovered export)
+    default_up_axis: str = "y"      # the up axis when neither scene.yaml nor --up-axis names one (Motive: Y-up)
 
     @property
     def n_frames(self) -> int:
