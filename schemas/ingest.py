@@ -22,24 +22,32 @@ xsens_joints.parquet — one row per normal MVNX frame
                      decomposition, listed as MVNX lists them (about x, y, z)
   Metadata: joints, convention.
 
-markers.parquet — one row per Motive frame
+markers.parquet — one row per frame of the marker recording (Motive CSV or C3D)
     time_s          on the Xsens clock when both recordings exist (OptiTrack time
                     + clock_offset_s), else on the OptiTrack clock; metadata "clock" says which
-    optitrack_time_s  Frame / Export Frame Rate (s)
-    frame           the Motive frame number
-    <marker>_x _y _z   position (m); NaN where missing
+    optitrack_time_s  Frame / Export Frame Rate (s); for a C3D, frame / POINT:RATE
+    frame           the Motive frame number; for a C3D, the C3D frame number (from
+                    TRIAL:ACTUAL_START_FIELD or the header: 1 for a capture's first frame,
+                    50, 51, ... for a trial cut from frame 50)
+    <marker>_x _y _z   position (m); NaN where missing (a C3D point with a negative
+                       residual, or at exactly (0, 0, 0), is missing)
     <marker>_valid     measured in this frame
     <marker>_filled    interpolated across a short gap (valid is false there)
   Marker names as in Motive; a name used by two Types becomes "<name> [<Type>]".
-  In the obstacle frame for the stage; Motive's world turned Z-up for `mcplan ingest`.
+  C3D: the POINT:LABELS / LABELS2 / ... label; a point without one "Unlabeled <n>", a
+  label several points share "<label> [<n>]" (n the 1-based point number); model
+  outputs stored as points (POINT:ANGLES, FORCES, MOMENTS, POWERS, SCALARS) are left out.
+  In the obstacle frame for the stage; the recording's world turned Z-up for `mcplan ingest`
+  (up axis: scene.yaml human.optitrack.up_axis / --up-axis; by default y for a Motive CSV, z for a C3D).
   Metadata: frame, clock, clock_offset_s, markers [{column, type, name, id, labelled}],
-  obstacle_from_optitrack {rotation, translation, method, residual_m}, units_from.
+  obstacle_from_optitrack {rotation, translation, method, residual_m, up_axis}, units_from
+  (Motive's Length Units, or a C3D's POINT:UNITS).
 
 rigid_bodies.parquet — only when the export has rigid bodies
     time_s, optitrack_time_s, frame, <body>_x _y _z _qw _qx _qy _qz, <body>_valid, <body>_error_m
 
 ingest.mcap
-    /markers            foxglove.SceneUpdate, one per Motive frame (spheres, frame "obstacle")
+    /markers            foxglove.SceneUpdate, one per marker frame (spheres, frame "obstacle")
     /obstacle           foxglove.SceneUpdate, the obstacle box once at the start
     /xsens/segments     foxglove.FrameTransforms, one per MVNX frame (parent "obstacle")
   Log time = time_s - time_origin_s (metadata), so that no time is negative.

@@ -306,3 +306,10 @@ def test_demo_with_csv_and_c3d_is_an_error_naming_both(demos, tmp_path):
     assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert "optitrack.csv" in err and "optitrack.c3d" in err and str(folder) in err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.parquet"))
+
+
+def test_inspect_a_c3d_file(vicon):
+    rc, out, err = _mcplan("inspect", VICON)
+    assert rc == 0, err
+    assert "(C3D, mm, Vicon, Vicon Nexus)" in out and "numbered 50..100" in out and "points: 311" in out
+    assert "markers (200):" in out and "LASI" in out

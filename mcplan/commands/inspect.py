@@ -14,7 +14,9 @@ from schemas.contacts import CONTACT_STAGES
 
 
 def configure(parser) -> None:
-    parser.add_argument("path", metavar="PATH", help="a .parquet / .mcap file, a stage folder or a demo output folder")
+    parser.add_argument("path", metavar="PATH",
+                        help="a .parquet / .mcap file, a raw .mvnx / .csv / .c3d recording, a stage folder or a demo "
+                             "output folder")
     parser.add_argument("--rows", type=int, default=0, metavar="N", help="also print the first N rows of a Parquet file")
 
 
@@ -39,7 +41,7 @@ def inspect_path(path: Path, rows: int = 0) -> str:
         return describe_parquet(path, rows)
     if suffix == ".mcap":
         return describe_mcap(path)
-    if suffix in (".mvnx", ".csv"):
+    if suffix in (".mvnx", ".csv", ".c3d"):
         return describe_raw(path)
     raise InputError(f"don't know how to inspect a '{suffix}' file", file=path)
 
@@ -140,13 +142,23 @@ def describe_raw(path: Path) -> str:
             f"  joints ({len(rec.joints)}): {' '.join(rec.joints)}",
             f"  streams: {', '.join(f'{k} x{v.shape[1]}' for k, v in rec.streams.items())}",
         ])
+    from stages.ingest.c3d import read_c3d
     from stages.ingest.motive import read_motive_csv
 
-    take = read_motive_csv(path)
-    lines = [f"{path}  (Motive CSV {take.format_version}, {take.length_unit})",
-             f"  frames: {take.n_frames} at {take.frame_rate:g} Hz; metadata keys: {', '.join(take.metadata)}",
-             f"  rigid bodies ({len(take.rigid_bodies)}): {' '.join(b.key for b in take.rigid_bodies) or '-'}",
-             f"  markers ({len(take.markers)}):"]
+    if path.suffix.lower() == ".c3d":
+        take = read_c3d(path)
+        source = ", ".join(take.metadata.get(k, "") for k in ("MANUFACTURER:COMPANY", "MANUFACTURER:SOFTWARE")
+                           if take.metadata.get(k))
+        lines = [f"{path}  (C3D, {take.length_unit}{', ' + source if source else ''})",
+                 f"  frames: {take.n_frames} at {take.frame_rate:g} Hz, numbered {take.frame[0]}..{take.frame[-1]}; "
+                 f"points: {take.metadata['POINT:USED']}, model outputs left out: {len(take.ignored_columns)}"]
+    else:
+        take = read_motive_csv(path)
+        lines = [f"{path}  (Motive CSV {take.format_version}, {take.length_unit})",
+                 f"  frames: {take.n_frames} at {take.frame_rate:g} Hz; metadata keys: {', '.join(take.metadata)}"]
+    lines += [
+              f"  rigid bodies ({len(take.rigid_bodies)}): {' '.join(b.key for b in take.rigid_bodies) or '-'}",
+              f"  markers ({len(take.markers)}):"]
     for marker in take.markers:
         valid = marker.valid.mean() * 100 if take.n_frames else 0.0
         lines.append(f"    {marker.key:<32} {marker.type:<20} valid {valid:5.1f} %")
