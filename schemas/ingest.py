@@ -25,7 +25,8 @@ xsens_joints.parquet — one row per normal MVNX frame
 markers.parquet — one row per frame of the marker recording (Motive CSV or C3D)
     time_s          on the Xsens clock when both recordings exist (OptiTrack time
                     + clock_offset_s), else on the OptiTrack clock; metadata "clock" says which
-    optitrack_time_s  Frame / Export Frame Rate (s); for a C3D, frame / POINT:RATE
+    optitrack_time_s  Frame / Export Frame Rate (s); for a C3D, (frame - 1) / POINT:RATE, so that
+                    a capture's first frame is at 0 s in both formats
     frame           the Motive frame number; for a C3D, the C3D frame number (from
                     TRIAL:ACTUAL_START_FIELD or the header: 1 for a capture's first frame,
                     50, 51, ... for a trial cut from frame 50)

@@ -69,7 +69,8 @@ def test_vicon_rate_and_frames(vicon):
     assert vicon.frame_rate == 100.0 and vicon.length_unit == "mm"
     assert vicon.n_frames == last - first + 1 == 51
     assert vicon.frame.tolist() == list(range(50, 101))
-    assert np.allclose(vicon.time_s, vicon.frame / 100.0) and vicon.time_s[0] == pytest.approx(0.5)
+    # the capture's frame 1 is at 0 s, so the trial's first frame (50) is at 0.49 s
+    assert np.allclose(vicon.time_s, (vicon.frame - 1) / 100.0) and vicon.time_s[0] == pytest.approx(0.49)
     assert vicon.default_up_axis == "z"
 
 
@@ -89,7 +90,7 @@ def test_vicon_through_the_cli(tmp_path, vicon):
     table = pq.read_table(tmp_path / VICON.stem / "markers.parquet")
     frame = table.column("frame").to_numpy()
     assert table.num_rows == 51 and frame.tolist() == list(range(50, 101))
-    assert np.allclose(table.column("optitrack_time_s").to_numpy(), frame / 100.0)
+    assert np.allclose(table.column("optitrack_time_s").to_numpy(), (frame - 1) / 100.0)
     assert parquet_metadata(tmp_path / VICON.stem / "markers.parquet")["frame"] == "optitrack_zup_from_z"
     # Z-up kept as it is
     assert np.allclose(table.column("LASI_z").to_numpy(), vicon.marker("LASI").xyz[:, 2])
@@ -113,6 +114,15 @@ def test_units_converted_to_metres(tmp_path, unit, scale):
         np.testing.assert_array_equal(take.marker(name).xyz, xyz[:, k] * scale)
 
 
+def test_integer_c3d_scaled_to_metres(tmp_path):
+    xyz = _coordinates(n=5, k=2, step=0.5)  # 16-bit integers in steps of 0.5 mm, exact in binary
+    invalid = np.zeros((5, 2), bool)
+    invalid[3, 0] = True
+    take = read_c3d(write_c3d(tmp_path / "int.c3d", ["A", "B"], xyz, integer_scale=0.5, invalid=invalid))
+    np.testing.assert_allclose(take.marker("B").xyz, xyz[:, 1] * 1e-3, atol=1e-12, rtol=0)
+    assert take.marker("A").valid.tolist() == [True, True, True, False, True]
+
+
 def test_invalid_residual_is_a_gap_and_no_frame_is_dropped(tmp_path):
     xyz = _coordinates(n=8)
     invalid = np.zeros((8, 3), bool)
@@ -120,6 +130,7 @@ def test_invalid_residual_is_a_gap_and_no_frame_is_dropped(tmp_path):
     xyz[6, 2] = 0.0                              # a writer's other convention: exactly (0, 0, 0)
     take = read_c3d(write_c3d(tmp_path / "gaps.c3d", ["A", "B", "C"], xyz, invalid=invalid, first_frame=50))
     assert take.n_frames == 8 and take.frame.tolist() == list(range(50, 58))
+    np.testing.assert_allclose(take.time_s, np.arange(49, 57) / 100.0, atol=1e-12)
     b = take.marker("B")
     assert np.isnan(b.xyz[2:5]).all() and b.valid.tolist() == [True, True, False, False, False, True, True, True]
     np.testing.assert_array_equal(b.xyz[b.valid], xyz[b.valid, 1] * 1e-3)
@@ -273,12 +284,27 @@ def test_demo_with_c3d_gives_the_csv_markers(demos):
     np.testing.assert_allclose(b[positions].to_numpy(), a[positions].to_numpy(), atol=1e-6, rtol=0)
     flags = [c for c in a.columns if c.endswith(("_valid", "_filled"))]
     assert (a[flags] == b[flags]).all().all() and (~a["LHand_valid"]).sum() > 0
-    # C3D counts frames from 1, Motive from 0: one frame later on the same clock convention
+    # C3D counts frames from 1, Motive from 0: other frame numbers, the same times
     assert (b["frame"] == a["frame"] + 1).all()
-    np.testing.assert_allclose(b["optitrack_time_s"] - a["optitrack_time_s"], 1 / 120.0, atol=1e-12)
+    np.testing.assert_allclose(b["optitrack_time_s"], a["optitrack_time_s"], atol=1e-12, rtol=0)
+    np.testing.assert_allclose(b["time_s"], a["time_s"], atol=1e-12, rtol=0)
     summary = from_c3d.manifest["summary"]["optitrack"]
     assert summary["file"] == "optitrack.c3d" and summary["format_version"] == "C3D"
     assert summary["obstacle_frame"]["up_axis"] == "y"  # scene.yaml's setting, obeyed for C3D too
+
+
+def test_demo_with_xsens_and_c3d_finds_the_same_clock_offset(tmp_path):
+    csv_demo, c3d_demo = tmp_path / "csv", tmp_path / "c3d"
+    truth = write_demo(csv_demo, duration_s=3.0)
+    shutil.copytree(csv_demo, c3d_demo)
+    motive_csv_to_c3d(c3d_demo / "optitrack.csv", c3d_demo / "optitrack.c3d")
+    (c3d_demo / "optitrack.csv").unlink()
+    from_csv = run_stage("ingest", csv_demo, out_root=tmp_path / "out_csv").manifest["summary"]
+    from_c3d = run_stage("ingest", c3d_demo, out_root=tmp_path / "out_c3d").manifest["summary"]
+    assert from_c3d["clock_offset_s"] == pytest.approx(truth.clock_offset_s, abs=0.002)
+    assert from_c3d["clock_offset_s"] == pytest.approx(from_csv["clock_offset_s"], abs=1e-6)
+    assert from_c3d["xsens_to_obstacle"]["yaw_deg"] == pytest.approx(from_csv["xsens_to_obstacle"]["yaw_deg"],
+                                                                     abs=1e-4)
 
 
 def test_demo_c3d_default_up_axis_is_z(demos, tmp_path):

@@ -26,10 +26,13 @@ C3D conventions map onto it:
   ``human.optitrack.up_axis`` (or ``mcplan ingest --up-axis``) overrides it,
   e.g. ``y`` for a Y-up Motive export.
 * Frames: numbered from TRIAL:ACTUAL_START_FIELD (else the header's first
-  frame), 1 for the first frame of a capture; a trial cut from frame 50 has
-  frames 50, 51, ...  Time is frame / POINT:RATE, as Motive's CSV time is
-  Frame / Export Frame Rate, so a cut trial keeps its place on the capture's
-  clock.
+  frame), as the file numbers them: 1 for the first frame of a capture, and
+  a trial cut from frame 50 has frames 50, 51, ...  Time is
+  (frame - 1) / POINT:RATE: the capture's first frame is at 0 s, as Motive's
+  CSV time is Frame / Export Frame Rate with frames counted from 0.  So the
+  same take exported as CSV and as C3D gets the same times (Motive frame k
+  is C3D frame k + 1), and a cut trial keeps its place on the capture's clock
+  (frame 50 at 0.49 s at 100 Hz).
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ UNITS_TO_M = {"mm": 1e-3, "millimeters": 1e-3, "millimetres": 1e-3, "cm": 1e-2, 
 NON_POSITION_GROUPS = {"ANGLES": "Angle", "FORCES": "Force", "MOMENTS": "Moment", "POWERS": "Power",
                        "SCALARS": "Scalar"}
 DEFAULT_UP_AXIS = "z"
+FIRST_CAPTURE_FRAME = 1       # C3D numbers a capture's frames from 1
 
 
 def read_c3d(path) -> MotiveTake:
@@ -66,10 +70,11 @@ def read_c3d(path) -> MotiveTake:
     labels = _point_labels(path, reader)
     frames, points = _read_points(path, reader)
     markers, ignored = _markers(path, reader, labels, points, scale)
+    time_s = (frames - FIRST_CAPTURE_FRAME) / rate  # C3D has no time column of its own
     return MotiveTake(path=path, metadata=_metadata(reader, labels, rate, unit), format_version="C3D",
-                      frame_rate=rate, length_unit=unit, frame=frames, time_column_s=frames / rate, timecode=None,
+                      frame_rate=rate, length_unit=unit, frame=frames, time_column_s=time_s, timecode=None,
                       markers=markers, rigid_bodies=[], ignored_columns=ignored, encoding="binary",
-                      default_up_axis=DEFAULT_UP_AXIS)
+                      default_up_axis=DEFAULT_UP_AXIS, frame_at_time_zero=FIRST_CAPTURE_FRAME)
 
 
 # -- the file as bytes ----------------------------------------------------------------
@@ -211,21 +216,24 @@ def _metadata(reader, labels, rate, unit) -> dict[str, str]:
 def _read_points(path: Path, reader) -> tuple[np.ndarray, np.ndarray]:
     """Frame numbers (n,) and points (n, points, 5: x y z residual cameras), every frame the header promises."""
     first, expected = _frame_range(path, reader)
-    frames, points = [], []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    frames = np.zeros(expected, dtype=np.int64)
+    points = np.zeros((expected, int(reader.point_used), 5), dtype=np.float32)
+    count = 0
+    with warnings.catch_warnings():
+        # the library warns (and stops) at the end of the file; the frame count below says whether it was early
+        warnings.simplefilter("ignore")
         try:
-            for number, values, _ in reader.read_frames(copy=True):
-                frames.append(number)
-                points.append(values)
+            for number, values, _ in reader.read_frames(copy=False):
+                if count == expected:
+                    break
+                frames[count], points[count] = number, values
+                count += 1
         except Exception as exc:  # a damaged data section
-            raise InputError(f"unreadable point data ({_describe(exc)})", file=path,
-                             frame=first + len(frames)) from None
-    if len(frames) < expected:
-        raise InputError(f"the data section ends after {len(frames)} of {expected} frames (truncated file)",
-                         file=path, frame=first + len(frames))
-    del caught  # the library's remaining notes (padding, missing descriptions) do not change the data
-    return np.asarray(frames, dtype=np.int64), np.stack(points)
+            raise InputError(f"unreadable point data ({_describe(exc)})", file=path, frame=first + count) from None
+    if count < expected:
+        raise InputError(f"the data section ends after {count} of {expected} frames (truncated file)",
+                         file=path, frame=first + count)
+    return frames, points
 
 
 def _frame_range(path: Path, reader) -> tuple[int, int]:

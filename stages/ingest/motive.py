@@ -81,6 +81,7 @@ class MotiveTake:
     ignored_columns: list[str] = field(default_factory=list)  # Type/Name the reader does not use
     encoding: str = "utf-8"         # "latin-1" when the file was not valid UTF-8 (a recovered export)
     default_up_axis: str = "y"      # the up axis when neither scene.yaml nor --up-axis names one (Motive: Y-up)
+    frame_at_time_zero: int = 0     # the frame number taken at time 0 (Motive counts from 0, C3D from 1)
 
     @property
     def n_frames(self) -> int:
@@ -88,7 +89,7 @@ class MotiveTake:
 
     @property
     def time_s(self) -> np.ndarray:
-        return self.frame / self.frame_rate
+        return (self.frame - self.frame_at_time_zero) / self.frame_rate
 
     def marker(self, name: str) -> MotiveMarker | None:
         for marker in self.markers:

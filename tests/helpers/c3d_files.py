@@ -17,13 +17,16 @@ UNIT_STRINGS = {"mm": "mm", "cm": "cm", "m": "m"}
 
 def write_c3d(path: Path, labels: list[str], xyz: np.ndarray, *, rate: float = 100.0, unit: str = "mm",
               first_frame: int = 1, invalid: np.ndarray | None = None, extra_labels: dict | None = None,
-              more_labels: list[str] | None = None) -> Path:
+              more_labels: list[str] | None = None, integer_scale: float | None = None) -> Path:
     """A float C3D of (n, points, 3) coordinates in ``unit``; NaN or ``invalid`` (n, points) -> residual -1.
+
+    With ``integer_scale`` the coordinates are stored as 16-bit integers times that scale instead.
 
     ``more_labels`` go into POINT:LABELS2; ``extra_labels`` {parameter: labels} adds POINT string lists
     such as ANGLES.
     """
-    writer = c3d.Writer(point_rate=rate, analog_rate=0.0, point_scale=-1.0, point_units=UNIT_STRINGS[unit])
+    writer = c3d.Writer(point_rate=rate, analog_rate=0.0, point_scale=integer_scale or -1.0,
+                        point_units=UNIT_STRINGS[unit])
     _add_labels(writer, "LABELS", labels)
     if more_labels:
         _add_labels(writer, "LABELS2", more_labels)
