@@ -150,6 +150,14 @@ def test_labels_two_lists_empty_and_duplicate(tmp_path):
     np.testing.assert_array_equal(take.marker("Hip [4]").xyz, xyz[:, 3] * 1e-3)
 
 
+def test_label_keys_stay_unique_when_a_label_looks_renamed(tmp_path):
+    labels = ["A", "A [1]", "A", "Unlabeled 5", ""]
+    take = read_c3d(write_c3d(tmp_path / "labels.c3d", labels, _coordinates(n=2, k=5)))
+    keys = [m.key for m in take.markers]
+    assert keys == ["A [1] [1]", "A [1] [2]", "A [3]", "Unlabeled 5 [4]", "Unlabeled 5 [5]"]
+    assert len(set(keys)) == len(keys)
+
+
 @pytest.mark.parametrize("up_axis,expected", [(None, lambda p: p), ("z", lambda p: p),
                                               ("y", lambda p: np.column_stack([p[:, 0], -p[:, 2], p[:, 1]]))])
 def test_up_axis_default_z_and_overridden(tmp_path, up_axis, expected):

@@ -10,9 +10,10 @@ C3D conventions map onto it:
   (writers continue past 255 labels that way), surrounding spaces removed.
   A point without a label (empty, or beyond the last label) is called
   ``Unlabeled <n>`` (n = its 1-based point number), Motive's naming for
-  unlabelled markers.  A label used by several points names each of them
-  ``<label> [<n>]``, so columns stay unique whatever the order.  The marker
-  ``id`` is the point number.
+  unlabelled markers.  A name used by several points becomes
+  ``<name> [<n>]`` for each of them (once more if that is taken too), so
+  columns are unique and do not depend on which point comes first.  The
+  marker ``id`` is the point number.
 * Model outputs that writers store as points (Vicon: the labels listed in
   POINT:ANGLES, FORCES, MOMENTS, POWERS, SCALARS) are not positions: they are
   left out of the markers and listed in ``ignored_columns`` as
@@ -276,15 +277,11 @@ def _non_position_labels(reader) -> dict[str, str]:
 
 def _unique_keys(labels: list[str]) -> list[str]:
     """Column keys: the label; 'Unlabeled <n>' for none; '<label> [<n>]' for a label several points share."""
-    uses = Counter(labels)
-    keys = []
-    for n, label in enumerate(labels, start=1):
-        if not label:
-            keys.append(f"Unlabeled {n}")
-        elif uses[label] > 1:
-            keys.append(f"{label} [{n}]")
-        else:
-            keys.append(label)
+    keys = [label or f"Unlabeled {n}" for n, label in enumerate(labels, start=1)]
+    # twice: a renamed key may meet a label that was written that way in the file ("A" twice and "A [2]")
+    for _ in range(2):
+        uses = Counter(keys)
+        keys = [f"{key} [{n}]" if uses[key] > 1 else key for n, key in enumerate(keys, start=1)]
     return keys
 
 
