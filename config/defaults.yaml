@@ -38,6 +38,8 @@ ingest:
   good_registration_rms_m: 0.005   # m, a residual this small ends the search over clock-offset peaks
   max_registration_rms_m: 0.05     # m, a registration residual above this is an error (wrong markers or clock)
   mcap_marker_radius_m: 0.012      # m, radius of the marker spheres drawn in ingest.mcap
+  bvh_length_unit: auto            # BVH length unit: auto (from the skeleton's standing height), m, cm, mm or inch
+  bvh_up_axis: auto                # BVH up axis: auto (the rest pose's pelvis-to-head direction), x, y or z
 
 contacts:
   # --- transition rule (stages/contacts/priorities.py) ---

@@ -17,7 +17,7 @@ from mcplan.errors import McplanError
 COMMANDS = {
     "run": ("mcplan.commands.run", "run a demo through every stage (Prefect flow)"),
     "stage": ("mcplan.commands.stage", "run one stage on existing upstream artifacts"),
-    "ingest": ("mcplan.commands.ingest", "convert MVNX / Motive CSV files to Parquet (+ MCAP)"),
+    "ingest": ("mcplan.commands.ingest", "convert MVNX / BVH / Motive CSV files to Parquet (+ MCAP)"),
     "inspect": ("mcplan.commands.inspect", "summarise an artifact, a stage folder or a raw file"),
     "report": ("mcplan.commands.report", "write an HTML report for a processed demo"),
     "synth": ("mcplan.synth.cli", "generate a synthetic climbing demonstration"),

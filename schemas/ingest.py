@@ -4,9 +4,9 @@ All tables are *wide*: one row per recorded frame, never a frame dropped
 (a sample that is missing is NaN with its flag false).  Units SI, Z-up,
 quaternions w,x,y,z, angles in radians.
 
-xsens_segments.parquet — one row per normal MVNX frame
-    time_s          Xsens clock: frame index / frameRate (s)
-    frame           the MVNX frame index
+xsens_segments.parquet — one row per normal MVNX frame (or per BVH motion row)
+    time_s          Xsens clock: frame index / frameRate (s); for BVH row / (1 / Frame Time)
+    frame           the MVNX frame index; for BVH the motion row, from 0
     <Seg>_x _y _z   segment origin position (m), for every MVNX segment (Pelvis, L5, ..., LeftToe)
     <Seg>_qw _qx _qy _qz   segment orientation
     com_x com_y com_z      centre of mass (m), when the file has it
@@ -15,12 +15,21 @@ xsens_segments.parquet — one row per normal MVNX frame
   Metadata: frame ("obstacle" or "xsens_world"), segments, segment_points
   (MVNX point definitions: segment -> label -> position in the segment frame, m),
   xsens_to_obstacle {rotation (row-major 3x3), translation, yaw_deg, method, rms_m}.
+  From a BVH file (stages/ingest/bvh.py): the 23 segments mapped from the BVH
+  joints by models/bvh_skeletons.yaml, in the file's world turned Z-up, x forward
+  ("xsens_world"), orientations such that the BVH rest pose is Xsens's identity
+  pose; no com_* or contact_* columns, segment_points empty; metadata "bvh"
+  {format, skeleton_style, length_unit, standing_height_m, zup_rotation,
+  frame_time_s, segment_joints}.
 
-xsens_joints.parquet — one row per normal MVNX frame
+xsens_joints.parquet — one row per normal MVNX frame (or per BVH motion row)
     time_s, frame
     <joint>_x _y _z  MVN jointAngle (rad): the three Euler angles of the ISB ZXY
                      decomposition, listed as MVNX lists them (about x, y, z)
   Metadata: joints, convention.
+  From a BVH file: time_s and frame only, joints [] — BVH channels are Euler
+  angles about the exporter's own joint frames, not MVN's ISB joint angles, and
+  no stage reads this table (retarget and contacts use xsens_segments.parquet).
 
 markers.parquet — one row per Motive frame
     time_s          on the Xsens clock when both recordings exist (OptiTrack time

@@ -1,7 +1,8 @@
-"""`mcplan ingest FILE... --out DIR`: convert MVNX / Motive CSV files to Parquet (+ MCAP) on their own.
+"""`mcplan ingest FILE... --out DIR`: convert MVNX / BVH / Motive CSV files to Parquet (+ MCAP) on their own.
 
-No scene is needed: each file stays in its native frame (Xsens world; Motive's
-world turned Z-up by ``--up-axis``), on its own clock.  Every input is read
+No scene is needed: each file stays in its native frame (Xsens world; a BVH
+file's world turned Z-up, x forward, as stages/ingest/bvh.py describes;
+Motive's world turned Z-up by ``--up-axis``), on its own clock.  Every input is read
 and checked before anything is written; each file's artifacts then appear
 atomically in ``DIR/<file stem>/`` (schemas/ingest.py describes them).
 """
@@ -20,7 +21,7 @@ from schemas import ingest as S
 
 
 def configure(parser) -> None:
-    parser.add_argument("files", nargs="+", metavar="FILE", help="MVNX (.mvnx) or Motive CSV (.csv) exports")
+    parser.add_argument("files", nargs="+", metavar="FILE", help="MVNX (.mvnx), BVH (.bvh) or Motive CSV (.csv) exports")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (one sub-folder per file)")
     parser.add_argument("--up-axis", default="y", choices=("x", "y", "z"),
                         help="Motive's up axis, turned into Z-up (default: y, Motive's default)")
@@ -31,7 +32,7 @@ def configure(parser) -> None:
 
 
 def file_kind(path: Path) -> str:
-    """'mvnx' or 'motive', from the first bytes (the suffix only breaks ties)."""
+    """'mvnx', 'bvh' or 'motive', from the first bytes (the suffix only breaks ties)."""
     try:
         with open(path, "rb") as fh:
             head = fh.read(256)
@@ -44,16 +45,21 @@ def file_kind(path: Path) -> str:
         return "motive"
     if text.startswith(b"<"):
         return "mvnx"
+    if text.startswith(b"HIERARCHY"):
+        return "bvh"
     suffix = path.suffix.lower()
+    if suffix == ".bvh":
+        return "bvh"
     if suffix in (".mvnx", ".xml"):
         return "mvnx"
     if suffix == ".csv":
         return "motive"
-    raise InputError("neither an MVNX file nor a Motive CSV export (unknown file type)", file=path, line=1)
+    raise InputError("neither an MVNX file, a BVH file nor a Motive CSV export (unknown file type)", file=path, line=1)
 
 
 def convert(path: Path, kind: str, params: dict, up_axis: str):
     """Read one file; returns (artifact name -> (table, metadata), mcap arguments, one-line summary)."""
+    from stages.ingest import joint_convention, read_suit, suit_metadata
     from stages.ingest.frames import up_axis_rotation
     from stages.ingest.motive import read_motive_csv
     from stages.ingest.mvnx import read_mvnx
@@ -61,16 +67,17 @@ def convert(path: Path, kind: str, params: dict, up_axis: str):
 
     base = {"schema_version": SCHEMA_VERSION, "stage": "ingest", "source": path.name,
             "provenance": {path.name: sha256_file(path)}}
-    if kind == "mvnx":
-        rec = read_mvnx(path)
+    if kind in ("mvnx", "bvh"):
+        rec = read_mvnx(path) if kind == "mvnx" else read_suit(path, params)
         meta = {**base, "frame": "xsens_world", "clock": "xsens", "frame_rate_hz": rec.frame_rate}
-        tables = {S.XSENS_SEGMENTS: (xsens_segments_table(rec, np.eye(3), np.zeros(3)),
-                                     {**meta, "segments": rec.segments, "segment_points": rec.segment_points,
-                                      "foot_contacts": rec.foot_contacts}),
-                  S.XSENS_JOINTS: (xsens_joints_table(rec), {**meta, "joints": rec.joints})}
+        tables = {S.XSENS_SEGMENTS: (xsens_segments_table(rec, np.eye(3), np.zeros(3)), {**meta, **suit_metadata(rec)}),
+                  S.XSENS_JOINTS: (xsens_joints_table(rec), {**meta, "joints": rec.joints,
+                                                             "convention": joint_convention(rec)})}
         mcap = {"segments": tables[S.XSENS_SEGMENTS][0], "segment_names": rec.segments, "markers": None,
                 "marker_names": [], "frame": "xsens_world", "metadata": meta}
         line = f"{rec.n_frames} frames at {rec.frame_rate:g} Hz, {len(rec.segments)} segments, {len(rec.joints)} joints"
+        if kind == "bvh":
+            line += f" ({rec.skeleton_style} skeleton, {rec.length_unit} -> m)"
         return tables, mcap, line
     take = read_motive_csv(path)
     R = up_axis_rotation(up_axis)

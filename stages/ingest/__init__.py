@@ -1,12 +1,15 @@
-"""Stage ingest: Xsens MVNX and OptiTrack Motive CSV to normalised Parquet and MCAP.
+"""Stage ingest: Xsens MVNX (or BVH) and OptiTrack Motive CSV to normalised Parquet and MCAP.
 
-Reads the demo folder's ``xsens.mvnx`` and/or ``optitrack.csv`` (at least
-one) with ``scene.yaml``, and writes (schemas/ingest.py):
+Reads the demo folder's suit recording — ``xsens.mvnx``, or a BVH file
+``xsens.bvh`` / ``demo.bvh`` in its place (at most one of the three) — and/or
+``optitrack.csv`` (at least one recording) with ``scene.yaml``, and writes
+(schemas/ingest.py):
 
 * ``markers.parquet`` — OptiTrack markers in the obstacle frame, which the
   table markers define (scene.yaml ``human.obstacle``), short gaps filled;
 * ``xsens_segments.parquet`` / ``xsens_joints.parquet`` — Xsens segment poses
-  in the obstacle frame, joint angles in radians;
+  in the obstacle frame, joint angles in radians (a BVH file gives the 23
+  segments through models/bvh_skeletons.yaml, and no MVN joint angles);
 * ``rigid_bodies.parquet`` when the export has rigid bodies;
 * ``ingest.mcap`` for Foxglove.
 
@@ -23,6 +26,7 @@ import numpy as np
 from mcplan.errors import InputError, StageError
 from schemas import ingest as S
 from stages.ingest import frames as F
+from stages.ingest.bvh import BvhRecording, read_bvh
 from stages.ingest.motive import read_motive_csv
 from stages.ingest.mvnx import read_mvnx
 from stages.ingest.tables import (empty_table, markers_table, rigid_bodies_table, write_mcap,
@@ -30,21 +34,22 @@ from stages.ingest.tables import (empty_table, markers_table, rigid_bodies_table
 
 CONSUMES: dict = {}  # upstream stage -> the files of it this stage reads
 RAW_INPUTS = ("scene.yaml",)
-OPTIONAL_INPUTS = ("xsens.mvnx", "optitrack.csv")
+SUIT_FILES = ("xsens.mvnx", "xsens.bvh", "demo.bvh")   # the suit recording: at most one of them
+OPTIONAL_INPUTS = (*SUIT_FILES, "optitrack.csv")
 PARAM_SECTIONS = ("ingest",)
 
 XSENS_STREAMS = ("orientation", "position", "jointAngle", "centerOfMass", "footContacts")
 
 
 def run(ctx) -> dict:
-    mvnx_path, csv_path = ctx.raw("xsens.mvnx"), ctx.raw("optitrack.csv")
-    if mvnx_path is None and csv_path is None:
-        raise InputError("the demo folder has neither xsens.mvnx nor optitrack.csv (at least one is required)",
-                         file=ctx.demo_dir)
+    suit_path, csv_path = _suit_file(ctx), ctx.raw("optitrack.csv")
+    if suit_path is None and csv_path is None:
+        raise InputError("the demo folder has neither xsens.mvnx nor optitrack.csv (at least one is required; "
+                         "xsens.bvh or demo.bvh may stand in for xsens.mvnx)", file=ctx.demo_dir)
     scene_file = ctx.demo_dir / "scene.yaml"
     human = ctx.scene["human"]
     params = ctx.params
-    rec = read_mvnx(mvnx_path, streams=XSENS_STREAMS) if mvnx_path else None
+    rec = read_suit(suit_path, params) if suit_path else None
     take = read_motive_csv(csv_path) if csv_path else None
     _check_plausible(rec, take, params["max_abs_position_m"])
     summary: dict = {"xsens": None, "optitrack": None}
@@ -60,7 +65,7 @@ def run(ctx) -> dict:
         summary["xsens"] = {"frames": rec.n_frames, "frame_rate_hz": rec.frame_rate, "segments": len(rec.segments),
                             "joints": len(rec.joints), "duration_s": _duration(rec.time_s),
                             "frame_index_gaps": int(np.sum(np.diff(rec.frame_index) > 1)),
-                            "mvnx_version": rec.mvnx_version}
+                            **_format_summary(rec)}
     else:
         clock_offset, xsens_pose = None, None
 
@@ -72,10 +77,8 @@ def run(ctx) -> dict:
     if rec is not None:
         seg_table = xsens_segments_table(rec, R, t)
         joint_table = xsens_joints_table(rec)
-        ctx.write_parquet(seg_table, S.XSENS_SEGMENTS, **meta, segments=rec.segments,
-                          segment_points=rec.segment_points, foot_contacts=rec.foot_contacts)
-        ctx.write_parquet(joint_table, S.XSENS_JOINTS, **meta, joints=rec.joints,
-                          convention="MVN jointAngle, ISB ZXY Euler, values about x, y, z, rad")
+        ctx.write_parquet(seg_table, S.XSENS_SEGMENTS, **meta, **suit_metadata(rec))
+        ctx.write_parquet(joint_table, S.XSENS_JOINTS, **meta, joints=rec.joints, convention=joint_convention(rec))
     else:
         ctx.write_parquet(empty_table("frame"), S.XSENS_SEGMENTS, **meta, segments=[], note="no xsens.mvnx")
         ctx.write_parquet(empty_table("frame"), S.XSENS_JOINTS, **meta, joints=[], note="no xsens.mvnx")
@@ -112,6 +115,45 @@ def run(ctx) -> dict:
     summary["markers_clock"] = marker_clock if take is not None else None
     summary["xsens_to_obstacle"] = xsens_pose
     return summary
+
+
+# -- the suit recording -------------------------------------------------------------
+
+def _suit_file(ctx):
+    present = [name for name in SUIT_FILES if ctx.raw(name) is not None]
+    if len(present) > 1:
+        raise InputError(f"the demo folder has {' and '.join(present)}: keep exactly one suit recording",
+                         file=ctx.demo_dir)
+    return ctx.raw(present[0]) if present else None
+
+
+def read_suit(path, params: dict):
+    """An MvnxRecording, or a BvhRecording with the same attributes (by the file's suffix)."""
+    if path.suffix.lower() == ".bvh":
+        return read_bvh(path, length_unit=params.get("bvh_length_unit", "auto"),
+                        up_axis=params.get("bvh_up_axis", "auto"))
+    return read_mvnx(path, streams=XSENS_STREAMS)
+
+
+def suit_metadata(rec) -> dict:
+    """xsens_segments.parquet metadata describing the recording."""
+    meta = {"segments": rec.segments, "segment_points": rec.segment_points, "foot_contacts": rec.foot_contacts}
+    if isinstance(rec, BvhRecording):
+        meta["bvh"] = rec.describe()
+    return meta
+
+
+def joint_convention(rec) -> str:
+    if isinstance(rec, BvhRecording):
+        return "none: a BVH file has no MVN joint angles (time_s and frame only)"
+    return "MVN jointAngle, ISB ZXY Euler, values about x, y, z, rad"
+
+
+def _format_summary(rec) -> dict:
+    if isinstance(rec, BvhRecording):
+        described = rec.describe()
+        return {"format": "bvh", **{k: described[k] for k in ("skeleton_style", "length_unit", "standing_height_m")}}
+    return {"format": "mvnx", "mvnx_version": rec.mvnx_version}
 
 
 # -- scene -----------------------------------------------------------------------
@@ -196,7 +238,7 @@ def _require_streams(rec) -> None:
         if name not in rec.streams:
             raise InputError(f"the MVNX file has no <{name}> stream in its frames", file=rec.path)
     if rec.n_frames < 2:
-        raise InputError(f"the MVNX file has {rec.n_frames} normal frames; at least 2 are needed", file=rec.path)
+        raise InputError(f"the recording has {rec.n_frames} frames; at least 2 are needed", file=rec.path)
 
 
 def _register(rec, take, optitrack, R0, t0, params, human):
