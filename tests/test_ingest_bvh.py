@@ -70,6 +70,7 @@ def test_sfu_crawl_frames_rate_and_style():
     assert rec.time_s[-1] == pytest.approx(1574 / 120.0)
     assert 1.5 < rec.standing_height_m < 1.8
     np.testing.assert_array_equal(rec.zup_rotation, A_YUP)
+    assert max(rec.rest_pose_deviation_deg.values()) < 1.0   # its rest pose is a T-pose
 
 
 def test_sfu_crawl_hands_and_knees_rest_on_the_floor():
@@ -202,6 +203,23 @@ def test_rest_pose_is_the_identity_pose(tmp_path):
     np.testing.assert_allclose(quat[..., 0], 1.0, atol=1e-12)
     left, right = seg(rec, "LeftHand")[0][0], seg(rec, "RightHand")[0][0]
     assert left[1] > 0 > right[1] and abs(left[0]) < 1e-12   # arms out to the sides, along y
+
+
+def _rotated_below(node, joint, R, inside=False):
+    """The skeleton with every OFFSET below ``joint`` turned by R (the joint's own bone and beyond)."""
+    name, offset, channels, children = node
+    if inside:
+        offset = tuple(R @ np.asarray(offset, dtype=float))
+    return (name, offset, channels, [_rotated_below(c, joint, R, inside or name == joint) for c in children])
+
+
+def test_a_rest_pose_that_is_not_a_t_pose_is_reported(tmp_path):
+    down = Rotation.from_euler("z", -45, degrees=True).as_matrix()    # file axes: left arm (+X) turned down
+    skeleton = _rotated_below(cmu_skeleton(), "LeftArm", down)
+    rec = read_bvh(write_bvh(tmp_path / "apose.bvh", skeleton, n_frames=2))
+    deviation = rec.rest_pose_deviation_deg
+    assert deviation["LeftUpperArm-LeftForeArm"] == pytest.approx(45.0, abs=0.01)
+    assert deviation["RightUpperArm-RightForeArm"] == pytest.approx(0.0, abs=0.01)
 
 
 def test_length_unit_override_and_frame_rates(tmp_path):

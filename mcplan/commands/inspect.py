@@ -39,7 +39,7 @@ def inspect_path(path: Path, rows: int = 0) -> str:
         return describe_parquet(path, rows)
     if suffix == ".mcap":
         return describe_mcap(path)
-    if suffix in (".mvnx", ".csv"):
+    if suffix in (".mvnx", ".csv", ".bvh"):
         return describe_raw(path)
     raise InputError(f"don't know how to inspect a '{suffix}' file", file=path)
 
@@ -140,6 +140,8 @@ def describe_raw(path: Path) -> str:
             f"  joints ({len(rec.joints)}): {' '.join(rec.joints)}",
             f"  streams: {', '.join(f'{k} x{v.shape[1]}' for k, v in rec.streams.items())}",
         ])
+    if path.suffix.lower() == ".bvh":
+        return describe_bvh(path)
     from stages.ingest.motive import read_motive_csv
 
     take = read_motive_csv(path)
@@ -151,3 +153,19 @@ def describe_raw(path: Path) -> str:
         valid = marker.valid.mean() * 100 if take.n_frames else 0.0
         lines.append(f"    {marker.key:<32} {marker.type:<20} valid {valid:5.1f} %")
     return "\n".join(lines)
+
+
+def describe_bvh(path: Path) -> str:
+    from stages.ingest.bvh import read_bvh
+
+    rec = read_bvh(path)
+    t = rec.time_s
+    return "\n".join([
+        f"{path}  (BVH, {rec.skeleton_style} skeleton, {rec.length_unit} -> m, "
+        f"standing height {rec.standing_height_m:.3f} m)",
+        f"  frames: {rec.n_frames} at {rec.frame_rate:g} Hz (Frame Time {rec.frame_time_s:g} s), "
+        f"{(t[-1] - t[0]) if len(t) else 0:.3f} s",
+        f"  file axes -> x forward, y left, z up: {rec.zup_rotation.astype(int).tolist()}",
+        f"  BVH joints ({len(rec.bvh_joints)}): {' '.join(rec.bvh_joints)}",
+        "  segments: " + ", ".join(f"{seg} <- {src}" for seg, src in rec.segment_joints.items()),
+    ])

@@ -59,6 +59,14 @@ AXES = {"x": 0, "y": 1, "z": 2}
 
 _BLOCK_FRAMES = 1024  # frames per forward-kinematics block
 
+# Bones of Xsens's identity pose (x forward, y left, z up): arms straight out to the
+# sides, legs straight down.  The BVH rest pose is compared against them.
+T_POSE_BONES = {("LeftUpperArm", "LeftForeArm"): (0, 1, 0), ("LeftForeArm", "LeftHand"): (0, 1, 0),
+                ("RightUpperArm", "RightForeArm"): (0, -1, 0), ("RightForeArm", "RightHand"): (0, -1, 0),
+                ("LeftUpperLeg", "LeftLowerLeg"): (0, 0, -1), ("LeftLowerLeg", "LeftFoot"): (0, 0, -1),
+                ("RightUpperLeg", "RightLowerLeg"): (0, 0, -1), ("RightLowerLeg", "RightFoot"): (0, 0, -1),
+                ("Pelvis", "Neck"): (0, 0, 1)}
+
 
 # -- the skeleton map ---------------------------------------------------------------
 
@@ -463,6 +471,7 @@ class BvhRecording:
     length_scale: float                 # m per file unit
     standing_height_m: float
     zup_rotation: np.ndarray            # file axes -> x forward, y left, z up
+    rest_pose_deviation_deg: dict       # per T-pose bone, its angle from Xsens's identity pose at the BVH rest pose
     frame_index: np.ndarray             # (n,) 0, 1, ...: the motion row
     frame_line: np.ndarray              # (n,) the file line of each row
     streams: dict[str, np.ndarray]
@@ -490,6 +499,7 @@ class BvhRecording:
         return {"format": "bvh", "skeleton_style": self.skeleton_style, "length_unit": self.length_unit,
                 "standing_height_m": round(self.standing_height_m, 4),
                 "zup_rotation": self.zup_rotation.astype(int).tolist(), "frame_time_s": self.frame_time_s,
+                "rest_pose_deviation_deg": self.rest_pose_deviation_deg,
                 "segment_joints": self.segment_joints}
 
 
@@ -544,6 +554,7 @@ class _Reader:
             segment_joints={seg: _describe_source(fit.sources[seg]) for seg in XSENS_SEGMENTS},
             bvh_joints=[j.name for j in hierarchy.joints if not j.end_site], length_unit=unit,
             length_scale=scale, standing_height_m=height, zup_rotation=A,
+            rest_pose_deviation_deg=rest_pose_deviation(pose, hierarchy.n_channels),
             frame_index=np.arange(len(row_lines), dtype=np.int64), frame_line=np.asarray(row_lines, dtype=np.int64),
             streams={"position": positions, "orientation": orientations})
 
@@ -647,6 +658,24 @@ class _Reader:
             bad = int(np.flatnonzero(~np.isfinite(values))[0])
             self.fail(f"non-finite value '{words[bad]}' (value {bad + 1})", frame=frame)
         return values
+
+
+def rest_pose_deviation(pose: _SegmentPoser, n_channels: int) -> dict[str, float]:
+    """Angle (deg) of each limb bone at the BVH rest pose from its direction in Xsens's identity pose.
+
+    Segment orientations take the rest pose to be the identity pose; a rest pose
+    that is not a T-pose (an A-pose, arms down) leaves that deviation in every
+    orientation of the bone, and these numbers say how large it is.
+    """
+    rest, _ = pose(np.zeros((1, n_channels)))
+    rest = rest.reshape(len(XSENS_SEGMENTS), 3)
+    out = {}
+    for (a, b), direction in T_POSE_BONES.items():
+        bone = rest[XSENS_SEGMENTS.index(b)] - rest[XSENS_SEGMENTS.index(a)]
+        norm = np.linalg.norm(bone)
+        angle = np.degrees(np.arccos(np.clip(bone @ np.asarray(direction) / norm, -1, 1))) if norm else 180.0
+        out[f"{a}-{b}"] = round(float(angle), 2)
+    return out
 
 
 def _describe_source(src: SegmentSource) -> str:
