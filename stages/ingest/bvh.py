@@ -31,11 +31,15 @@ Units and axes (recorded on the result):
 
 The joint-name styles and their map to the Xsens segments are in
 models/bvh_skeletons.yaml (loaded by ``skeleton_styles``).
+
+Frames are the motion rows counted from 0 (the tables' ``frame`` column);
+error messages name the file line and, for a motion row, that frame.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -166,12 +170,14 @@ class _HierarchyParser:
     def feed(self, words: list[str], line: int) -> bool:
         """One non-blank header line after HIERARCHY; True when it was MOTION."""
         keyword = words[0]
+        if keyword in ("{", "}") and len(words) > 1:
+            self.fail(f"expected '{keyword}' alone on its line, got '{' '.join(words)[:40]}'", line)
         if keyword == "MOTION":
             self._finish(line)
             return True
         if self.root_closed:
             self.fail(f"'{' '.join(words)[:40]}' after the root joint's closing brace (expected MOTION)", line)
-        if keyword in ("ROOT", "JOINT") or (keyword == "End" and words[1:2] == ["Site"]):
+        if keyword in ("ROOT", "JOINT") or (keyword == "End" and [w.lower() for w in words[1:2]] == ["site"]):
             self._declare(keyword, words, line)
         elif keyword == "{":
             self._open(line)
@@ -312,15 +318,18 @@ def _elementary(axis: str, degrees: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def forward_kinematics(hierarchy: Hierarchy, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def forward_kinematics(hierarchy: Hierarchy, values: np.ndarray, needed=None) -> tuple[np.ndarray, np.ndarray]:
     """World positions (n, joints, 3) and rotations (n, joints, 3, 3) of every joint, file axes and units.
 
-    ``values``: (n, channels) motion rows, rotations in degrees.
+    ``values``: (n, channels) motion rows, rotations in degrees.  ``needed``:
+    indices of the joints to compute (their ancestors included); the others stay zero.
     """
     n = len(values)
     pos = np.zeros((n, len(hierarchy.joints), 3))
     rot = np.zeros((n, len(hierarchy.joints), 3, 3))
     for i, joint in enumerate(hierarchy.joints):
+        if needed is not None and i not in needed:
+            continue
         translation = np.tile(joint.offset, (n, 1))
         local = np.broadcast_to(np.eye(3), (n, 3, 3))
         for k, channel in enumerate(joint.channels):
@@ -511,9 +520,19 @@ class _SegmentPoser:
         self.sources = [(hierarchy.index(fit.prefix + s.joint),
                          None if s.child is None else hierarchy.index(fit.prefix + s.child), s.at)
                         for s in (fit.sources[seg] for seg in XSENS_SEGMENTS)]
+        self.needed = self._with_ancestors({i for src in self.sources for i in src[:2] if i is not None})
+
+    def _with_ancestors(self, joints: set[int]) -> set[int]:
+        """Fingers, toes' tips and End Sites need no forward kinematics: only the mapped joints' chains."""
+        needed = set()
+        for i in joints:
+            while i >= 0 and i not in needed:
+                needed.add(i)
+                i = self.hierarchy.joints[i].parent
+        return needed
 
     def __call__(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pos, rot = forward_kinematics(self.hierarchy, rows)
+        pos, rot = forward_kinematics(self.hierarchy, rows, self.needed)
         n = len(rows)
         seg_pos = np.empty((n, len(self.sources), 3))
         seg_rot = np.empty((n, len(self.sources), 3, 3))
@@ -537,7 +556,8 @@ class _Reader:
 
     def read(self) -> BvhRecording:
         try:
-            with open(self.path, "rb") as fh:
+            with open(self.path, "rb") as fh, warnings.catch_warnings():
+                warnings.simplefilter("error", DeprecationWarning)  # np.fromstring stopping at a bad token
                 lines = self._lines(fh)
                 hierarchy = self._hierarchy(lines)
                 fit = detect_style(hierarchy, self.path)
@@ -605,7 +625,7 @@ class _Reader:
     def _labelled(self, lines, label: str) -> str:
         words = self._next_words(lines, f"'{label}'")
         text = " ".join(words)
-        if not text.startswith(label):
+        if not text.lower().startswith(label.lower()):  # some exporters write 'Frame time:'
             self.fail(f"expected '{label}' after MOTION, got '{text[:40]}'")
         value = text[len(label):].split()
         if len(value) != 1:
@@ -645,7 +665,13 @@ class _Reader:
         orientations.append(quat)
 
     def _row(self, text: str, width: int, frame: int) -> np.ndarray:
-        words = text.split()
+        try:  # the fast path: numpy parses the whole row in C
+            values = np.fromstring(text, sep=" ")
+        except (ValueError, DeprecationWarning):  # numpy < 2.3 warns (an error inside read())
+            values = None
+        if values is not None and values.size == width and np.all(np.isfinite(values)):
+            return values
+        words = text.split()  # the slow path, only to say what is wrong
         if len(words) != width:
             self.fail(f"wrong number of values in a motion row: {len(words)}, the HIERARCHY has {width} channels",
                       frame=frame)
