@@ -8,7 +8,7 @@ from mcplan.commands.common import add_run_options
 
 
 def configure(parser) -> None:
-    parser.add_argument("demo_dir", metavar="DEMO_DIR", help="folder with xsens.mvnx / optitrack.csv / scene.yaml")
+    parser.add_argument("demo_dir", metavar="DEMO_DIR", help="folder with xsens.mvnx (or xsens.bvh / demo.bvh) / optitrack.csv / scene.yaml")
     parser.add_argument("--force", action="store_true", help="re-run every stage even when up to date")
     parser.add_argument("--until", metavar="STAGE", help="stop after this stage (default: run every stage)")
     add_run_options(parser)

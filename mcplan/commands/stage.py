@@ -10,7 +10,7 @@ from stages.runner import STAGE_ORDER, run_stage
 
 def configure(parser) -> None:
     parser.add_argument("name", choices=STAGE_ORDER, metavar="NAME", help=f"one of: {', '.join(STAGE_ORDER)}")
-    parser.add_argument("demo_dir", metavar="DEMO_DIR", help="folder with xsens.mvnx / optitrack.csv / scene.yaml")
+    parser.add_argument("demo_dir", metavar="DEMO_DIR", help="folder with xsens.mvnx (or xsens.bvh / demo.bvh) / optitrack.csv / scene.yaml")
     parser.add_argument("--force", action="store_true", help="run even when the artifacts are up to date")
     add_run_options(parser)
 

@@ -38,7 +38,7 @@ def run(ctx) -> dict:
     segments_path = ctx.upstream_path("ingest", XSENS_SEGMENTS)
     if not segments_path.is_file():
         raise StageError("retargeting needs the Xsens segment orientations, and ingest wrote none "
-                         "(the demo folder has no xsens.mvnx)", stage="retarget", file=segments_path)
+                         "(the demo folder has no xsens.mvnx, xsens.bvh or demo.bvh)", stage="retarget", file=segments_path)
     time_s, rotations, pelvis_pos, pelvis_quat = read_segments(segments_path, joint_map.segments)
     exact, within = joint_map.map_within_limits(rotations)
     mapped, within = fill_missing(exact, segments_path), fill_missing(within, segments_path)
