@@ -435,3 +435,23 @@ def test_stage_ingest_bad_bvh_names_the_file(tmp_path):
     _scene(demo)
     with pytest.raises(InputError, match=r"demo\.bvh:\d+, frame 5"):
         run_stage("ingest", demo, out_root=tmp_path / "out")
+
+
+def test_sfu_crawl_runs_through_contacts_and_retarget(tmp_path):
+    """The real crawl as a demo: hands and knees found on the floor, and retarget runs on the BVH segments."""
+    demo = tmp_path / "crawl"
+    demo.mkdir()
+    (demo / "demo.bvh").symlink_to(realdata(SFU))
+    _scene(demo, translation=(-6.0, 0.0, 0.0))   # far from the table: the floor is the only surface reached
+    out = tmp_path / "out"
+    assert run_stage("ingest", demo, out_root=out).manifest["status"] == "ok"
+    detected = run_stage("contacts", demo, out_root=out)
+    assert detected.manifest["status"] == "ok"
+    contacts = pq.read_table(detected.stage_dir / "contacts.parquet").to_pandas()
+    on_floor = contacts[contacts.in_contact & (contacts.surface == "floor")].groupby("link").size() / 120.0
+    for link in ("LHand", "RHand", "LKnee", "RKnee"):
+        assert on_floor.get(link, 0.0) > 1.5, on_floor   # seconds
+    retarget = run_stage("retarget", demo, out_root=out)
+    assert retarget.manifest["status"] == "ok" and retarget.manifest["summary"]["frames"] == 1575
+    joints = pq.read_table(retarget.stage_dir / "coman_joints.parquet").to_pandas()
+    assert len(joints) == 1575 and np.isfinite(joints.drop(columns="time_s").select_dtypes("number").to_numpy()).all()
