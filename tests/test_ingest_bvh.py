@@ -272,7 +272,7 @@ def bad_cases(good: str) -> dict:
     last_brace = good[: good.index("MOTION")].rstrip().rfind("}")
     return {
         "empty": ("", "empty file", r":1\b"),
-        "not_bvh": ("Format Version,1.23\n", "expected HIERARCHY", r":1\b"),
+        "not_bvh": ("hello, this is not motion capture\n", "expected HIERARCHY", r":1\b"),
         "unknown_channel": (good.replace("CHANNELS 3 Zrotation", "CHANNELS 3 Wrotation", 1), "unknown channel "
                             "'Wrotation'", rf":{_line_of(good, 'CHANNELS 3 Zrotation')}\b"),
         "channel_count": (_replace_line(good, channels_line, "\t\tCHANNELS 3 Zrotation Yrotation"),
@@ -349,6 +349,21 @@ def test_cli_bad_bvh_is_one_line_exit_2_nothing_written(cases, tmp_path, name):
     assert "Traceback" not in result.stderr
     assert result.stderr.strip().count("\n") == 0 and str(path) in result.stderr and fragment in result.stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize("name", _case_names())
+def test_every_bad_bvh_through_main_is_exit_2_one_line_nothing_written(cases, tmp_path, name):
+    import contextlib
+    import io
+    from mcplan.cli import main
+    path, fragment, where = cases[name]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(["ingest", str(path), "--out", str(tmp_path / "out")])
+    assert rc == 2 and out.getvalue() == ""
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0] and re.search(re.escape(str(path)) + where, lines[0])
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
 def test_cli_converts_a_bvh_file(tmp_path):
