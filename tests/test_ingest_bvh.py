@@ -18,7 +18,7 @@ from mcplan.artifacts import parquet_metadata
 from mcplan.errors import InputError
 from stages.ingest.bvh import XSENS_SEGMENTS, frame_rate_from, read_bvh, skeleton_styles
 from stages.runner import run_stage
-from helpers.bvh_files import (ROT_XYZ, ROT_ZYX, cmu_skeleton, motionbuilder_skeleton, write_bvh, z_up)
+from helpers.bvh_files import ROT_ZYX, cmu_skeleton, motionbuilder_skeleton, write_bvh, z_up
 from helpers.ingest_files import write_mvnx
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -405,7 +405,8 @@ def test_stage_ingest_on_a_demo_folder_with_a_bvh(tmp_path):
     assert summary["frames"] == n and summary["frame_rate_hz"] == 120.0 and summary["format"] == "bvh"
     assert summary["skeleton_style"] == "cmu"
     segments = pq.read_table(outcome.stage_dir / "xsens_segments.parquet")
-    assert segments.num_rows == n and parquet_metadata(outcome.stage_dir / "xsens_segments.parquet")["frame"] == "obstacle"
+    assert segments.num_rows == n
+    assert parquet_metadata(outcome.stage_dir / "xsens_segments.parquet")["frame"] == "obstacle"
     # scene.yaml's pose is applied: a 90° yaw then the translation
     rec = read_bvh(bvh)
     pelvis = seg(rec, "Pelvis")[0]

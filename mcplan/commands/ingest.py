@@ -21,7 +21,8 @@ from schemas import ingest as S
 
 
 def configure(parser) -> None:
-    parser.add_argument("files", nargs="+", metavar="FILE", help="MVNX (.mvnx), BVH (.bvh) or Motive CSV (.csv) exports")
+    parser.add_argument("files", nargs="+", metavar="FILE",
+                        help="MVNX (.mvnx), BVH (.bvh) or Motive CSV (.csv) exports")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (one sub-folder per file)")
     parser.add_argument("--up-axis", default="y", choices=("x", "y", "z"),
                         help="Motive's up axis, turned into Z-up (default: y, Motive's default)")

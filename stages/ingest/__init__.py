@@ -152,7 +152,8 @@ def joint_convention(rec) -> str:
 def _format_summary(rec) -> dict:
     if isinstance(rec, BvhRecording):
         described = rec.describe()
-        return {"format": "bvh", **{k: described[k] for k in ("skeleton_style", "length_unit", "standing_height_m")}}
+        return {"format": "bvh", **{k: described[k] for k in ("skeleton_style", "length_unit", "standing_height_m")},
+                "rest_pose_max_deviation_deg": max(described["rest_pose_deviation_deg"].values())}
     return {"format": "mvnx", "mvnx_version": rec.mvnx_version}
 
 

@@ -28,6 +28,9 @@ Units and axes (recorded on the result):
   handedness is kept; for the usual Y-up file it is (x, y, z) -> (z, x, y).
   Orientations are conjugated by the same rotation, so a segment frame at the
   rest pose is the world frame: Xsens's identity pose (x forward, y left, z up).
+  That takes the rest pose to be a T-pose, as CMU, SFU, Xsens and MotionBuilder
+  exports have it; another rest pose (an A-pose) is not compensated, and
+  ``rest_pose_deviation_deg`` on the result says how far each limb bone is off.
 
 The joint-name styles and their map to the Xsens segments are in
 models/bvh_skeletons.yaml (loaded by ``skeleton_styles``).
