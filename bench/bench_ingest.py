@@ -1,10 +1,11 @@
-"""Ingest throughput and peak memory on a large MVNX (60 s at 240 Hz) and a large Motive CSV.
+"""Ingest throughput and peak memory on a large MVNX (60 s at 240 Hz), BVH and Motive CSV.
 
     .venv/bin/python bench/bench_ingest.py [--seconds 60] [--rate 240] [--synth]
 
 The MVNX is built by repeating the normal frames of the real export in
 ../shared/realdata (renumbered, frameRate set to --rate), or, with --synth,
-written by `mcplan synth`.  The Motive CSV has 16 markers at the same rate, in
+written by `mcplan synth`.  The BVH repeats the real SFU crawl's motion rows
+(Frame Time set to 1 / --rate; skipped when the file is absent).  The Motive CSV has 16 markers at the same rate, in
 millimetres, with blank cells.  Each file is read once for the time (wall and
 CPU: on a shared machine the CPU time is the steadier number; no memory
 tracing) and once under tracemalloc for the peak of Python allocations; the
@@ -30,10 +31,12 @@ sys.path.insert(0, str(ROOT))
 from bench.summary import row as summary_row  # noqa: E402
 sys.path.insert(0, str(ROOT / "tests"))
 
+from stages.ingest.bvh import read_bvh  # noqa: E402
 from stages.ingest.motive import read_motive_csv  # noqa: E402
 from stages.ingest.mvnx import read_mvnx  # noqa: E402
 
 REAL_MVNX = ROOT.parent / "shared" / "realdata" / "mvnx" / "blender-mvnx-io_test_mocap.mvnx"
+REAL_BVH = ROOT.parent / "shared" / "realdata" / "bvh" / "sfu_0007_Crawling001.bvh"
 
 
 def mvnx_from_realdata(path: Path, seconds: float, rate: float) -> Path:
@@ -58,6 +61,18 @@ def mvnx_from_synth(folder: Path, seconds: float, rate: float) -> Path:
            "--rate-xsens", str(rate)]
     subprocess.run(cmd, check=True, cwd=ROOT)
     return folder / "synth" / "xsens.mvnx"
+
+
+def bvh_from_realdata(path: Path, seconds: float, rate: float) -> Path:
+    lines = REAL_BVH.read_text().splitlines()
+    motion = lines.index("MOTION")
+    rows = [line for line in lines[motion + 3:] if line.strip()]
+    n = int(round(seconds * rate))
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines[: motion + 1] + [f"Frames: {n}", f"Frame Time: {1.0 / rate:.6f}"]) + "\n")
+        for k in range(n):
+            fh.write(rows[k % len(rows)] + "\n")
+    return path
 
 
 def motive_csv(path: Path, seconds: float, rate: float, markers: int = 16) -> Path:
@@ -105,6 +120,9 @@ def main() -> int:
                             lambda p: read_mvnx(p, streams=("orientation", "position", "jointAngle",
                                                             "centerOfMass", "footContacts"))))
         rows.append(measure(f"Motive CSV {args.seconds:g} s @ {args.rate:g} Hz, 16 markers", csv, read_motive_csv))
+        if REAL_BVH.is_file():
+            bvh = bvh_from_realdata(tmp / "big.bvh", args.seconds, args.rate)
+            rows.append(measure(f"BVH {args.seconds:g} s @ {args.rate:g} Hz, SFU skeleton", bvh, read_bvh))
     header = (f"{'file':<44} {'MB':>7} {'frames':>7} {'wall s':>7} {'cpu s':>7} {'MB/s':>7} {'MB/cpu-s':>9} "
               f"{'frames/s':>9} {'peak MB':>8}")
     print(header)
