@@ -174,6 +174,12 @@ def test_motionbuilder_xyz_order_and_position_channels_on_a_non_root_joint(tmp_p
     np.testing.assert_allclose(as_matrix(seg(rec, "LeftForeArm")[1][0]), A_YUP @ R @ A_YUP.T, atol=1e-9)
 
 
+def test_a_mixamo_namespace_is_recognised(tmp_path):
+    rec = read_bvh(write_bvh(tmp_path / "mixamo.bvh", motionbuilder_skeleton(prefix="mixamorig:"), n_frames=2))
+    assert rec.skeleton_style == "motionbuilder" and rec.joint_prefix == "mixamorig:"
+    assert rec.segment_joints["LeftUpperArm"] == "LeftArm"
+
+
 def _some_motion(skeleton_names, n, seed=5):
     rng = np.random.default_rng(seed)
     t = np.arange(n)[:, None]
@@ -441,6 +447,16 @@ def test_stage_ingest_with_mvnx_and_bvh_is_an_input_error(tmp_path):
     with pytest.raises(InputError, match="xsens.mvnx and demo.bvh"):
         run_stage("ingest", demo, out_root=tmp_path / "out")
     assert not (tmp_path / "out" / "demo" / "ingest" / "xsens_segments.parquet").exists()
+
+
+def test_stage_ingest_with_two_bvh_files_is_an_input_error(tmp_path):
+    demo = tmp_path / "demo"
+    demo.mkdir()
+    write_bvh(demo / "demo.bvh", cmu_skeleton(), n_frames=5)
+    write_bvh(demo / "xsens.bvh", cmu_skeleton(), n_frames=5)
+    _scene(demo)
+    with pytest.raises(InputError, match="xsens.bvh and demo.bvh: keep exactly one suit recording"):
+        run_stage("ingest", demo, out_root=tmp_path / "out")
 
 
 def test_stage_ingest_bad_bvh_names_the_file(tmp_path):
