@@ -388,6 +388,14 @@ def test_cli_converts_a_bvh_file(tmp_path):
     assert (out / "walk" / "xsens_joints.parquet").is_file() and (out / "walk" / "ingest.mcap").is_file()
 
 
+def test_cli_knows_a_bvh_file_by_its_content(tmp_path):
+    path = write_bvh(tmp_path / "take.txt", cmu_skeleton(), n_frames=4)
+    out = tmp_path / "out"
+    from mcplan.cli import main
+    assert main(["ingest", str(path), "--out", str(out), "--no-mcap"]) == 0
+    assert pq.read_table(out / "take" / "xsens_segments.parquet").num_rows == 4
+
+
 # -- the stage on a demo folder --------------------------------------------------------
 
 def _scene(folder: Path, yaw_deg=0.0, translation=(-0.9, 0.0, 0.0)) -> None:

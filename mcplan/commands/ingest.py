@@ -60,7 +60,7 @@ def file_kind(path: Path) -> str:
 
 def convert(path: Path, kind: str, params: dict, up_axis: str):
     """Read one file; returns (artifact name -> (table, metadata), mcap arguments, one-line summary)."""
-    from stages.ingest import joint_convention, read_suit, suit_metadata
+    from stages.ingest import joint_convention, read_bvh_with, suit_metadata
     from stages.ingest.frames import up_axis_rotation
     from stages.ingest.motive import read_motive_csv
     from stages.ingest.mvnx import read_mvnx
@@ -69,9 +69,10 @@ def convert(path: Path, kind: str, params: dict, up_axis: str):
     base = {"schema_version": SCHEMA_VERSION, "stage": "ingest", "source": path.name,
             "provenance": {path.name: sha256_file(path)}}
     if kind in ("mvnx", "bvh"):
-        rec = read_mvnx(path) if kind == "mvnx" else read_suit(path, params)
+        rec = read_mvnx(path) if kind == "mvnx" else read_bvh_with(path, params)
         meta = {**base, "frame": "xsens_world", "clock": "xsens", "frame_rate_hz": rec.frame_rate}
-        tables = {S.XSENS_SEGMENTS: (xsens_segments_table(rec, np.eye(3), np.zeros(3)), {**meta, **suit_metadata(rec)}),
+        segments = xsens_segments_table(rec, np.eye(3), np.zeros(3))
+        tables = {S.XSENS_SEGMENTS: (segments, {**meta, **suit_metadata(rec)}),
                   S.XSENS_JOINTS: (xsens_joints_table(rec), {**meta, "joints": rec.joints,
                                                              "convention": joint_convention(rec)})}
         mcap = {"segments": tables[S.XSENS_SEGMENTS][0], "segment_names": rec.segments, "markers": None,

@@ -130,9 +130,13 @@ def _suit_file(ctx):
 def read_suit(path, params: dict):
     """An MvnxRecording, or a BvhRecording with the same attributes (by the file's suffix)."""
     if path.suffix.lower() == ".bvh":
-        return read_bvh(path, length_unit=params.get("bvh_length_unit", "auto"),
-                        up_axis=params.get("bvh_up_axis", "auto"))
+        return read_bvh_with(path, params)
     return read_mvnx(path, streams=XSENS_STREAMS)
+
+
+def read_bvh_with(path, params: dict) -> BvhRecording:
+    """A BVH file read with the ingest parameters' unit and up-axis choices."""
+    return read_bvh(path, length_unit=params.get("bvh_length_unit", "auto"), up_axis=params.get("bvh_up_axis", "auto"))
 
 
 def suit_metadata(rec) -> dict:
