@@ -582,7 +582,7 @@ class _Reader:
             streams={"position": positions, "orientation": orientations})
 
     def _lines(self, fh):
-        """(line number, text) of every line; undecodable bytes are an error naming the line."""
+        """The text of every line, counted in self.line; undecodable bytes are an error naming the line."""
         for raw in fh:
             self.line += 1
             try:
