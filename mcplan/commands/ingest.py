@@ -1,6 +1,7 @@
-"""`mcplan ingest FILE... --out DIR`: convert MVNX / Motive CSV / C3D files to Parquet (+ MCAP) on their own.
+"""`mcplan ingest FILE... --out DIR`: convert MVNX / BVH / Motive CSV / C3D files to Parquet (+ MCAP) on their own.
 
-No scene is needed: each file stays in its native frame (Xsens world; the
+No scene is needed: each file stays in its native frame (Xsens world; a BVH
+file's world turned Z-up, x forward, as stages/ingest/bvh.py describes; the
 marker world turned Z-up by ``--up-axis``: by default y for a Motive CSV,
 z for a C3D file), on its own clock.  Every input is read
 and checked before anything is written; each file's artifacts then appear
@@ -23,7 +24,8 @@ C3D_MAGIC = 0x50  # the second byte of every C3D file
 
 
 def configure(parser) -> None:
-    parser.add_argument("files", nargs="+", metavar="FILE", help="MVNX (.mvnx), Motive CSV (.csv) or C3D (.c3d) files")
+    parser.add_argument("files", nargs="+", metavar="FILE",
+                        help="MVNX (.mvnx), BVH (.bvh), Motive CSV (.csv) or C3D (.c3d) exports")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (one sub-folder per file)")
     parser.add_argument("--up-axis", default=None, choices=("x", "y", "z"),
                         help="the marker recording's up axis, turned into Z-up (default: y for a Motive CSV, "
@@ -35,7 +37,7 @@ def configure(parser) -> None:
 
 
 def file_kind(path: Path) -> str:
-    """'mvnx', 'motive' or 'c3d', from the first bytes (the suffix only breaks ties)."""
+    """'mvnx', 'bvh', 'motive' or 'c3d', from the first bytes (the suffix only breaks ties)."""
     try:
         with open(path, "rb") as fh:
             head = fh.read(256)
@@ -48,20 +50,26 @@ def file_kind(path: Path) -> str:
         return "motive"
     if text.startswith(b"<"):
         return "mvnx"
+    if text.startswith(b"HIERARCHY"):
+        return "bvh"
     if len(head) > 1 and head[1] == C3D_MAGIC and 2 <= head[0] < 0x20:  # parameter-block pointer, then 'P'
         return "c3d"
     suffix = path.suffix.lower()
+    if suffix == ".bvh":
+        return "bvh"
     if suffix in (".mvnx", ".xml"):
         return "mvnx"
     if suffix == ".csv":
         return "motive"
     if suffix == ".c3d":
         return "c3d"
-    raise InputError("neither an MVNX file, a Motive CSV export nor a C3D file (unknown file type)", file=path, line=1)
+    raise InputError("neither an MVNX file, a BVH file, a Motive CSV export nor a C3D file (unknown file type)",
+                     file=path, line=1)
 
 
 def convert(path: Path, kind: str, params: dict, up_axis: str | None):
     """Read one file; returns (artifact name -> (table, metadata), mcap arguments, one-line summary)."""
+    from stages.ingest import joint_convention, read_bvh_with, suit_metadata
     from stages.ingest.c3d import read_c3d
     from stages.ingest.frames import up_axis_rotation
     from stages.ingest.motive import read_motive_csv
@@ -70,16 +78,18 @@ def convert(path: Path, kind: str, params: dict, up_axis: str | None):
 
     base = {"schema_version": SCHEMA_VERSION, "stage": "ingest", "source": path.name,
             "provenance": {path.name: sha256_file(path)}}
-    if kind == "mvnx":
-        rec = read_mvnx(path)
+    if kind in ("mvnx", "bvh"):
+        rec = read_mvnx(path) if kind == "mvnx" else read_bvh_with(path, params)
         meta = {**base, "frame": "xsens_world", "clock": "xsens", "frame_rate_hz": rec.frame_rate}
-        tables = {S.XSENS_SEGMENTS: (xsens_segments_table(rec, np.eye(3), np.zeros(3)),
-                                     {**meta, "segments": rec.segments, "segment_points": rec.segment_points,
-                                      "foot_contacts": rec.foot_contacts}),
-                  S.XSENS_JOINTS: (xsens_joints_table(rec), {**meta, "joints": rec.joints})}
+        segments = xsens_segments_table(rec, np.eye(3), np.zeros(3))
+        tables = {S.XSENS_SEGMENTS: (segments, {**meta, **suit_metadata(rec)}),
+                  S.XSENS_JOINTS: (xsens_joints_table(rec), {**meta, "joints": rec.joints,
+                                                             "convention": joint_convention(rec)})}
         mcap = {"segments": tables[S.XSENS_SEGMENTS][0], "segment_names": rec.segments, "markers": None,
                 "marker_names": [], "frame": "xsens_world", "metadata": meta}
         line = f"{rec.n_frames} frames at {rec.frame_rate:g} Hz, {len(rec.segments)} segments, {len(rec.joints)} joints"
+        if kind == "bvh":
+            line += f" ({rec.skeleton_style} skeleton, {rec.length_unit} -> m)"
         return tables, mcap, line
     take = read_c3d(path) if kind == "c3d" else read_motive_csv(path)
     up_axis = up_axis or take.default_up_axis
