@@ -48,18 +48,27 @@ contacts:
   reference_order: [RFoot, LFoot, RKnee, LKnee, RElbow, LElbow, RHand, LHand]
   # Chains, precedence and soft weights come from models/coman/contacts.yaml.
   # --- contact points (stages/contacts/tracks.py) ---
-  # Per link: the Xsens segment it belongs to, its contact point in that segment's frame
-  # (x forward, y left, z up in the identity pose; in units of body height), and the
-  # OptiTrack skin markers on it.
+  # Per link: the Xsens segment it belongs to, its candidate contact points, and the
+  # OptiTrack skin markers on it.  A candidate is either a point fixed in the segment's
+  # frame (x forward, y left, z up in the identity pose; in units of body height) or
+  # {along: next segment, at: fraction of the bone from this joint to the next,
+  # radius_m: skin below the bone}: placed by the recording's own bone, whatever the
+  # person's proportions.  Each sample the lowest candidate is the link's contact point.
+  # The knee is the front of the shin: real knee joint centres sit 10-16 cm above the
+  # floor when kneeling, so a point a fixed body-height offset from the knee centre is
+  # wrong for most people; the shin's upper third (at <= 0.35) and not further, or a
+  # standing ankle would count as a knee on the floor.  The forearm likewise stops at
+  # 0.35 of the elbow->wrist bone, or a hand flat on the floor would be an elbow contact.
+  # max_rest_offset_m per link overrides the global bound below (see there).
   link_points:
-    LFoot:  {segment: LeftFoot,      point: [-0.020, 0.000, -0.039], markers: [LHeel]}        # sole under the heel
-    RFoot:  {segment: RightFoot,     point: [-0.020, 0.000, -0.039], markers: [RHeel]}
-    LHand:  {segment: LeftHand,      point: [0.000, 0.040, -0.006],  markers: [LHandBack]}    # palm
-    RHand:  {segment: RightHand,     point: [0.000, -0.040, -0.006], markers: [RHandBack]}
-    LElbow: {segment: LeftForeArm,   point: [0.000, 0.015, -0.017],  markers: [LOlecranon]}   # underside of the forearm below the elbow
-    RElbow: {segment: RightForeArm,  point: [0.000, -0.015, -0.017], markers: [ROlecranon]}
-    LKnee:  {segment: LeftLowerLeg,  point: [0.027, 0.000, -0.017],  markers: [LPatella]}     # front of the shin
-    RKnee:  {segment: RightLowerLeg, point: [0.027, 0.000, -0.017],  markers: [RPatella]}
+    LFoot:  {segment: LeftFoot,      point: [-0.020, 0.000, -0.039], markers: [LHeel], candidates: null, max_rest_offset_m: null}        # sole under the heel
+    RFoot:  {segment: RightFoot,     point: [-0.020, 0.000, -0.039], markers: [RHeel], candidates: null, max_rest_offset_m: null}
+    LHand:  {segment: LeftHand,      point: [0.000, 0.040, -0.006],  markers: [LHandBack], candidates: null, max_rest_offset_m: null}    # palm
+    RHand:  {segment: RightHand,     point: [0.000, -0.040, -0.006], markers: [RHandBack], candidates: null, max_rest_offset_m: null}
+    LElbow: {segment: LeftForeArm,   point: [0.000, 0.015, -0.017],  markers: [LOlecranon], candidates: null, max_rest_offset_m: null}   # underside of the forearm below the elbow
+    RElbow: {segment: RightForeArm,  point: [0.000, -0.015, -0.017], markers: [ROlecranon], candidates: null, max_rest_offset_m: null}
+    LKnee:  {segment: LeftLowerLeg,  point: [0.027, 0.000, -0.017],  markers: [LPatella], candidates: null, max_rest_offset_m: null}     # front of the shin
+    RKnee:  {segment: RightLowerLeg, point: [0.027, 0.000, -0.017],  markers: [RPatella], candidates: null, max_rest_offset_m: null}
   max_marker_offset_m: 0.06 # marker-to-contact-point offsets up to this are taken from Xsens (m)
   bias_prior: 0.0001       # ridge on the Xsens-world shift against the skin offset in their joint fit (-)
   max_resample_gap_s: 0.05 # markers are interpolated onto the Xsens clock across at most this (s)
@@ -73,7 +82,12 @@ contacts:
   max_settle_shift_s: 0.25 # ... searched at most this far inside the gated contact (s)
   settle_hold_s: 0.05      # ... and only where it stays that slow this long (s)
   min_duration_s: 0.15     # contacts and releases shorter than this are discarded (s)
-  max_rest_offset_m: 0.04  # largest height of a tracked point above a surface its link rests on (m)
+  # Largest height of a tracked point above a surface its link rests on, per rest (m): a
+  # skin marker rides 1-3 cm off the skin, a foot's model point rests 2-4.4 cm up in
+  # different stances of one take, a fist rolls 2-6 cm; 4 cm keeps a hand hovering 5 cm
+  # over a hold from counting as a rest.  Knees override it (link_points): their joint
+  # centre sits 10-16 cm up, 5-11 cm after the 5 cm skin radius.
+  max_rest_offset_m: 0.04
   rest_quantile: 0.25      # quantile of the resting distances taken as that height (-)
   # --- segmentation ---
   merge_interval_s: 0.1    # contact-set changes closer than this form one transition (s)

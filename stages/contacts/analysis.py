@@ -27,6 +27,8 @@ class LinkTrack:
 
     points: np.ndarray     # (N, 3), NaN where no recording covers the link
     source: np.ndarray     # (N,) strings from schemas.contacts.SOURCES
+    speed: np.ndarray | None = None      # (N,) speed of the chosen candidate's own point (NaN: derive it)
+    candidate: np.ndarray | None = None  # (N,) which candidate point of the link is the lowest (None: one point)
 
 
 @dataclass
@@ -55,7 +57,9 @@ def detect_all(times, tracks, size, params, tags):
     """Per link: the final state, surface names, distance, speed and tagged flags."""
     out, offsets = {}, {}
     for link in LINKS:
-        result, offset = detect_link(times, tracks[link].points, size, params)
+        spec = params.get("link_points", {}).get(link) or {}
+        result, offset = detect_link(times, tracks[link].points, size, params, point_speed=tracks[link].speed,
+                                     max_offset=spec.get("max_rest_offset_m"))
         surface = [SURFACES[i] if i >= 0 else None for i in result.surface]
         state, surface, tagged = apply_tags(times, link, result.in_contact, surface, tags)
         out[link] = {"in_contact": state, "surface": surface, "distance_m": result.distance_m,

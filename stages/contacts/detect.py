@@ -191,37 +191,71 @@ def settle_runs(times: np.ndarray, state: np.ndarray, speed_: np.ndarray, params
     return state
 
 
-def rest_offset(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, params: dict) -> float:
-    """How far the tracked point sits above the surface while its link rests there (m).
+def rest_episodes(times: np.ndarray, smooth: np.ndarray, speed_: np.ndarray, params: dict, max_offset: float):
+    """(start, stop) sample ranges where the point lies still within ``max_offset`` of a surface, long enough."""
+    with np.errstate(invalid="ignore"):
+        resting = (speed_ < params["enter_speed_mps"]) & (np.abs(smooth) < max_offset)
+    starts, stops, values = runs(resting)
+    return [(a, b) for a, b, v in zip(starts, stops, values)
+            if v and times[b - 1] - times[a] >= params["min_duration_s"]]
+
+
+def rest_offsets(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, params: dict,
+                 max_offset: float | None = None) -> tuple[np.ndarray, list[float]]:
+    """How far the tracked point sits above the surface while its link rests there (m), per rest.
 
     A skin marker rides 1–3 cm off the contact point; a model point carries the
-    residual of the Xsens-to-obstacle alignment.  Estimated as a low quantile of
-    the smoothed distance over the slow samples closer than ``max_rest_offset_m``
-    (resting samples are the lowest, hovering ones lie above), provided they add
-    up to at least ``min_duration_s``; otherwise 0.
+    residual of the Xsens-to-obstacle alignment and of the body model; and one
+    link rests at different heights in one take (a foot 2–4.4 cm, a fist that
+    rolls, a knee on its patella or on its shin).  So each rest episode — a
+    spell slower than ``enter_speed_mps`` closer than ``max_offset`` (default
+    ``max_rest_offset_m``) lasting ``min_duration_s`` — gets its own height: a
+    low quantile of its smoothed distance (the resting samples are the lowest,
+    settling ones lie above).  Every sample takes the height of the nearest
+    episode in time.  Returns the per-sample offsets (0 without any rest) and
+    the episode heights.
     """
+    max_offset = params["max_rest_offset_m"] if max_offset is None else max_offset
     dt = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
     smooth = moving_average(distance, max(1, int(round(params["smooth_window_s"] / dt))))
-    with np.errstate(invalid="ignore"):
-        resting = (speed_ < params["enter_speed_mps"]) & (np.abs(smooth) < params["max_rest_offset_m"])
-    if resting.sum() * dt < params["min_duration_s"]:
-        return 0.0
-    return float(np.quantile(smooth[resting], params["rest_quantile"]))
+    episodes = rest_episodes(times, smooth, speed_, params, max_offset)
+    if not episodes:
+        return np.zeros(len(times)), []
+    heights = [float(np.quantile(smooth[a:b][~np.isnan(smooth[a:b])], params["rest_quantile"])) for a, b in episodes]
+    centres = np.array([(a + b - 1) / 2 for a, b in episodes])
+    edges = (centres[1:] + centres[:-1]) / 2                      # halfway between episodes
+    nearest = np.searchsorted(edges, np.arange(len(times)))
+    return np.asarray(heights)[nearest], heights
 
 
-def detect_link(times: np.ndarray, points: np.ndarray, size, params: dict, *, offset: float | None = None
+def rest_offset(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, params: dict) -> float:
+    """The median height of a link's rests (see rest_offsets); 0 without any rest."""
+    _per_sample, heights = rest_offsets(times, distance, speed_, params)
+    return float(np.median(heights)) if heights else 0.0
+
+
+def detect_link(times: np.ndarray, points: np.ndarray, size, params: dict, *, offset: float | None = None,
+                point_speed: np.ndarray | None = None, max_offset: float | None = None
                 ) -> tuple[LinkContacts, float]:
     """Distance, surface, speed and debounced contact state of one link's tracked point.
 
-    The distance is corrected by the point's rest offset (estimated here unless
-    given), so a resting link reads about 0 whatever the point rides on.
-    Returns the result and the offset used.
+    The distance is corrected by the point's rest offsets (estimated per rest
+    here, within ``max_offset``, unless one ``offset`` is given), so a resting
+    link reads about 0 whatever the point rides on.
+    ``point_speed`` (NaN where unknown) replaces the speed derived from ``points``
+    where given: the speed of the chosen candidate's own point.
+    Returns the result and the median offset used.
     """
     distance, surface = surface_distance(points, size)
     link_speed = speed(times, points, params["smooth_window_s"])
+    if point_speed is not None:
+        link_speed = np.where(np.isnan(point_speed), link_speed, point_speed)
     if offset is None:
-        offset = rest_offset(times, distance, link_speed, params)
-    distance = distance - offset
+        per_sample, heights = rest_offsets(times, distance, link_speed, params, max_offset)
+        distance = distance - per_sample
+        offset = float(np.median(heights)) if heights else 0.0
+    else:
+        distance = distance - offset
     state = hysteresis(distance, link_speed, params)
     state = settle_runs(times, state, link_speed, params)
     state = drop_short_runs(times, state, True, params["min_duration_s"])

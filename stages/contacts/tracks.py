@@ -34,6 +34,7 @@ from mcplan.errors import ConfigError, StageError
 from schemas import LINKS
 from schemas.ingest import marker_columns, segment_columns
 from stages.contacts.analysis import LinkTrack
+from stages.contacts.detect import speed
 
 
 @dataclass
@@ -65,15 +66,83 @@ def link_spec(params: dict, link: str) -> dict:
 
 def xsens_point(segments: pd.DataFrame, spec: dict, body_height: float):
     """(points (N,3), rotations (N,3,3)) of a link's model point, or (None, None) without its segment."""
-    columns = segment_columns(spec["segment"])
+    points, rotation, _speeds, _which = xsens_candidates(segments, spec, body_height)
+    return points, rotation
+
+
+def _segment_pose(segments: pd.DataFrame, name: str):
+    """(positions (N,3), rotations (N,3,3)) of one Xsens segment, or (None, None) when it is not recorded."""
+    columns = segment_columns(name)
     if segments is None or any(c not in segments.columns for c in columns):
         return None, None
     data = segments[columns].to_numpy(dtype=float, copy=True)
     rotation = quat_to_matrix(np.nan_to_num(data[:, 3:], nan=0.0) + np.array([1e-12, 0, 0, 0]))
-    local = np.asarray(spec["point"], dtype=float) * body_height
-    points = data[:, :3] + rotation @ local
-    points[np.isnan(data).any(axis=1)] = np.nan
-    return points, rotation
+    position = data[:, :3]
+    position[np.isnan(data).any(axis=1)] = np.nan
+    return position, rotation
+
+
+def candidate_specs(spec: dict) -> dict:
+    """name -> candidate of a link: a point fixed in its segment (body heights) or a point along a bone.
+
+    ``candidates`` in the link's config; a lone ``point`` is the candidate "point".
+    """
+    candidates = spec.get("candidates")
+    if candidates is None:
+        return {"point": spec["point"]}
+    if not isinstance(candidates, dict) or not candidates:
+        raise ConfigError("'contacts.link_points.<link>.candidates' must map names to points or "
+                          "{along, at, radius_m}")
+    return candidates
+
+
+def _candidate(segments, origin, rotation, candidate, body_height: float):
+    """Positions of one candidate point, or None when a segment it needs is not recorded.
+
+    ``{along: Segment, at: f, radius_m: r}`` is the point a fraction f of the way
+    from the link's joint to the next one (the bone from the knee to the ankle,
+    from the elbow to the wrist), r below it: the skin in front of the bone when
+    the bone lies on the floor.  The recording's own bone lengths place it,
+    whatever the person's proportions.
+    """
+    if isinstance(candidate, dict):
+        end, _ = _segment_pose(segments, candidate["along"])
+        if end is None:
+            return None
+        point = origin + float(candidate.get("at", 0.0)) * (end - origin)
+        return point - np.array([0.0, 0.0, float(candidate.get("radius_m", 0.0))])
+    return origin + rotation @ (np.asarray(candidate, dtype=float) * body_height)
+
+
+def xsens_candidates(segments: pd.DataFrame, spec: dict, body_height: float, times=None, smooth_window_s=0.1):
+    """The lowest of a link's candidate contact points per sample, and which one it is.
+
+    A straight bone's lowest point is always one of its ends, so a bone enters as
+    its two ends and the lowest candidate is the lowest point of the link.
+    Returns (points (N,3), rotations (N,3,3), speed of the chosen candidate's own
+    material point (N,) or None without ``times``, candidate names (N,)) or four
+    Nones without the link's segment.  The speed is each candidate's own: the
+    chosen point jumps when another candidate becomes the lowest, which is no motion.
+    """
+    origin, rotation = _segment_pose(segments, spec["segment"])
+    if origin is None:
+        return None, None, None, None
+    names, tracks = [], []
+    for name, candidate in candidate_specs(spec).items():
+        track = _candidate(segments, origin, rotation, candidate, body_height)
+        if track is not None:
+            names.append(name)
+            tracks.append(track)
+    if not tracks:
+        return None, None, None, None
+    stack = np.stack(tracks)
+    lowest = np.argmin(np.nan_to_num(stack[:, :, 2], nan=np.inf), axis=0)
+    index = np.arange(stack.shape[1])
+    points = stack[lowest, index]
+    speeds = None
+    if times is not None and len(times) > 1:
+        speeds = np.stack([speed(times, track, smooth_window_s) for track in tracks])[lowest, index]
+    return points, rotation, speeds, np.asarray(names, dtype=object)[lowest]
 
 
 def marker_track(markers: pd.DataFrame, names) -> np.ndarray | None:
@@ -178,7 +247,8 @@ def link_tracks(rec: Recordings, params: dict, body_height: float, skin_markers:
     tracks = {}
     for link in LINKS:
         spec = link_spec(params, link)
-        model, rotation = xsens_point(rec.segments, spec, body_height)
+        model, rotation, model_speed, candidate = xsens_candidates(rec.segments, spec, body_height, times,
+                                                                    params["smooth_window_s"])
         names = (skin_markers or {}).get(link, spec.get("markers"))
         marker = marker_track(rec.markers, [names] if isinstance(names, str) else names)
         if marker is not None and rec.segments is not None and len(rec.segments):
@@ -188,5 +258,13 @@ def link_tracks(rec: Recordings, params: dict, body_height: float, skin_markers:
             tracks[link] = LinkTrack(np.full((len(times), 3), np.nan), np.full(len(times), "none", dtype=object))
             continue
         points, source = reconcile(marker, model, rotation, params)
-        tracks[link] = LinkTrack(points, source)
+        tracks[link] = LinkTrack(points, source, *_xsens_only(source, model_speed, candidate))
     return times, tracks
+
+
+def _xsens_only(source: np.ndarray, model_speed, candidate):
+    """The candidate speed and name where the Xsens point is the one used (NaN / None elsewhere)."""
+    if model_speed is None:
+        return None, None
+    xsens = source == "xsens"
+    return np.where(xsens, model_speed, np.nan), np.where(xsens, candidate, None)
