@@ -92,6 +92,13 @@ contacts:
   # --- segmentation ---
   merge_interval_s: 0.1    # contact-set changes closer than this form one transition (s)
   point_margin_s: 0.1      # contact points average a stage without its first and last this long (s)
+  # --- sanity of the sequence (stages/contacts/sanity.py) ---
+  # A climbing person is never airborne: a stage without any contact longer than this is a
+  # missed contact (InputError naming the span) unless tags.csv covers it.  0.5 s is longer
+  # than any hand-over-hand swap or hop onto a box (a jump's flight lasts 0.3-0.4 s).
+  max_no_contact_s: 0.5
+  short_stage_s: 0.2       # inner contact stages shorter than this are listed in the summary (s)
+  flicker_gap_s: 0.3       # a link released and back within this is listed as a flicker (s)
   # --- contacts.mcap ---
   mcap_rate_hz: 30.0       # contact-point spheres are written at this rate (Hz)
   mcap_sphere_radius_m: 0.03  # radius of a contact-point sphere (m)

@@ -33,7 +33,7 @@ def _scene(folder: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def crawl_contacts(tmp_path_factory):
+def crawl_stage(tmp_path_factory):
     if not SFU.is_file():
         pytest.skip(f"{SFU} is not available")
     root = tmp_path_factory.mktemp("crawl")
@@ -43,8 +43,17 @@ def crawl_contacts(tmp_path_factory):
     _scene(demo)
     config = load_config(ROOT / "config" / "real_skeleton.yaml")
     run_stage("ingest", demo, out_root=root / "out", config=config)
-    outcome = run_stage("contacts", demo, out_root=root / "out", config=config)
-    return pq.read_table(outcome.stage_dir / "contacts.parquet").to_pandas()
+    return run_stage("contacts", demo, out_root=root / "out", config=config)
+
+
+@pytest.fixture(scope="module")
+def crawl_contacts(crawl_stage):
+    return pq.read_table(crawl_stage.stage_dir / "contacts.parquet").to_pandas()
+
+
+@pytest.fixture(scope="module")
+def crawl_summary(crawl_stage):
+    return crawl_stage.manifest["summary"]
 
 
 def _episodes(contacts: pd.DataFrame, link: str) -> list[tuple[float, float]]:
@@ -91,3 +100,12 @@ def test_a_candidate_on_a_missing_segment_is_left_out():
     spec = {"segment": "LeftHand", "candidates": {"palm": [0.0, 0.04, -0.006], "toe": {"along": "LeftToe"}}}
     points, _rot, _speed, which = xsens_candidates(_segments(LeftHand=[[0.0, 0, 0.5]]), spec, 1.75)
     assert list(which) == ["palm"] and points[0, 2] == pytest.approx(0.5 - 0.006 * 1.75)
+
+
+def test_sfu_crawl_summary_names_the_touching_candidates(crawl_summary):
+    links = crawl_summary["links"]
+    assert links["LKnee"]["candidate"] in ("knee", "shin") and links["RKnee"]["candidate"] in ("knee", "shin")
+    assert links["LHand"]["candidate"] in ("palm", "knuckles", "wrist")
+    for link in ("LHand", "RHand", "LKnee", "RKnee"):
+        heights = links[link]["rest_heights_m"]
+        assert heights and all(abs(h) <= 0.12 for h in heights), (link, heights)

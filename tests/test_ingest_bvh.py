@@ -15,6 +15,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from mcplan.artifacts import parquet_metadata
+from mcplan.config import load_config
 from mcplan.errors import InputError
 from stages.ingest.bvh import XSENS_SEGMENTS, frame_rate_from, read_bvh, skeleton_styles
 from stages.runner import run_stage
@@ -484,14 +485,26 @@ def test_sfu_crawl_runs_through_contacts_and_retarget(tmp_path):
     (demo / "demo.bvh").symlink_to(realdata(SFU))
     _scene(demo, translation=(-6.0, 0.0, 0.0))   # far from the table: the floor is the only surface reached
     out = tmp_path / "out"
-    assert run_stage("ingest", demo, out_root=out).manifest["status"] == "ok"
-    detected = run_stage("contacts", demo, out_root=out)
+    config = load_config(ROOT / "config" / "real_skeleton.yaml")   # contact points from the real skeleton's bones
+    assert run_stage("ingest", demo, out_root=out, config=config).manifest["status"] == "ok"
+    detected = run_stage("contacts", demo, out_root=out, config=config)
     assert detected.manifest["status"] == "ok"
     contacts = pq.read_table(detected.stage_dir / "contacts.parquet").to_pandas()
     on_floor = contacts[contacts.in_contact & (contacts.surface == "floor")].groupby("link").size() / 120.0
     for link in ("LHand", "RHand", "LKnee", "RKnee"):
         assert on_floor.get(link, 0.0) > 1.5, on_floor   # seconds
-    retarget = run_stage("retarget", demo, out_root=out)
+    retarget = run_stage("retarget", demo, out_root=out, config=config)
     assert retarget.manifest["status"] == "ok" and retarget.manifest["summary"]["frames"] == 1575
     joints = pq.read_table(retarget.stage_dir / "coman_joints.parquet").to_pandas()
     assert len(joints) == 1575 and np.isfinite(joints.drop(columns="time_s").select_dtypes("number").to_numpy()).all()
+
+
+def test_sfu_crawl_with_the_synthetic_body_model_misses_the_standing_feet(tmp_path):
+    """The defaults' fixed body-height points miss the real person's feet: an airborne stage, named."""
+    demo = tmp_path / "crawl"
+    demo.mkdir()
+    (demo / "demo.bvh").symlink_to(realdata(SFU))
+    _scene(demo, translation=(-6.0, 0.0, 0.0))
+    run_stage("ingest", demo, out_root=tmp_path / "out")
+    with pytest.raises(InputError, match=r"has no contact for \d\.\d+ s \(more than contacts.max_no_contact_s"):
+        run_stage("contacts", demo, out_root=tmp_path / "out")

@@ -8,6 +8,7 @@ contact_stages.parquet, contact_points.parquet and contacts.mcap (schemas/contac
     detect.py      distance to the nearest surface, speed, hysteresis contact state
     tags.py        manual overrides from tags.csv
     segment.py     contact-set changes -> contact stages C0..Cn
+    sanity.py      no airborne stage; short stages and flickering contacts listed
     priorities.py  Csup, added/removed, reference link, priority table, soft weights
     analysis.py    the pure chain of the above, tracks in, tables out
     report.py      format_contact_stage_table (for `mcplan inspect`) and contacts.mcap
@@ -89,7 +90,16 @@ def run(ctx) -> dict:
         "sequence": [_change(row) for _, row in result.contact_stages.iterrows()],
         "boundaries_s": [round(float(t), 4) for t in result.contact_stages["t_start"].iloc[1:]],
         "tagged": bool(tags),
+        "links": {link: _link_summary(result, link) for link in result.offsets},
+        "short_stages": result.short_stages,
+        "flickers": result.flickers,
     }
+
+
+def _link_summary(result, link: str) -> dict:
+    """Which candidate point touched (None: the link has one point) and how high it rests, per rest."""
+    return {"candidate": result.candidates[link], "rest_height_m": round(result.offsets[link], 4),
+            "rest_heights_m": [round(h, 4) for h in result.rest_heights[link]]}
 
 
 def _change(row) -> str:

@@ -17,6 +17,7 @@ from schemas import LINKS
 from schemas.contacts import CONTACT_POINTS_SCHEMA, SURFACES
 from stages.contacts.detect import NORMALS, detect_link
 from stages.contacts.priorities import ChainTable, transitions
+from stages.contacts.sanity import check_no_contact, flickers, short_stages
 from stages.contacts.segment import ContactStage, segment
 from stages.contacts.tags import Tag, apply_tags
 
@@ -36,7 +37,11 @@ class Analysis:
     contacts: pd.DataFrame
     contact_stages: pd.DataFrame
     contact_points: pd.DataFrame
-    offsets: dict          # link -> rest offset removed from its distances (m)
+    offsets: dict          # link -> rest offset removed from its distances (m), the median over its rests
+    rest_heights: dict = None      # link -> rest offset of each rest episode (m)
+    candidates: dict = None        # link -> the candidate point most often in contact (None: a single point)
+    short_stages: list = None      # sanity.short_stages
+    flickers: list = None          # sanity.flickers
 
 
 def _plane_value(surface: str, size) -> tuple[int, float]:
@@ -63,7 +68,7 @@ def detect_all(times, tracks, size, params, tags):
         surface = [SURFACES[i] if i >= 0 else None for i in result.surface]
         state, surface, tagged = apply_tags(times, link, result.in_contact, surface, tags)
         out[link] = {"in_contact": state, "surface": surface, "distance_m": result.distance_m,
-                     "speed_mps": result.speed_mps, "tagged": tagged}
+                     "speed_mps": result.speed_mps, "tagged": tagged, "rest_heights_m": result.rest_heights_m}
         offsets[link] = offset
     return out, offsets
 
@@ -125,6 +130,7 @@ def analyse(times, tracks: dict[str, LinkTrack], size, params: dict, table: Chai
     detected, offsets = detect_all(times, tracks, size, params, list(tags))
     states = {link: detected[link]["in_contact"] for link in LINKS}
     contact_stages = segment(times, states, params["merge_interval_s"])
+    check_no_contact(contact_stages, params, list(tags))
     rules = transitions([s.contacts for s in contact_stages], table, params["reference_order"])
 
     contact_stage_rows, point_rows = [], []
@@ -150,4 +156,15 @@ def analyse(times, tracks: dict[str, LinkTrack], size, params: dict, table: Chai
                                "nx": normal[0], "ny": normal[1], "nz": normal[2],
                                "samples": count, "spread_m": spread})
     points = pd.DataFrame(point_rows, columns=CONTACT_POINTS_SCHEMA.names)
-    return Analysis(contacts_table(times, tracks, detected), pd.DataFrame(contact_stage_rows), points, offsets)
+    return Analysis(contacts_table(times, tracks, detected), pd.DataFrame(contact_stage_rows), points, offsets,
+                    rest_heights={link: detected[link]["rest_heights_m"] for link in LINKS},
+                    candidates={link: touching_candidate(tracks[link], states[link]) for link in LINKS},
+                    short_stages=short_stages(contact_stages, params), flickers=flickers(times, states, params))
+
+
+def touching_candidate(track: LinkTrack, in_contact: np.ndarray) -> str | None:
+    """The candidate point of a link that is the lowest most often while the link is in contact."""
+    if track.candidate is None:
+        return None
+    names = [name for name in track.candidate[np.asarray(in_contact, dtype=bool)] if name is not None]
+    return max(sorted(set(names)), key=names.count) if names else None

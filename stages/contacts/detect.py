@@ -23,7 +23,7 @@ The contact state:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -48,6 +48,7 @@ class LinkContacts:
     surface: np.ndarray        # index into SURFACES of that surface (−1: not covered)
     speed_mps: np.ndarray      # speed of the (smoothed) contact point
     in_contact: np.ndarray     # bool
+    rest_heights_m: list = field(default_factory=list)   # the rest offset of each rest episode (m)
 
 
 def _box_faces(size):
@@ -255,9 +256,9 @@ def detect_link(times: np.ndarray, points: np.ndarray, size, params: dict, *, of
         distance = distance - per_sample
         offset = float(np.median(heights)) if heights else 0.0
     else:
-        distance = distance - offset
+        distance, heights = distance - offset, [offset]
     state = hysteresis(distance, link_speed, params)
     state = settle_runs(times, state, link_speed, params)
     state = drop_short_runs(times, state, True, params["min_duration_s"])
     state = drop_short_runs(times, state, False, params["min_duration_s"])
-    return LinkContacts(distance, surface, link_speed, state), offset
+    return LinkContacts(distance, surface, link_speed, state, heights), offset
