@@ -85,8 +85,8 @@ contacts:
   # Largest height of a tracked point above a surface its link rests on, per rest (m): a
   # skin marker rides 1-3 cm off the skin, a foot's model point rests 2-4.4 cm up in
   # different stances of one take, a fist rolls 2-6 cm; 4 cm keeps a hand hovering 5 cm
-  # over a hold from counting as a rest.  Knees override it (link_points): their joint
-  # centre sits 10-16 cm up, 5-11 cm after the 5 cm skin radius.
+  # over a hold, or a knee 5 cm in front of the table, from counting as a rest
+  # (link_points.<link>.max_rest_offset_m overrides it per link).
   max_rest_offset_m: 0.04
   rest_quantile: 0.25      # quantile of the resting distances taken as that height (-)
   # --- segmentation ---

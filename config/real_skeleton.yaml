@@ -12,8 +12,12 @@ contacts:
   # body-height offset from the knee centre is wrong for most people; only the shin's
   # upper third (at <= 0.35), or a standing ankle would count as a knee on the floor.
   # The forearm likewise stops at 0.35 of the elbow->wrist bone, or a hand flat on the
-  # floor would be an elbow contact.  Knees rest up to 12 cm above the floor: a 10-16 cm
-  # joint centre less the 5 cm skin radius, plus a few cm of sinking as the weight comes on.
+  # floor would be an elbow contact.  The knees' 5 cm skin radius takes up most of a knee
+  # centre's height (SFU crawl: rests at -1.7 to +0.4 cm after it), so the global 4 cm bound
+  # on rest heights holds; a suit whose knee centres sit higher needs a per-link
+  # max_rest_offset_m (a wider bound makes a knee 5-10 cm in front of a table a rest).
+  # The defaults keep one point per link: the synthetic samples' body model defines its
+  # true contact points that way, and the tests hold the stage to them.
   link_points:
     LFoot:  {segment: LeftFoot, markers: [LHeel], candidates: {heel: [-0.020, 0.000, -0.039],
              ball: {along: LeftToe, at: 1.0, radius_m: 0.02}}}
@@ -27,10 +31,10 @@ contacts:
              forearm: {along: LeftHand, at: 0.35, radius_m: 0.03}}}
     RElbow: {segment: RightForeArm, markers: [ROlecranon], candidates: {elbow: [0.000, -0.015, -0.017],
              forearm: {along: RightHand, at: 0.35, radius_m: 0.03}}}
-    LKnee:  {segment: LeftLowerLeg, markers: [LPatella], max_rest_offset_m: 0.12,
+    LKnee:  {segment: LeftLowerLeg, markers: [LPatella],
              candidates: {knee: {along: LeftFoot, at: 0.0, radius_m: 0.05},
                           shin: {along: LeftFoot, at: 0.35, radius_m: 0.05}}}
-    RKnee:  {segment: RightLowerLeg, markers: [RPatella], max_rest_offset_m: 0.12,
+    RKnee:  {segment: RightLowerLeg, markers: [RPatella],
              candidates: {knee: {along: RightFoot, at: 0.0, radius_m: 0.05},
                           shin: {along: RightFoot, at: 0.35, radius_m: 0.05}}}
   # Measured on the SFU crawl (tests/fixtures/README.md): a real point settles over a few

@@ -109,3 +109,12 @@ def test_sfu_crawl_summary_names_the_touching_candidates(crawl_summary):
     for link in ("LHand", "RHand", "LKnee", "RKnee"):
         heights = links[link]["rest_heights_m"]
         assert heights and all(abs(h) <= 0.12 for h in heights), (link, heights)
+
+
+def test_a_null_candidate_is_switched_off_and_a_lone_point_is_the_one_candidate():
+    segments = _segments(LeftHand=[[0.0, 0, 0.5]])
+    spec = {"segment": "LeftHand", "point": [0.0, 0.0, -0.1], "candidates": {"palm": [0.0, 0.04, -0.006],
+                                                                             "wrist": None}}
+    assert list(xsens_candidates(segments, spec, 1.0)[3]) == ["palm"]
+    lone = xsens_candidates(segments, {"segment": "LeftHand", "point": [0.0, 0.0, -0.1], "candidates": None}, 1.0)
+    assert list(lone[3]) == ["point"] and lone[0][0, 2] == pytest.approx(0.4)

@@ -85,11 +85,14 @@ def _segment_pose(segments: pd.DataFrame, name: str):
 def candidate_specs(spec: dict) -> dict:
     """name -> candidate of a link: a point fixed in its segment (body heights) or a point along a bone.
 
-    ``candidates`` in the link's config; a lone ``point`` is the candidate "point".
+    ``candidates`` in the link's config (a null one is switched off, so a config
+    file can add one the defaults leave out); a lone ``point`` is the candidate "point".
     """
     candidates = spec.get("candidates")
     if candidates is None:
         return {"point": spec["point"]}
+    if isinstance(candidates, dict):
+        candidates = {name: c for name, c in candidates.items() if c is not None}
     if not isinstance(candidates, dict) or not candidates:
         raise ConfigError("'contacts.link_points.<link>.candidates' must map names to points or "
                           "{along, at, radius_m}")
