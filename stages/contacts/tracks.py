@@ -5,8 +5,11 @@ Two recordings can see a link, and neither sees the contact point itself:
 - Xsens: the segment a link belongs to (``link_points[link].segment``) and a
   point fixed in that segment's frame, given in units of body height
   (``point``: sole under the heel, palm, underside of the forearm below the
-  elbow, front of the shin below the patella).  Complete, but only as good as the body model
-  and the Xsens-to-obstacle alignment.
+  elbow, front of the shin below the patella), or several ``candidates`` of
+  which the lowest is taken each sample: fixed points, or points along the
+  bone to the next joint less a skin radius, which the recording's own bone
+  lengths place (xsens_candidates).  Complete, but only as good as the body
+  model and the Xsens-to-obstacle alignment.
 - OptiTrack: skin markers (``link_points[link].markers``), accurate in the
   obstacle frame but 1–3 cm off the contact point.  When Xsens is present the
   marker-to-contact-point offset is fitted in the segment frame, together with
@@ -17,7 +20,7 @@ Two recordings can see a link, and neither sees the contact point itself:
 Reconciled per sample: the marker-derived point where a marker is valid (or
 filled by ingest), else the Xsens point with the fitted shift removed; NaN where neither covers the link.  The
 remaining height of the point above a surface it rests on is removed later
-(detect.rest_offset).  Everything is sampled on the Xsens time axis when
+(detect.rest_offsets, per rest).  Everything is sampled on the Xsens time axis when
 Xsens is present (ingest already puts markers on the Xsens clock), else on the
 OptiTrack one.
 """
