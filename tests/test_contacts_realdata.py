@@ -118,3 +118,17 @@ def test_a_null_candidate_is_switched_off_and_a_lone_point_is_the_one_candidate(
     assert list(xsens_candidates(segments, spec, 1.0)[3]) == ["palm"]
     lone = xsens_candidates(segments, {"segment": "LeftHand", "point": [0.0, 0.0, -0.1], "candidates": None}, 1.0)
     assert list(lone[3]) == ["point"] and lone[0][0, 2] == pytest.approx(0.4)
+
+
+def test_sfu_crawl_stage_boundaries_of_hands_and_knees_are_labelled_ones(crawl_stage):
+    """Every contact stage that adds or removes a hand or knee starts within 100 ms of that link's label."""
+    labels = pd.read_csv(LABELS, comment="#")
+    stages = pq.read_table(crawl_stage.stage_dir / "contact_stages.parquet").to_pandas()
+    checked = 0
+    for _, stage in stages.iloc[1:].iterrows():
+        for link, column in [(x, "t_on") for x in stage["added"]] + [(x, "t_off") for x in stage["removed"]]:
+            if link in labels.link.values:
+                assert np.abs(labels[labels.link == link][column] - stage["t_start"]).min() <= TOLERANCE_S
+                checked += 1
+    # every label boundary but the take's end (13.117 s) starts or ends a contact stage
+    assert checked == 2 * len(labels) - (labels.t_off >= 13.1).sum()

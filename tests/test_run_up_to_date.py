@@ -40,6 +40,8 @@ def _statuses(stdout: str) -> dict[str, str]:
 def test_an_up_to_date_run_prints_the_table_and_the_report_without_prefect(tmp_path):
     demo, out, home = tmp_path / "demo", tmp_path / "out", tmp_path / "prefect"
     write_demo(demo, duration_s=4.0)
+    # the made-up motion touches nothing: tagged free, so the airborne-stage check lets it through
+    (demo / "tags.csv").write_text("t_start,t_end,link,state,surface\n0.0,4.0,LFoot,free,\n")
     first = _run(demo, out, home)
     assert first.returncode == 0, first.stderr
     assert _statuses(first.stdout) == {"ingest": "ran", "contacts": "ran"}

@@ -1,10 +1,13 @@
 """Cut a recording into contact stages: every change of the contact set starts a new stage.
 
 Input: the time axis and one boolean contact state per link.  Changes of
-different links closer together than ``merge_interval_s`` (chained: each
-within that interval of the previous one) form one transition, placed at the
-median time of its changes; a group whose net effect leaves the contact set
-unchanged (a link briefly on and off again) is no transition at all.
+different links within ``merge_interval_s`` of the first change of their
+group form one transition, placed at the median time of its changes; a group
+whose net effect leaves the contact set unchanged (a link briefly on and off
+again) is no transition at all.  The window is not chained from change to
+change: a real crawl moves hands, knees and feet one after another 50–100 ms
+apart, and a chain would lump half a second of them into one transition
+placed far from most of its changes.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ def change_events(times: np.ndarray, states: dict[str, np.ndarray]) -> list[tupl
 def group_events(events, merge_interval_s: float) -> list[list[tuple[float, int, str]]]:
     groups: list[list] = []
     for event in events:
-        if groups and event[0] - groups[-1][-1][0] < merge_interval_s:
+        if groups and event[0] - groups[-1][0][0] < merge_interval_s:
             groups[-1].append(event)
         else:
             groups.append([event])
