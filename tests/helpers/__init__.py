@@ -9,4 +9,5 @@ handmade        hand-made plans in the transitions stage's format (and a demo fo
 transitions_checks  the transitions stage's checks redone independently on a trajectory
 synth_truth     a synthetic demo folder checked against its truth/ files
 offscreen       needs_gl: skip a rendering test without offscreen OpenGL
+bvh_from_mvnx   a BVH file of an MVNX take (the same segments and motion)
 """
