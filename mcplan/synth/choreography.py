@@ -1,7 +1,8 @@
-"""The climb, written down: contact sequence, keyframe targets and the phase timeline.
+"""The climb, written down: contact sequence, keyframe targets and the phase timeline of a style.
 
-C0 {LFoot, RFoot} -> +LHand -> +RHand -> +LElbow -> +RElbow -> -LFoot -> +LKnee
--> -RFoot -> +RKnee (stages C0..C8).  Contact targets are given for a 1.75 m
+The default style (``classic``, mcplan/synth/styles.py): C0 {LFoot, RFoot} ->
++LHand -> +RHand -> +LElbow -> +RElbow -> -LFoot -> +LKnee -> -RFoot -> +RKnee
+(stages C0..C8).  Contact targets are given for a 1.75 m
 person and scaled by body height (x, y) and table height (z); the IK then
 finds the posture.  Keyframe ``k`` is the posture held in stage ``k``; the
 stages that begin with a release (C5, C7) start from a weight-shift posture
@@ -15,24 +16,19 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from mcplan.synth.styles import DEFAULT_STYLE, STYLES, Pose, Style
+
 LINKS = ("LFoot", "RFoot", "LHand", "RHand", "LElbow", "RElbow", "LKnee", "RKnee")
 
-# (stage, added link, removed link)
-SEQUENCE = [
-    (0, None, None), (1, "LHand", None), (2, "RHand", None), (3, "LElbow", None), (4, "RElbow", None),
-    (5, None, "LFoot"), (6, "LKnee", None), (7, None, "RFoot"), (8, "RKnee", None),
-]
-
-
-def stage_contacts() -> list[list[str]]:
+def stage_contacts(style: Style = STYLES[DEFAULT_STYLE]) -> list[list[str]]:
     """The contact set of every stage, links in the canonical order."""
     current = {"LFoot", "RFoot"}
-    out = []
-    for _, added, removed in SEQUENCE:
-        if added:
-            current.add(added)
-        if removed:
-            current.discard(removed)
+    out = [[l for l in LINKS if l in current]]
+    for move in style.moves:
+        if move.released:
+            current.discard(move.released)
+            out.append([l for l in LINKS if l in current])
+        current.add(move.added)
         out.append([l for l in LINKS if l in current])
     return out
 
@@ -56,14 +52,11 @@ class Keyframe:
     segment_rotations: dict = field(default_factory=dict)   # segment -> (rotation, weight)
 
 
-def keyframes(body_height: float, table_size) -> dict:
-    """Keyframe targets for a demonstrator of this height climbing onto this table."""
+def contact_targets(body_height: float, table_size) -> dict:
+    """link -> (surface, target point in the obstacle frame) for a person of this height on this table."""
     s = body_height / 1.75
-    H = body_height
     h = float(table_size[2])
     xf = -0.29 * s                 # heel centres: the toes end ~4 cm from the near face
-    feet = {"LFoot": ("floor", np.array([xf, 0.10 * s, 0.0])),
-            "RFoot": ("floor", np.array([xf, -0.10 * s, 0.0]))}
     # on a shallow table everything moves back to keep the hands 0.1 m from the far edge
     # (the forearm, palm to elbow, stays 0.30 s long; the knees stay 0.1 m behind the elbows)
     x_hand, x_elbow, x_knee = 0.60 * s, 0.30 * s, 0.15 * s
@@ -71,66 +64,99 @@ def keyframes(body_height: float, table_size) -> dict:
         x_hand = table_size[0] - 0.10
         x_elbow = x_hand - 0.30 * s
         x_knee = min(x_knee, x_elbow - 0.10)
-    hands = {"LHand": ("obstacle_top", np.array([x_hand, 0.22 * s, h])),
-             "RHand": ("obstacle_top", np.array([x_hand, -0.22 * s, h]))}
-    elbows = {"LElbow": ("obstacle_top", np.array([x_elbow, 0.24 * s, h])),
-              "RElbow": ("obstacle_top", np.array([x_elbow, -0.24 * s, h]))}
-    knees = {"LKnee": ("obstacle_top", np.array([x_knee, 0.10 * s, h])),
-             "RKnee": ("obstacle_top", np.array([x_knee, -0.10 * s, h]))}
-    hand_flat = {"LeftHand": (_yaw(-90), 0.3), "RightHand": (_yaw(90), 0.3)}
-    forearm_flat = {}
-    shin_back = {"LeftLowerLeg": (_pitch(90), 0.05), "RightLowerLeg": (_pitch(90), 0.05)}
-    hip_kneel = min(0.51 * H, h + 0.28 * s)
+    return {"LFoot": ("floor", np.array([xf, 0.10 * s, 0.0])),
+            "RFoot": ("floor", np.array([xf, -0.10 * s, 0.0])),
+            "LHand": ("obstacle_top", np.array([x_hand, 0.22 * s, h])),
+            "RHand": ("obstacle_top", np.array([x_hand, -0.22 * s, h])),
+            "LElbow": ("obstacle_top", np.array([x_elbow, 0.24 * s, h])),
+            "RElbow": ("obstacle_top", np.array([x_elbow, -0.24 * s, h])),
+            "LKnee": ("obstacle_top", np.array([x_knee, 0.10 * s, h])),
+            "RKnee": ("obstacle_top", np.array([x_knee, -0.10 * s, h]))}
 
-    def pick(d, *names):
-        return {n: d[n] for n in names if n in d}
 
-    k = {}
-    k["K0"] = Keyframe("K0", dict(feet), np.array([-0.23 * s, 0.0, 0.528 * H]))
-    k["K1"] = Keyframe("K1", {**feet, **pick(hands, "LHand")}, np.array([-0.18 * s, 0.0, 0.50 * H]),
-                       25.0, 70.0, segment_rotations=pick(hand_flat, "LeftHand"))
-    k["K2"] = Keyframe("K2", {**feet, **hands}, np.array([-0.22 * s, 0.0, 0.50 * H]),
-                       25.0, 60.0, segment_rotations=dict(hand_flat))
-    k["K3"] = Keyframe("K3", {**feet, **hands, **pick(elbows, "LElbow")},
-                       np.array([-0.20 * s, 0.0, 0.50 * H]), 35.0, 75.0,
-                       segment_rotations={**hand_flat, **pick(forearm_flat, "LeftForeArm")})
-    k["K4"] = Keyframe("K4", {**feet, **hands, **elbows}, np.array([-0.20 * s, 0.0, 0.50 * H]),
-                       35.0, 80.0, segment_rotations={**hand_flat, **forearm_flat})
-    k["K4_shift"] = Keyframe("K4_shift", {**feet, **hands, **elbows},
-                             np.array([-0.18 * s, -0.05 * s, 0.50 * H]), 35.0, 80.0,
-                             segment_rotations={**hand_flat, **forearm_flat})
-    k["K6"] = Keyframe("K6", {**pick(feet, "RFoot"), **hands, **elbows, **pick(knees, "LKnee")},
-                       np.array([-0.15 * s, -0.02 * s, hip_kneel]), 45.0, 80.0,
-                       segment_rotations={**hand_flat, **forearm_flat, **pick(shin_back, "LeftLowerLeg")})
-    k["K6_shift"] = Keyframe("K6_shift", {**pick(feet, "RFoot"), **hands, **elbows, **pick(knees, "LKnee")},
-                             np.array([-0.13 * s, 0.02 * s, hip_kneel + 0.02 * s]), 45.0, 80.0,
-                             segment_rotations={**hand_flat, **forearm_flat, **pick(shin_back, "LeftLowerLeg")})
-    k["K8"] = Keyframe("K8", {**hands, **elbows, **knees}, np.array([-0.13 * s, 0.0, h + 0.30 * s]),
-                       55.0, 80.0, segment_rotations={**hand_flat, **forearm_flat, **shin_back})
+# segment orientations kept while a link rests (yaw free): palms flat, shins level
+RESTING_ROTATIONS = {"LHand": ("LeftHand", lambda: _yaw(-90), 0.3), "RHand": ("RightHand", lambda: _yaw(90), 0.3),
+                     "LKnee": ("LeftLowerLeg", lambda: _pitch(90), 0.05),
+                     "RKnee": ("RightLowerLeg", lambda: _pitch(90), 0.05)}
+
+
+def _pelvis_target(pose: Pose, body_height: float, table_height: float) -> np.ndarray:
+    s = body_height / 1.75
+    kind, value = pose.height
+    if kind == "stand":
+        z = value * body_height
+    elif kind == "kneel":
+        hip_kneel = min(0.51 * body_height, table_height + 0.28 * s)
+        z = hip_kneel + value * s if value else hip_kneel
+    else:
+        z = table_height + value * s
+    return np.array([pose.x * s, pose.y * s, z])
+
+
+def _keyframe(name: str, links: list, pose: Pose, targets: dict, body_height: float, table_height: float):
+    rotations = {RESTING_ROTATIONS[l][0]: (RESTING_ROTATIONS[l][1](), RESTING_ROTATIONS[l][2])
+                 for l in LINKS if l in links and l in RESTING_ROTATIONS}
+    return Keyframe(name, {l: targets[l] for l in LINKS if l in links},
+                    _pelvis_target(pose, body_height, table_height), pose.pelvis_pitch, pose.chest_pitch,
+                    segment_rotations=rotations)
+
+
+def _knee_ready(move, targets: dict, body_height: float) -> np.ndarray:
+    s = body_height / 1.75
+    x, z = move.knee_ready
+    return np.array([x * s, targets[move.added][1][1], z * s])
+
+
+def keyframes(body_height: float, table_size, style: Style = STYLES[DEFAULT_STYLE]) -> dict:
+    """Keyframe targets for a demonstrator of this height climbing onto this table in this style."""
+    targets = contact_targets(body_height, table_size)
+    h = float(table_size[2])
+    contacts = stage_contacts(style)
+    k = {"K0": _keyframe("K0", contacts[0], style.start, targets, body_height, h)}
+    stage = 0
+    for move in style.moves:
+        if move.released:
+            name = f"K{stage}_shift"
+            k[name] = _keyframe(name, contacts[stage], move.shift, targets, body_height, h)
+            if move.knee_ready:
+                k[name].free_points[move.added] = _knee_ready(move, targets, body_height)
+            stage += 1
+        stage += 1
+        k[f"K{stage}"] = _keyframe(f"K{stage}", contacts[stage], move.pose, targets, body_height, h)
     return k
 
 
-# The phases of the climb, in order: (kind, from keyframe, to keyframe, moving link, nominal seconds).
-# "hold": stay still; "reach": move so that the link touches down at the phase end;
-# "shift": move the body with contacts fixed; "swing": release a link at the phase
-# start and touch down with another at its end.
-PHASES = [
-    ("hold", "K0", "K0", None, "lead_in"),
-    ("reach", "K0", "K1", "LHand", "reach"),
-    ("hold", "K1", "K1", None, "hold"),
-    ("reach", "K1", "K2", "RHand", "reach"),
-    ("hold", "K2", "K2", None, "hold"),
-    ("reach", "K2", "K3", "LElbow", "reach"),
-    ("hold", "K3", "K3", None, "hold"),
-    ("reach", "K3", "K4", "RElbow", "reach"),
-    ("hold", "K4", "K4", None, "hold"),
-    ("shift", "K4", "K4_shift", None, "shift"),
-    ("swing", "K4_shift", "K6", ("LFoot", "LKnee"), "swing"),
-    ("hold", "K6", "K6", None, "hold"),
-    ("shift", "K6", "K6_shift", None, "shift"),
-    ("swing", "K6_shift", "K8", ("RFoot", "RKnee"), "swing"),
-    ("hold", "K8", "K8", None, "tail"),
-]
+def key_order(style: Style = STYLES[DEFAULT_STYLE]) -> list[str]:
+    """The keyframes in the order they are reached (each is solved from the one before)."""
+    return list(keyframes(1.75, (0.8, 3.8, 0.65), style))
+
+
+def phases(style: Style = STYLES[DEFAULT_STYLE]) -> list[tuple]:
+    """The phases of the climb, in order: (kind, from keyframe, to keyframe, moving link, length).
+
+    "hold": stay still; "reach": move so that the link touches down at the phase end;
+    "shift": move the body with contacts fixed; "swing": release a link at the phase
+    start and touch down with another at its end.  A length is the name of a nominal
+    phase length (synth.phase_s) or a number of seconds.
+    """
+    out = [("hold", "K0", "K0", None, "lead_in")]
+    stage = 0
+    for move in style.moves:
+        here = f"K{stage}"
+        if move.kind == "reach":
+            stage += 1
+            out.append(("reach", here, f"K{stage}", move.added, "reach"))
+        else:
+            shift = f"{here}_shift"
+            stage += 2
+            out.append(("shift", here, shift, None, "shift"))
+            out.append(("swing", shift, f"K{stage}", (move.released, move.added), move.swing_s or "swing"))
+        out.append(("hold", f"K{stage}", f"K{stage}", None, "hold"))
+    out[-1] = out[-1][:4] + ("tail",)
+    return out
+
+
+PHASES = phases()
 
 
 @dataclass
@@ -142,23 +168,32 @@ class Phase:
     t1: float
     released: str | None
     added: str | None
+    hurry: float = 1.0        # how much faster than at its nominal length a fixed-length phase moves
 
 
-def nominal_duration(phase_seconds: dict) -> float:
+def _length(phase_seconds: dict, length) -> float:
+    return phase_seconds[length] if isinstance(length, str) else float(length)
+
+
+def nominal_duration(phase_seconds: dict, style: Style = STYLES[DEFAULT_STYLE]) -> float:
     """Length of the climb at the nominal phase lengths (s)."""
-    return sum(phase_seconds[name] for *_, name in PHASES)
+    return sum(_length(phase_seconds, length) for *_, length in phases(style))
 
 
-def timeline(phase_seconds: dict, duration: float | None) -> list[Phase]:
-    """Phase start/end times; ``duration`` (s) rescales the nominal phase lengths."""
-    nominal = [phase_seconds[name] for *_, name in PHASES]
-    scale = 1.0 if duration is None else duration / sum(nominal)
+def timeline(phase_seconds: dict, duration: float | None, style: Style = STYLES[DEFAULT_STYLE]) -> list[Phase]:
+    """Phase start/end times; ``duration`` (s) rescales the named phase lengths (numbers stay)."""
+    plan = phases(style)
+    nominal = [_length(phase_seconds, length) for *_, length in plan]
+    fixed = sum(length for (*_, name), length in zip(plan, nominal) if not isinstance(name, str))
+    scale = 1.0 if duration is None else (duration - fixed) / (sum(nominal) - fixed)
     t = 0.0
     out = []
-    for (kind, a, b, link, _), length in zip(PHASES, nominal):
+    for (kind, a, b, link, name), nominal_length in zip(plan, nominal):
+        length = nominal_length if not isinstance(name, str) else nominal_length * scale
         released, added = (link if kind == "swing" else (None, link if kind == "reach" else None))
-        out.append(Phase(kind, a, b, t, t + length * scale, released, added))
-        t += length * scale
+        hurry = 1.0 if isinstance(name, str) else max(1.0, phase_seconds[kind] / length)
+        out.append(Phase(kind, a, b, t, t + length, released, added, hurry))
+        t += length
     return out
 
 

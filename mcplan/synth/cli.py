@@ -6,6 +6,7 @@ import argparse
 
 from mcplan.config import load_config
 from mcplan.errors import ConfigError, InputError
+from mcplan.synth.styles import DEFAULT_STYLE, STYLES
 
 
 def _table(text: str):
@@ -24,6 +25,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--body-height", type=float, default=1.75, metavar="M", help="demonstrator height, m (default 1.75)")
     parser.add_argument("--table", type=_table, default=[0.8, 3.8, 0.65], metavar="L,B,H",
                         help="table depth,width,height in m (default 0.8,3.8,0.65)")
+    parser.add_argument("--style", default=DEFAULT_STYLE, choices=sorted(STYLES),
+                        help=f"how the demonstrator climbs (default {DEFAULT_STYLE}; see data/raw/README.md)")
+    parser.add_argument("--real-skeleton", action="store_true",
+                        help="contact points where a real body touches: knee joint 13 cm above the "
+                             "surface when kneeling, feet resting 3 cm up")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="total length, s (default: the nominal 22.1 s; phases scale with it)")
     parser.add_argument("--rate-xsens", type=float, default=None, metavar="HZ", help="MVNX frame rate, Hz (default synth.rate_xsens_hz, 100)")
@@ -60,9 +66,10 @@ def run(args) -> int:
     params = params_from_args(args)
     try:
         summary = generate(args.out, seed=args.seed, body_height=args.body_height, table=args.table,
-                           params=params)
+                           params=params, style=args.style, real_skeleton=args.real_skeleton)
     except OSError as exc:
         raise InputError(f"cannot write the demo folder: {exc.strerror or exc}", file=args.out) from None
     print(f"wrote {args.out}: {summary['xsens_frames']} Xsens frames, {summary['optitrack_frames']} "
-          f"OptiTrack frames, {summary['duration_s']:.2f} s, {len(summary['stages'])} stages")
+          f"OptiTrack frames, {summary['duration_s']:.2f} s, {len(summary['stages'])} stages, style {args.style}"
+          f"{' (real skeleton)' if args.real_skeleton else ''}")
     return 0

@@ -21,14 +21,14 @@ from mcplan.errors import InputError
 from mcplan.synth import truth as truth_files
 from mcplan.synth.frames import (draw_motive_transform, draw_xsens_transform, motive_transform_matrix,
                                  xsens_rotation)
-from mcplan.synth.choreography import LINKS, keyframes, nominal_duration, stage_contacts, stage_times, timeline
+from mcplan.synth.choreography import (LINKS, key_order, keyframes, nominal_duration, stage_contacts, stage_times,
+                                      timeline)
 from mcplan.synth.geometry import TableScene
 from mcplan.synth.motion import MotionBuilder
 from mcplan.synth.mvnx import write_mvnx
 from mcplan.synth.optitrack import occlusion_mask, write_motive_csv
 from mcplan.synth.skeleton import SEGMENTS, build_skeleton
-
-KEY_ORDER = ["K0", "K1", "K2", "K3", "K4", "K4_shift", "K6", "K6_shift", "K8"]
+from mcplan.synth.styles import DEFAULT_STYLE, get_style
 # link -> skin marker (DESIGN: back of each hand, each olecranon, each patella, each foot)
 SKIN_MARKERS = {"LHand": "LHandBack", "RHand": "RHandBack", "LElbow": "LOlecranon", "RElbow": "ROlecranon",
                 "LKnee": "LPatella", "RKnee": "RPatella", "LFoot": "LHeel", "RFoot": "RHeel"}
@@ -45,7 +45,8 @@ def table_marker_positions(size) -> dict:
 DEMO_ENTRIES = {"xsens.mvnx", "optitrack.csv", "scene.yaml", "truth"}   # what synth writes, nothing else
 
 
-def generate(out_dir, *, seed: int, body_height: float, table, params: dict) -> dict:
+def generate(out_dir, *, seed: int, body_height: float, table, params: dict, style: str = DEFAULT_STYLE,
+             real_skeleton: bool = False) -> dict:
     """Write a demo folder atomically; returns a short summary (frame counts, stage times)."""
     out_dir = Path(out_dir)
     if out_dir.exists():
@@ -57,7 +58,7 @@ def generate(out_dir, *, seed: int, body_height: float, table, params: dict) -> 
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     try:
-        summary = _generate_into(tmp, seed, body_height, table, params)
+        summary = _generate_into(tmp, seed, body_height, table, params, get_style(style), real_skeleton)
         if out_dir.exists():
             shutil.rmtree(out_dir)
         tmp.chmod(0o755)   # mkdtemp makes it private
@@ -68,16 +69,17 @@ def generate(out_dir, *, seed: int, body_height: float, table, params: dict) -> 
     return summary
 
 
-def _generate_into(folder: Path, seed, body_height, table, p) -> dict:
+def _generate_into(folder: Path, seed, body_height, table, p, style, real_skeleton) -> dict:
     # random draws in a fixed order: Xsens world, Motive world, marker noise, gaps
     rng = np.random.default_rng(seed)
-    sk = build_skeleton(body_height)
+    sk = build_skeleton(body_height, hands=style.hands, real=real_skeleton)
     scene = TableScene(*table)
-    keys = keyframes(body_height, table)
-    phases = timeline(p["phase_s"], p["duration_s"])
+    keys = keyframes(body_height, table, style)
+    phases = timeline(p["phase_s"], p["duration_s"], style)
     stages = stage_times(phases)
-    contact_sets = stage_contacts()
-    motion = _solve_motion(sk, scene, keys, phases, stages, contact_sets, p)
+    contact_sets = stage_contacts(style)
+    motion = _solve_motion(sk, scene, keys, key_order(style), phases, stages, contact_sets,
+                           p, nominal_duration(p["phase_s"], style))
     xsens_T = draw_xsens_transform(rng, p)
     motive_T = draw_motive_transform(rng)
     t_end = phases[-1].t1
@@ -98,7 +100,7 @@ def _generate_into(folder: Path, seed, body_height, table, p) -> dict:
             "stages": [(round(a, 3), round(b, 3)) for a, b in stages]}
 
 
-def _solve_motion(sk, scene, keys, phases, stages, contact_sets, p) -> "Motion":
+def _solve_motion(sk, scene, keys, order, phases, stages, contact_sets, p, nominal) -> "Motion":
     """Keyframe postures, then the IK grid of the whole climb."""
     def contacts_at(t):
         for (a, b), links in zip(stages, contact_sets):
@@ -106,9 +108,8 @@ def _solve_motion(sk, scene, keys, phases, stages, contact_sets, p) -> "Motion":
                 return links
         return contact_sets[-1]
 
-    nominal = nominal_duration(p["phase_s"])
     builder = MotionBuilder(sk, scene, p, speed_scale=nominal / (p["duration_s"] or nominal))
-    q_keys = builder.solve_keyframes(keys, KEY_ORDER)
+    q_keys = builder.solve_keyframes(keys, order)
     grid_t, grid_q = builder.trajectory(keys, q_keys, phases, contacts_at)
     return Motion(sk, grid_t, grid_q)
 
@@ -231,7 +232,7 @@ def _identity_positions(sk) -> np.ndarray:
 
 def _long_gap_window(stages, contact_sets, t_o) -> tuple[int, int]:
     """OptiTrack frame range in which the long-gap link is on the table (away from the boundaries)."""
-    first = next(i for i, c in enumerate(contact_sets) if LONG_GAP_LINK in c)
+    first = next((i for i, c in enumerate(contact_sets) if LONG_GAP_LINK in c), 2)
     a = stages[first][0] + 0.5
     b = stages[-1][1] - 0.5
     return int(np.searchsorted(t_o, a)), int(np.searchsorted(t_o, b))

@@ -155,8 +155,9 @@ class MotionBuilder:
         if ph.released:
             seg, local = self.sk.contact_points[ph.released]
             start = self.ik.point_world(seg, local)
+            # a hurried swing lifts the foot off briefly: its leg is needed for the knee
             paths[ph.released] = _liftoff_path(start, np.array([0.0, 0.0, 1.0]), ph.t0,
-                                               p["liftoff_speed_mps"], p["approach_s"])
+                                               p["liftoff_speed_mps"], p["approach_s"] / ph.hurry)
         return paths
 
     def _step(self, q, t, ph: Phase, keys, q_keys, paths, contacts) -> np.ndarray:
@@ -181,7 +182,7 @@ class MotionBuilder:
         exempt = set(moving)
         q, err = self.ik.solve(q, points, rotations, q_ref, self.w_traj,
                                self.clear_points(contacts, exempt), iterations=self.p["ik_iterations"],
-                               max_change=self.max_change)
+                               max_change=self.max_change * ph.hurry)
         if err > self.p["contact_tolerance_m"]:
             raise StageError(f"t = {t:.2f} s: contacts drift by {err * 1000:.1f} mm", stage="synth")
         return q

@@ -161,8 +161,13 @@ def _sgn(side: str) -> float:
     return 1.0 if side == "Left" else -1.0
 
 
-def build_skeleton(body_height: float) -> Skeleton:
-    """All geometry of a demonstrator of height ``body_height`` (m), and its Pinocchio model."""
+def build_skeleton(body_height: float, hands: str = "palm", real: bool = False) -> Skeleton:
+    """All geometry of a demonstrator of height ``body_height`` (m), and its Pinocchio model.
+
+    ``hands="fist"``: closed hands that rest on the backs of the curled fingers, under the
+    knuckles.  ``real``: contact points where a real body touches, away from the joint
+    centres a suit tracks (see ``apply_real_offsets``).
+    """
     H = float(body_height)
     s = H / 1.75  # scale for skin thicknesses and radii, 1 at 1.75 m
     off = {}      # segment -> joint position in the parent's frame (identity pose)
@@ -188,6 +193,10 @@ def build_skeleton(body_height: float) -> Skeleton:
     points = _anatomical_points(H, s, off, head_top, foot_sole)
     spheres = _collision_spheres(H, s, foot_sole)
     contacts, normals, markers = _contact_points_and_markers(H, s, foot_sole)
+    if hands == "fist":
+        spheres = make_fists(H, s, spheres, contacts, markers)
+    if real:
+        apply_real_offsets(s, contacts)
     com = _segment_coms(H, off, head_top, foot_sole)
     sk = Skeleton(H, BODY_MASS_INDEX * H * H, 0.530 * H, off, points, spheres, contacts, normals,
                   markers, com)
@@ -291,6 +300,37 @@ def _contact_points_and_markers(H, s, foot_sole):
         normals[f"{tag}Knee"] = np.array([1.0, 0.0, 0.0])
         markers[f"{tag}Patella"] = (f"{side}LowerLeg", np.array([0.060 * s, 0.0, -0.008 * s]))
     return contacts, normals, markers
+
+
+def make_fists(H, s, spheres, contacts, markers) -> list:
+    """Curl the fingers: the hand ends at the knuckles and rests on the curled fingers below them."""
+    under = -0.030 * s
+    r = 0.012 * s
+    knuckles = 0.062 * H
+    kept = [sp for sp in spheres if not (sp.segment.endswith("Hand") and abs(sp.center[1]) > 0.08 * H)]
+    for side, tag in (("Right", "R"), ("Left", "L")):
+        g = _sgn(side)
+        kept.append(Sphere(f"{side}Hand", np.array([0.0, g * knuckles, under + r]), r))
+        contacts[f"{tag}Hand"] = (f"{side}Hand", np.array([0.0, g * knuckles, under]))
+        markers[f"{tag}HandBack"] = (f"{side}Hand", np.array([0.0, g * (knuckles - 0.004), -0.003 * s]))
+    return kept
+
+
+REAL_KNEE_DEPTH_M = 0.13    # knee joint centre to the resting shin front (real kneeling: 10-16 cm)
+REAL_SOLE_GAP_M = 0.03      # the suit's sole point above the floor while standing (real: 2-4.4 cm)
+
+
+def apply_real_offsets(s, contacts) -> None:
+    """Move the knee and foot contact points away from the joints, as on real bodies.
+
+    A kneeling person rests on the front of the shin well below the joint, so the knee
+    joint centre sits 10-16 cm above the surface; a standing foot's tracked sole sits a
+    few centimetres above the floor (shoe, soft tissue, the suit's foot model).
+    """
+    for side, tag in (("Right", "R"), ("Left", "L")):
+        contacts[f"{tag}Knee"] = (f"{side}LowerLeg", np.array([REAL_KNEE_DEPTH_M * s, 0.0, -0.030 * s]))
+        seg, heel = contacts[f"{tag}Foot"]
+        contacts[f"{tag}Foot"] = (seg, heel - np.array([0.0, 0.0, REAL_SOLE_GAP_M * s]))
 
 
 def _segment_coms(H, off, head_top, foot_sole) -> dict:
