@@ -138,3 +138,14 @@ def test_real_skeleton_kneels_with_the_knee_joint_10_to_16_cm_up_and_feet_2_to_4
         heel = rec.segment_points[foot][f"p{side}HeelCenter"]     # the suit's sole point under the heel
         height = _world_point(seg, foot, heel, standing)[:, 2]
         assert 0.02 <= height.min() and height.max() <= 0.04, foot
+
+
+def test_real_skeleton_fists_roll_the_wrist_up_2_to_6_cm_while_resting(demos):
+    folder = demos("fists-and-knees", SEEDS[0], "--real-skeleton")
+    seg = pd.read_parquet(folder / "truth" / "segments.parquet")
+    distances = pd.read_parquet(folder / "truth" / "contact_distances.parquet")
+    assert events(folder) == SEQUENCES["fists-and-knees"]
+    for side, link in (("Left", "LHand"), ("Right", "RHand")):
+        resting = distances[f"{link}_in_contact"].to_numpy()
+        wrist = seg.loc[resting, f"{side}Hand_z"].to_numpy()      # the hand segment's origin
+        assert 0.02 <= wrist.max() - wrist.min() <= 0.06, link

@@ -93,9 +93,20 @@ def _pelvis_target(pose: Pose, body_height: float, table_height: float) -> np.nd
     return np.array([pose.x * s, pose.y * s, z])
 
 
-def _keyframe(name: str, links: list, pose: Pose, targets: dict, body_height: float, table_height: float):
-    rotations = {RESTING_ROTATIONS[l][0]: (RESTING_ROTATIONS[l][1](), RESTING_ROTATIONS[l][2])
-                 for l in LINKS if l in links and l in RESTING_ROTATIONS}
+FIST_ROLL_DEG = 25.0   # a rolling fist tips forward onto its knuckles this far in every other stage
+FIST_ROLL_WEIGHT = 50.0 # IK weight of the rolled fist's orientation (1/rad^2): it must win over the posture
+
+
+def _resting_rotation(link: str, fist_roll_deg: float) -> tuple:
+    segment, rotation, weight = RESTING_ROTATIONS[link]
+    if fist_roll_deg and link.endswith("Hand"):   # the wrist rises, the knuckles stay
+        return segment, (_pitch(fist_roll_deg) @ rotation(), FIST_ROLL_WEIGHT)
+    return segment, (rotation(), weight)
+
+
+def _keyframe(name: str, links: list, pose: Pose, targets: dict, body_height: float, table_height: float,
+              fist_roll_deg: float = 0.0):
+    rotations = dict(_resting_rotation(l, fist_roll_deg) for l in LINKS if l in links and l in RESTING_ROTATIONS)
     return Keyframe(name, {l: targets[l] for l in LINKS if l in links},
                     _pelvis_target(pose, body_height, table_height), pose.pelvis_pitch, pose.chest_pitch,
                     segment_rotations=rotations)
@@ -107,22 +118,29 @@ def _knee_ready(move, targets: dict, body_height: float) -> np.ndarray:
     return np.array([x * s, targets[move.added][1][1], z * s])
 
 
-def keyframes(body_height: float, table_size, style: Style = STYLES[DEFAULT_STYLE]) -> dict:
-    """Keyframe targets for a demonstrator of this height climbing onto this table in this style."""
+def keyframes(body_height: float, table_size, style: Style = STYLES[DEFAULT_STYLE],
+              rolling_fists: bool = False) -> dict:
+    """Keyframe targets for a demonstrator of this height climbing onto this table in this style.
+
+    ``rolling_fists``: resting fists roll forward onto the knuckles in every other stage.
+    """
     targets = contact_targets(body_height, table_size)
     h = float(table_size[2])
     contacts = stage_contacts(style)
+
+    def roll(move_index):   # rolled after the 1st, 3rd, ... move, flat after the others
+        return FIST_ROLL_DEG if rolling_fists and move_index % 2 == 0 else 0.0
     k = {"K0": _keyframe("K0", contacts[0], style.start, targets, body_height, h)}
     stage = 0
-    for move in style.moves:
+    for i, move in enumerate(style.moves):
         if move.released:
             name = f"K{stage}_shift"
-            k[name] = _keyframe(name, contacts[stage], move.shift, targets, body_height, h)
+            k[name] = _keyframe(name, contacts[stage], move.shift, targets, body_height, h, roll(i - 1))
             if move.knee_ready:
                 k[name].free_points[move.added] = _knee_ready(move, targets, body_height)
             stage += 1
         stage += 1
-        k[f"K{stage}"] = _keyframe(f"K{stage}", contacts[stage], move.pose, targets, body_height, h)
+        k[f"K{stage}"] = _keyframe(f"K{stage}", contacts[stage], move.pose, targets, body_height, h, roll(i))
     return k
 
 

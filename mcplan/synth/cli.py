@@ -29,7 +29,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help=f"how the demonstrator climbs (default {DEFAULT_STYLE}; see data/raw/README.md)")
     parser.add_argument("--real-skeleton", action="store_true",
                         help="contact points where a real body touches: knee joint 13 cm above the "
-                             "surface when kneeling, feet resting 3 cm up")
+                             "surface when kneeling, feet resting 3 cm up, fists that roll")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="total length, s (default: the nominal 22.1 s; phases scale with it)")
     parser.add_argument("--rate-xsens", type=float, default=None, metavar="HZ", help="MVNX frame rate, Hz (default synth.rate_xsens_hz, 100)")
