@@ -75,6 +75,12 @@ def test_truth_sequence_is_the_styles(demos, style, seed):
     assert events(demos(style, seed)) == SEQUENCES[style]
 
 
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("style", ["classic", "fists-and-knees"])
+def test_real_skeleton_performs_the_styles_sequence(demos, style, seed):
+    assert events(demos(style, seed, "--real-skeleton")) == SEQUENCES[style]
+
+
 @pytest.mark.parametrize("style", sorted(SEQUENCES))
 def test_files_parse_with_the_ingest_readers(demos, style):
     folder = demos(style, SEEDS[0])

@@ -93,8 +93,8 @@ def _pelvis_target(pose: Pose, body_height: float, table_height: float) -> np.nd
     return np.array([pose.x * s, pose.y * s, z])
 
 
-FIST_ROLL_DEG = 25.0   # a rolling fist tips forward onto its knuckles this far in every other stage
-FIST_ROLL_WEIGHT = 50.0 # IK weight of the rolled fist's orientation (1/rad^2): it must win over the posture
+FIST_ROLL_DEG = 30.0   # a resting fist tips forward onto its knuckles this far after every other move
+FIST_ROLL_WEIGHT = 5.0  # IK weight of the rolled fist's orientation (1/rad^2): it must win over the posture
 
 
 def _resting_rotation(link: str, fist_roll_deg: float) -> tuple:
@@ -128,8 +128,10 @@ def keyframes(body_height: float, table_size, style: Style = STYLES[DEFAULT_STYL
     h = float(table_size[2])
     contacts = stage_contacts(style)
 
-    def roll(move_index):   # rolled after the 1st, 3rd, ... move, flat after the others
-        return FIST_ROLL_DEG if rolling_fists and move_index % 2 == 0 else 0.0
+    def roll(move_index):   # rolled after the 3rd, 5th, ... move unless it placed a hand
+        move = style.moves[move_index]
+        rolled = rolling_fists and move_index % 2 == 0 and move_index > 0 and not move.added.endswith("Hand")
+        return FIST_ROLL_DEG if rolled else 0.0
     k = {"K0": _keyframe("K0", contacts[0], style.start, targets, body_height, h)}
     stage = 0
     for i, move in enumerate(style.moves):
