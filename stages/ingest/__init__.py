@@ -125,23 +125,22 @@ def run(ctx) -> dict:
     return summary
 
 
-def _marker_recording(ctx):
-    """The demo folder's one marker recording, or None; two are ambiguous."""
-    present = [name for name in MARKER_FILES if ctx.raw(name) is not None]
+def _one_present(ctx, names, what: str):
+    """The demo folder's one file among ``names``, or None; two are ambiguous."""
+    present = [name for name in names if ctx.raw(name) is not None]
     if len(present) > 1:
-        raise InputError(f"the demo folder has two marker recordings, {' and '.join(present)}: keep one",
-                         file=ctx.demo_dir)
+        raise InputError(f"the demo folder has {' and '.join(present)}: keep exactly one {what}", file=ctx.demo_dir)
     return ctx.raw(present[0]) if present else None
+
+
+def _marker_recording(ctx):
+    return _one_present(ctx, MARKER_FILES, "marker recording")
 
 
 # -- the suit recording -------------------------------------------------------------
 
 def _suit_file(ctx):
-    present = [name for name in SUIT_FILES if ctx.raw(name) is not None]
-    if len(present) > 1:
-        raise InputError(f"the demo folder has {' and '.join(present)}: keep exactly one suit recording",
-                         file=ctx.demo_dir)
-    return ctx.raw(present[0]) if present else None
+    return _one_present(ctx, SUIT_FILES, "suit recording")
 
 
 def read_suit(path, params: dict):

@@ -52,6 +52,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from mcplan.errors import ConfigError, InputError
+from stages.ingest.mvnx import SegmentRecording
 
 STYLES_PATH = Path(__file__).resolve().parents[2] / "models" / "bvh_skeletons.yaml"
 XSENS_SEGMENTS = ("Pelvis", "L5", "L3", "T12", "T8", "Neck", "Head", "RightShoulder", "RightUpperArm",
@@ -464,7 +465,7 @@ def frame_rate_from(frame_time: float) -> float:
 # -- the recording ----------------------------------------------------------------------
 
 @dataclass
-class BvhRecording:
+class BvhRecording(SegmentRecording):
     """A BVH take as Xsens segments, with the attributes the ingest stage reads from an MvnxRecording.
 
     Positions in m in the project's Z-up axes (``streams['position']``, (n, 23 * 3)),
@@ -491,20 +492,6 @@ class BvhRecording:
     segment_points: dict = field(default_factory=dict)
     joints: list[str] = field(default_factory=list)
     foot_contacts: list[str] = field(default_factory=list)
-
-    @property
-    def n_frames(self) -> int:
-        return int(self.frame_index.shape[0])
-
-    @property
-    def time_s(self) -> np.ndarray:
-        return self.frame_index / self.frame_rate
-
-    def segment_stream(self, name: str) -> np.ndarray | None:
-        values = self.streams.get(name)
-        if values is None:
-            return None
-        return values.reshape(values.shape[0], len(self.segments), -1)
 
     def describe(self) -> dict:
         """What was decided about the file, for metadata and summaries."""

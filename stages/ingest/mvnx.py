@@ -43,8 +43,28 @@ NORMAL_FRAME_TYPE = "normal"
 _BLOCK_FRAMES = 1024  # frames per numeric block while reading (blocks are joined at the end)
 
 
+class SegmentRecording:
+    """What a suit recording offers the stage (an MVNX here, a BVH in stages/ingest/bvh.py): frames, their
+    times and per-segment streams stored flat as (n, n_segments * k) under ``streams``."""
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.frame_index.shape[0])
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self.frame_index / self.frame_rate
+
+    def segment_stream(self, name: str) -> np.ndarray | None:
+        """A segment stream as (n, n_segments, k), or None when the file does not have it."""
+        values = self.streams.get(name)
+        if values is None:
+            return None
+        return values.reshape(values.shape[0], len(self.segments), -1)
+
+
 @dataclass
-class MvnxRecording:
+class MvnxRecording(SegmentRecording):
     """What an MVNX file holds, as arrays.  Positions in m, angles in degrees (as MVNX stores them)."""
 
     path: Path
@@ -64,20 +84,6 @@ class MvnxRecording:
     calibration_frames: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     ignored_elements: list[str] = field(default_factory=list)
 
-    @property
-    def n_frames(self) -> int:
-        return int(self.frame_index.shape[0])
-
-    @property
-    def time_s(self) -> np.ndarray:
-        return self.frame_index / self.frame_rate
-
-    def segment_stream(self, name: str) -> np.ndarray | None:
-        """A segment stream as (n, n_segments, k), or None when the file does not have it."""
-        values = self.streams.get(name)
-        if values is None:
-            return None
-        return values.reshape(values.shape[0], len(self.segments), -1)
 
 
 def _local(tag: str) -> str:
