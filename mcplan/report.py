@@ -232,10 +232,17 @@ def fig_sim_contacts(validate_dir: Path | None):
     return _png(fig)
 
 
-def verdict_table(validate_dir: Path | None) -> str | None:
+def read_validation(validate_dir: Path | None) -> dict:
+    """validation.json of a validate folder ({} when there is none)."""
     if not validate_dir or not (validate_dir / V.VALIDATION).is_file():
+        return {}
+    return json.loads((validate_dir / V.VALIDATION).read_text())
+
+
+def verdict_table(data: dict) -> str | None:
+    """The criteria of a validation.json as a table (None: no validation yet)."""
+    if not data:
         return None
-    data = json.loads((validate_dir / V.VALIDATION).read_text())
     rows = "".join(
         f"<tr class='{'ok' if c.get('passed') else 'bad'}'><td>{html.escape(name)}</td>"
         f"<td>{html.escape(str(c.get('value')))}</td><td>{html.escape(str(c.get('threshold')))}</td>"
@@ -382,7 +389,8 @@ class Pictures:
         scene = build_mujoco_scene(obstacle_size=tuple(float(v) for v in obstacle))
         width, height = (int(v) for v in params["image_size"])
         postures = pd.read_parquet(postures_dir / P.POSTURES)
-        validation, sim = self._validation(validate_dir)
+        validation = read_validation(validate_dir)
+        sim = pd.read_parquet(validate_dir / V.SIM) if validation else None
         with render.Renderer(render.robot_model(scene), width, height, "the report's pictures") as renderer:
             self.plan = pictures.plan_pictures(renderer, scene, postures, self.views, params)
             if sim is not None and {"base_x", *scene.robot.joint_names} <= set(sim.columns):
@@ -395,12 +403,6 @@ class Pictures:
         if self.sim and not (validate_dir / V.VIDEO).is_file():
             self.preview = pictures.preview(scene, sim, params)
         self.human = demonstration_pictures(stages, demo_dir, postures, self.views, params)
-
-    @staticmethod
-    def _validation(validate_dir: Path | None):
-        if validate_dir is None or not (validate_dir / V.VALIDATION).is_file():
-            return {}, None
-        return json.loads((validate_dir / V.VALIDATION).read_text()), pd.read_parquet(validate_dir / V.SIM)
 
     # -- HTML ----------------------------------------------------------------------------------------------
     def failure_section(self, validation: dict) -> str | None:
@@ -485,7 +487,7 @@ def build_report(out_dir: Path, report_path: Path | None = None, params: dict | 
     demo_dir = Path(first["demo_dir"]) if first.get("demo_dir") else None
     pick = lambda name: stages.get(name, [None])[0]  # noqa: E731 - the first robot scene, when several
     pictures = Pictures(stages, demo_dir, params or load_config()["report"], out_dir / PICTURE_CACHE)
-    validation = Pictures._validation(pick("validate"))[0] if pick("validate") else {}
+    validation = read_validation(pick("validate"))
 
     sections = []
     def add(title, png=None, body=None, missing=""):
@@ -517,7 +519,7 @@ def build_report(out_dir: Path, report_path: Path | None = None, params: dict | 
     add("Stability margin and clearance", fig_margins(pick("postures"), pick("transitions")),
         missing="run the postures stage")
     add("CoM against the support region", fig_com(pick("postures")), missing="run the postures stage")
-    add("Validation", body=verdict_table(pick("validate")), missing="run the validate stage")
+    add("Validation", body=verdict_table(validation), missing="run the validate stage")
     add("Simulated contacts", fig_sim_contacts(pick("validate")), missing="run the validate stage")
 
     links = "".join(f"<li><a href='{html.escape(p.resolve().as_uri())}'>{html.escape(str(p.relative_to(out_dir)))}</a></li>"
