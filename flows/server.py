@@ -26,8 +26,9 @@ import time
 import urllib.request
 from pathlib import Path
 
-from filelock import FileLock, Timeout
+from filelock import FileLock
 
+from mcplan.artifacts import acquire_saying
 from mcplan.errors import StageError
 
 STARTUP_LOCK = ".server-startup.lock"  # in PREFECT_HOME
@@ -39,12 +40,8 @@ def _startup_lock(notice_after_s: float = 2.0):
     home = Path(os.environ["PREFECT_HOME"])
     home.mkdir(parents=True, exist_ok=True)
     lock = FileLock(home / STARTUP_LOCK)
-    try:
-        lock.acquire(timeout=notice_after_s)
-    except Timeout:
-        sys.stderr.write(f"waiting for another run's Prefect server to start on {home} (lock {lock.lock_file})\n")
-        sys.stderr.flush()
-        lock.acquire()
+    acquire_saying(lock, notice_after_s,
+                   lambda: f"waiting for another run's Prefect server to start on {home} (lock {lock.lock_file})")
     try:
         yield
     finally:

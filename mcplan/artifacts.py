@@ -131,6 +131,17 @@ def lock_holder(final: Path) -> str:
         return "another process"
 
 
+def acquire_saying(lock: FileLock, notice_after_s: float, waiting) -> None:
+    """Acquire ``lock``, blocking; when it has not come within ``notice_after_s``, write ``waiting()`` on stderr."""
+    try:
+        lock.acquire(timeout=notice_after_s)
+    except Timeout:
+        # written, not print()ed: inside a Prefect task print goes to the run logger, which hides INFO when quiet
+        sys.stderr.write(waiting() + "\n")
+        sys.stderr.flush()
+        lock.acquire()
+
+
 @contextlib.contextmanager
 def folder_lock(final: Path, *, wait: bool = True, notice_after_s: float = 2.0, stage: str | None = None):
     """Hold the lock of folder ``final`` for the block: one writer per folder across processes.
@@ -143,16 +154,14 @@ def folder_lock(final: Path, *, wait: bool = True, notice_after_s: float = 2.0, 
     final.parent.mkdir(parents=True, exist_ok=True)
     lock_file, holder_file = lock_paths(final)
     lock = FileLock(lock_file)
-    try:
-        lock.acquire(timeout=notice_after_s if wait else 0)
-    except Timeout:
-        if not wait:
+    if wait:
+        acquire_saying(lock, notice_after_s, lambda: f"waiting for {final}: it is being written by {lock_holder(final)}")
+    else:
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:
             raise FolderBusy(f"{final} is being written by {lock_holder(final)}; "
                              "wait for it or run again without --no-wait", stage=stage) from None
-        # written, not print()ed: inside a Prefect task print goes to the run logger, which hides INFO when quiet
-        sys.stderr.write(f"waiting for {final}: it is being written by {lock_holder(final)}\n")
-        sys.stderr.flush()
-        lock.acquire()
     try:
         write_json_atomic(holder_file, {"pid": os.getpid(), "host": socket.gethostname(),
                                         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
