@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 import pandas as pd
 
@@ -113,9 +112,8 @@ def sim_picture(renderer: render.Renderer, scene, sim: pd.DataFrame, t: float, v
     """The simulated robot at the logged sample closest to t, from every view."""
     row = sim_row_at(sim, t)
     qpos = render.robot_qpos(scene, row)
-    renderer.data.qpos[:] = qpos
-    mujoco.mj_kinematics(renderer.model, renderer.data)
-    markers = sim_markers(scene, renderer.data, row, _surfaces_at(validation, t), params)
+    surfaces = _surfaces_at(validation, t)
+    markers = lambda data: sim_markers(scene, data, row, surfaces, params)  # noqa: E731 - on the posed robot
     lookat = [row["base_x"], row["base_y"], row["base_z"]]
     picture = Picture(contact_stage, caption)
     for view in views:

@@ -148,13 +148,14 @@ class Renderer:
             self.context = None
 
     def render(self, qpos, view: View, lookat, markers=(), caption: str = "") -> np.ndarray:
-        """The model at ``qpos`` (None: the model's default) seen from ``view``, with ``markers``; RGB, top row first."""
+        """The model at ``qpos`` (None: the model's default) seen from ``view``, with ``markers`` (or a function of
+        the posed MjData giving them, for markers placed on the robot); RGB, top row first."""
         if qpos is not None:
             self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mjv_updateScene(self.model, self.data, self.options, self.perturb, view.camera(lookat),
                                mujoco.mjtCatBit.mjCAT_ALL, self.scene)
-        for marker in markers:
+        for marker in markers(self.data) if callable(markers) else markers:
             _add_marker(self.scene, marker)
         mujoco.mjr_render(self.viewport, self.scene, self.render_context)
         if caption:
