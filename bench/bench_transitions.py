@@ -24,7 +24,6 @@ from bench.summary import row as summary_row  # noqa: E402
 from mcplan.config import load_config  # noqa: E402
 from mcplan.errors import McplanError  # noqa: E402
 from models import load_robot  # noqa: E402
-from schemas.contacts import CONTACT_STAGES  # noqa: E402
 from schemas.postures import POSTURES  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
 import stages.transitions.motion as motion_module  # noqa: E402
@@ -71,8 +70,7 @@ def bench_partial(demo: str, out: Path, height: float, error: str) -> dict:
     """The stage failed: time the motion up to the failing transition (plan_motion(partial=True))."""
     config = load_config(None, ())
     robot = load_robot(config["model"])
-    specs = read_contact_stage_specs(out / "contacts" / CONTACT_STAGES,
-                             out / f"robot_h{height:.3f}" / "postures" / POSTURES, robot)
+    specs = read_contact_stage_specs(out / f"robot_h{height:.3f}" / "postures" / POSTURES, robot)
     spent = timed_checks()
     wall, cpu = time.perf_counter(), time.process_time()
     motion = motion_module.plan_motion(robot, specs, (0.8, 1.2, height), config["transitions"], config["postures"],

@@ -178,6 +178,17 @@ postures:
   placement_foot_max_advance_m: 0.12  # m, look-ahead: C0 feet move at most this far (the toe clearance below binds first)
   placement_foot_clearance_m: 0.03 # m, C0 toes stay at least this far in front of the near face
   mcap_force_scale_m_per_n: 0.002  # m/N, length of a contact-force arrow in postures.mcap
+  contact_plan:                    # the robot's contact plan: edits of the demonstrated sequence (stages/postures/search.py)
+    min_margin_n: 10.0             # N, every stage of an accepted plan resists at least this push (as stage_release_margin_n)
+    transient_stage_s: 0.5         # s, a demonstrated stage shorter than this is transient: cheaper to drop
+    max_candidates: 12             # plans rejected before the stage gives up (-)
+    margin_weight_per_n: 0.01      # score = this x the plan's minimum margin - the cost of its edits (1/N)
+    costs:                         # cost of each departure from the demonstration (-)
+      make_before_break: 1.0       # a release moved after the next placement
+      keep_support: 1.5            # ... after the placement after next
+      drop_transient_stage: 0.5    # a stage shorter than transient_stage_s left out
+      drop_stage: 2.0              # any other stage left out
+      add_support: 2.0             # a forearm put down beside its hand, kept to the end
 
 transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---

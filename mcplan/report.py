@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from mcplan.artifacts import MANIFEST, read_manifest, write_bytes_atomic  # noqa: E402
+from mcplan.artifacts import MANIFEST, parquet_metadata, read_manifest, write_bytes_atomic  # noqa: E402
 from mcplan.config import load_config, load_yaml  # noqa: E402
 from mcplan.errors import InputError  # noqa: E402
 from schemas import LINKS  # noqa: E402
@@ -447,32 +447,54 @@ class Pictures:
                 "<p>A preview of the whole simulated run; `--video` renders it in full as sim.mp4.</p>")
 
 
+def read_contact_plan(postures_dir: Path | None) -> tuple[pd.DataFrame, list] | None:
+    """contact_plan.parquet and its demonstrated sequence (metadata), None when absent."""
+    path = postures_dir / P.CONTACT_PLAN if postures_dir else None
+    if path is None or not path.is_file():
+        return None
+    return pd.read_parquet(path), parquet_metadata(path).get("demonstrated", [])
+
+
 def fig_contact_sequences(contacts_dir: Path | None, postures_dir: Path | None):
-    """The demonstrated contact stages and the robot's, side by side stage by stage; a robot stage whose contact
-    set differs from the demonstrated one is marked as an edit."""
+    """The demonstrated contact stages and the robot's, side by side stage by stage; a robot stage that is not a
+    demonstrated stage unchanged (contact_plan.parquet's origin) is marked as an edit."""
     if contacts_dir is None or not (contacts_dir / C.CONTACT_STAGES).is_file():
         return None
     demo = pd.read_parquet(contacts_dir / C.CONTACT_STAGES)
-    robot = (pd.read_parquet(postures_dir / P.POSTURES, columns=["contact_stage", "contacts", "added"])
-             if postures_dir and (postures_dir / P.POSTURES).is_file() else None)
-    rows = [("demonstration", demo)] + ([("robot plan", robot)] if robot is not None else [])
+    plan = read_contact_plan(postures_dir)
+    rows = [("demonstration", demo)] + ([("robot plan", plan[0])] if plan is not None else [])
     n = max(len(d) for _, d in rows)
     fig, ax = plt.subplots(figsize=(min(2 + 1.3 * n, 14), 1.2 + 0.9 * len(rows)))
-    demo_sets = {int(r["contact_stage"]): set(r["contacts"]) for _, r in demo.iterrows()}
     for y, (label, table) in enumerate(reversed(rows)):
+        previous = None
         for i, (_, r) in enumerate(table.iterrows()):
-            edited = label == "robot plan" and set(r["contacts"]) != demo_sets.get(int(r["contact_stage"]))
+            edited = label == "robot plan" and r["origin"] != "demonstrated"
             ax.add_patch(plt.Rectangle((i + 0.05, y + 0.1), 0.9, 0.8, fill=True, lw=2 if edited else 0.8,
                                        facecolor="#fdd" if edited else "#dde8f6", edgecolor="red" if edited else "k"))
-            added = " ".join(f"+{l}" for l in r["added"]) if len(r["added"]) else "start"
+            contacts = list(r["contacts"])
+            before = contacts if previous is None else previous
+            change = [f"+{l}" for l in contacts if l not in before] + [f"-{l}" for l in before if l not in contacts]
             ax.text(i + 0.5, y + 0.62, f"C{int(r['contact_stage'])}", ha="center", fontsize=8, weight="bold")
-            ax.text(i + 0.5, y + 0.32, added + (" (edited)" if edited else ""), ha="center", fontsize=6.5)
+            ax.text(i + 0.5, y + 0.32, " ".join(change) or "start", ha="center", fontsize=6.5)
+            if edited:
+                ax.text(i + 0.5, y + 0.15, str(r["origin"]), ha="center", fontsize=6, color="red")
+            previous = contacts
     ax.set_xlim(0, n)
     ax.set_ylim(0, len(rows))
     ax.set_yticks([y + 0.5 for y in range(len(rows))], [label for label, _ in reversed(rows)])
     ax.set_xticks([])
-    ax.set_title("Contact sequences, stage by stage (red: the robot's stage differs from the demonstrated one)")
+    ax.set_title("Contact sequences, stage by stage (red: a robot stage that departs from the demonstration)")
     return _png(fig)
+
+
+def contact_plan_section(postures_dir: Path | None) -> str | None:
+    """The robot's stages beside the demonstrated ones, with the reason for every departure."""
+    plan = read_contact_plan(postures_dir)
+    if plan is None:
+        return None
+    from stages.postures.artifacts import format_contact_plan
+
+    return f"<pre>{html.escape(format_contact_plan(*plan))}</pre>"
 
 
 def build_report(out_dir: Path, report_path: Path | None = None, params: dict | None = None) -> str:
@@ -506,6 +528,8 @@ def build_report(out_dir: Path, report_path: Path | None = None, params: dict | 
         missing="run the postures stage")
     add("The simulated run", body=pictures.run_section(pick("validate"), report_path),
         missing="run the validate stage")
+    add("The robot's contact plan", body=contact_plan_section(pick("postures")),
+        missing="postures/contact_plan.parquet")
     add("Contact sequences: demonstrated and planned", fig_contact_sequences(pick("contacts"), pick("postures")),
         missing="run the contacts stage")
     add("Contact timeline", fig_contact_timeline(pick("contacts"), demo_dir) if pick("contacts") else None,

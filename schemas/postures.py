@@ -34,6 +34,24 @@ postures.parquet — one row per contact stage C0..Cn, in order (robot obstacle 
     placement_moves       int32   accepted moves of the contact placement
   Metadata: foot_advance_m (look-ahead shift of the C0 feet towards the obstacle), attempts.
 
+contact_plan.parquet — the robot's contact plan: one row per robot contact stage C0..Cn (the stages
+  of postures.parquet), with where it came from in the demonstrated sequence:
+    contact_stage         int32   i of the robot's Ci
+    contacts              list<string>  the contact set, in schemas.LINKS order
+    surfaces              list<string>  the surface of each contact (aligned with contacts)
+    modes                 list<string>  how each contact touches (aligned with contacts; CONTACT_MODES)
+    origin                string  "demonstrated" (a demonstrated stage unchanged), "merged" (it absorbs a
+                                  dropped stage), "inserted" (a stage the demonstration has not: one change of
+                                  a split transition, or a placed support), "reordered" (a release moved after a
+                                  placement), "supported" (a demonstrated stage holding an added support)
+    sources               list<int32>   the demonstrated contact stages (contacts/contact_stages.parquet) it
+                                  stands for (empty for an inserted support stage)
+    hint_stage            int32   the demonstrated stage whose posture hint it is solved towards
+    reason                string  the binding constraint, with its number, that forced the departure ("" for
+                                  an unchanged demonstrated stage)
+  Metadata: demonstrated (the demonstrated contact sets, in order), edits (operator, stage, links,
+  reason per edit), candidates (plans evaluated), cost, score.
+
 postures.mcap — Foxglove JSON, one message per contact stage at log time = its index i (s):
     /postures/links     foxglove.FrameTransforms: every COMAN body frame in frame "obstacle"
     /postures/contacts  foxglove.SceneUpdate: the obstacle, targets (spheres), force arrows
@@ -46,6 +64,7 @@ import pyarrow as pa
 from schemas import BASE_COLUMNS, LINKS
 
 POSTURES = "postures.parquet"
+CONTACT_PLAN = "contact_plan.parquet"
 MCAP = "postures.mcap"
 TOPIC_LINKS = "/postures/links"
 TOPIC_CONTACTS = "/postures/contacts"
@@ -79,3 +98,14 @@ def postures_schema(joints) -> pa.Schema:
     fields += [("status", pa.string())]
     fields += [(c, pa.int32()) for c in COUNTS]
     return pa.schema(fields)
+
+
+# How a contact touches, per link kind (contact_plan.parquet's modes).
+CONTACT_MODES = {"LFoot": "sole_flat", "RFoot": "sole_flat", "LHand": "palm", "RHand": "palm",
+                 "LElbow": "forearm", "RElbow": "forearm", "LKnee": "shin_front", "RKnee": "shin_front"}
+
+_names = pa.list_(pa.string())
+CONTACT_PLAN_SCHEMA = pa.schema([
+    ("contact_stage", pa.int32()), ("contacts", _names), ("surfaces", _names), ("modes", _names),
+    ("origin", pa.string()), ("sources", pa.list_(pa.int32())), ("hint_stage", pa.int32()), ("reason", pa.string()),
+])

@@ -20,7 +20,6 @@ from mcplan.artifacts import sha256_file, write_json_atomic
 from mcplan.errors import StageError
 from mcplan.mcap_io import read_messages, summarize_mcap
 from schemas import BASE_COLUMNS, LINKS
-from schemas.contacts import CONTACT_STAGES_SCHEMA
 from schemas.transitions import PHASES, TOPIC_CONTACTS, TOPIC_JOINTS, TOPIC_LINKS, TOPIC_SCENE
 from stages.ik import (CollisionModel, ConfigurationLimit, FrameTask, Kinematics, NormalAlignmentTask, PointTask,
                        PostureTask, VelocityLimit, box_obstacle, floor_obstacle, robot_damper, robot_shapes, step,
@@ -67,29 +66,18 @@ def _solve_hand_posture(robot, q0):
 
 
 def _write_upstream(out_root, robot, postures, contacts_of, surfaces_of):
-    stages = []
-    for stage in range(len(postures)):
-        contacts = contacts_of[stage]
-        before = contacts_of[max(stage - 1, 0)]
-        stages.append({"contact_stage": stage, "t_start": float(stage), "t_end": float(stage + 1), "contacts": contacts,
-                       "surfaces": [surfaces_of[l] for l in contacts],
-                       "support": [l for l in contacts if l in before],
-                       "added": [l for l in contacts if l not in before],
-                       "removed": [l for l in before if l not in contacts], "reference_link": "RFoot",
-                       "high": [], "low": [], "dominant": contacts, "weights": [1.0] * len(contacts)})
+    """A postures stage folder holding only what transitions reads: the robot's contact stages and their q*."""
     rows = []
     for stage, q in enumerate(postures):
         pos, quat = robot.base_from_q(q)
-        row = {"contact_stage": stage, **dict(zip(BASE_COLUMNS, [*pos, *quat])), **robot.joints_from_q(q), "status": "solved"}
-        rows.append(row)
-    folders = {"contacts": out_root / "contacts", "postures": out_root / "robot_h0.250" / "postures"}
-    for name, folder in folders.items():
-        folder.mkdir(parents=True)
-    pq.write_table(pa.Table.from_pylist(stages, schema=CONTACT_STAGES_SCHEMA), folders["contacts"] / "contact_stages.parquet")
-    pq.write_table(pa.Table.from_pylist(rows), folders["postures"] / "postures.parquet")
-    for name, folder in folders.items():
-        outputs = {p.name: sha256_file(p) for p in folder.glob("*.parquet")}
-        write_json_atomic(folder / "manifest.json", {"stage": name, "status": "ok", "outputs": outputs})
+        contacts = contacts_of[stage]
+        rows.append({"contact_stage": stage, "contacts": contacts, "surfaces": [surfaces_of[l] for l in contacts],
+                     **dict(zip(BASE_COLUMNS, [*pos, *quat])), **robot.joints_from_q(q), "status": "solved"})
+    folder = out_root / "robot_h0.250" / "postures"
+    folder.mkdir(parents=True)
+    pq.write_table(pa.Table.from_pylist(rows), folder / "postures.parquet")
+    outputs = {p.name: sha256_file(p) for p in folder.glob("*.parquet")}
+    write_json_atomic(folder / "manifest.json", {"stage": "postures", "status": "ok", "outputs": outputs})
 
 
 @pytest.fixture(scope="module")

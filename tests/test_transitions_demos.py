@@ -29,8 +29,7 @@ HEIGHT = 0.25
 def planned(request, pipeline, robot):
     """(demo name, its stage specs from the contacts and postures artifacts)."""
     postures_dir = pipeline.run(request.param, "postures", obstacle_height=HEIGHT)
-    specs = read_contact_stage_specs(pipeline.out_root(request.param) / "contacts" / "contact_stages.parquet",
-                             postures_dir / "postures.parquet", robot)
+    specs = read_contact_stage_specs(postures_dir / "postures.parquet", robot)
     return request.param, specs
 
 

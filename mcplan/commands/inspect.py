@@ -11,6 +11,7 @@ import pyarrow.parquet as pq
 from mcplan.artifacts import MANIFEST, parquet_metadata, read_manifest
 from mcplan.errors import InputError
 from schemas.contacts import CONTACT_STAGES
+from schemas.postures import CONTACT_PLAN
 
 
 def configure(parser) -> None:
@@ -124,6 +125,13 @@ def _stage_specific(stage: str | None, folder: Path) -> str | None:
         from stages.contacts.report import format_contact_stage_table
 
         return format_contact_stage_table(pd.read_parquet(folder / CONTACT_STAGES))
+    if stage == "postures" and (folder / CONTACT_PLAN).is_file():
+        import pandas as pd
+
+        from stages.postures.artifacts import format_contact_plan
+
+        demonstrated = parquet_metadata(folder / CONTACT_PLAN).get("demonstrated", [])
+        return "  the robot's contact plan:\n" + format_contact_plan(pd.read_parquet(folder / CONTACT_PLAN), demonstrated)
     return None
 
 

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pinocchio as pin
 import pyarrow as pa
 
 import schemas.postures as S
 from mcplan.mcap_io import FoxgloveMcapWriter, color, frame_transform, pose, stamp, vec3
 from schemas import BASE_COLUMNS, LINKS
+from stages.contacts.report import SHORT
 from stages.postures.geometry import FEET
 
 
@@ -122,3 +124,32 @@ def _arrow_quat(direction: np.ndarray) -> np.ndarray:
     """Rotation taking Foxglove's arrow axis (+x) onto `direction` (w, x, y, z)."""
     rotation = pin.Quaternion.FromTwoVectors(np.array([1.0, 0.0, 0.0]), np.asarray(direction, float))
     return np.array([rotation.w, rotation.x, rotation.y, rotation.z])
+
+
+def contact_plan_table(plan) -> pa.Table:
+    """contact_plan.parquet: the robot's contact stages and their provenance (schemas/postures.py)."""
+    rows = [{"contact_stage": k, "contacts": list(s.contacts), "surfaces": [s.surface(l) for l in s.contacts],
+             "modes": [S.CONTACT_MODES[l] for l in s.contacts], "origin": s.origin, "sources": list(s.sources),
+             "hint_stage": s.hint_stage, "reason": s.reason} for k, s in enumerate(plan)]
+    return pa.Table.from_pylist(rows, schema=S.CONTACT_PLAN_SCHEMA)
+
+
+def format_contact_plan(plan: pd.DataFrame, demonstrated: list[list[str]]) -> str:
+    """contact_plan.parquet as text: the robot's stages beside the demonstrated stages they stand for."""
+    def change(before, after) -> str:
+        parts = [f"+{SHORT[l]}" for l in LINKS if l in after and l not in before]
+        parts += [f"-{SHORT[l]}" for l in LINKS if l in before and l not in after]
+        return " ".join(parts) or "(start)"
+
+    header = ["robot", "change", "contacts", "origin", "demonstrated", "reason"]
+    rows, previous = [], None
+    for _, row in plan.sort_values("contact_stage").iterrows():
+        contacts = list(row["contacts"])
+        sources = [int(k) for k in row["sources"]]
+        shown = "; ".join(f"C{k} {change(demonstrated[k - 1] if k else demonstrated[0], demonstrated[k])}"
+                          for k in sources if 0 <= k < len(demonstrated)) or "-"
+        rows.append([f"C{int(row['contact_stage'])}", change(previous if previous is not None else contacts, contacts),
+                     " ".join(SHORT[l] for l in contacts), row["origin"], shown, row["reason"] or ""])
+        previous = contacts
+    widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header) - 1)] + [0]
+    return "\n".join("  ".join(str(c).ljust(w) for c, w in zip(r, widths)).rstrip() for r in [header] + rows)

@@ -24,7 +24,9 @@ Rules carried through the sequence:
   later stage fails, the whole sequence is solved again with both C0 feet
   moved `placement_foot_step_m` closer to the obstacle, up to
   `placement_foot_max_advance_m` from their references (and never closer
-  than `placement_foot_clearance_m` of toe to the near face).
+  than `placement_foot_clearance_m` of toe to the near face).  It goes on
+  only while each step helps (a later failing stage, or the same stage
+  missed by less): a stage the feet do not bind fails after two tries.
 - Shift the weight before releasing: a stage whose next transition releases
   a contact (C4 -> C5 the left sole, C6 -> C7 the right one) must already
   be statically stable on the supports that transition keeps
@@ -93,6 +95,7 @@ class ContactStagePlan:
     surface_names: dict[str, str]
     refs: dict[str, np.ndarray]
     q_hint: np.ndarray
+    key: tuple | None = None       # what the stage is made of (contact_plan.stage_plans); None: never cached
 
 
 @dataclass
@@ -412,20 +415,28 @@ def shift_weight(scene: PostureScene, problem: ContactStageProblem, solution: Le
 
 
 def solve_all(scene: PostureScene, plans: list[ContactStagePlan], foot_advance: float = 0.0,
-              place_from: int = 1, progress=None) -> list[ContactStageResult]:
+              place_from: int = 1, progress=None, cache: dict | None = None) -> list[ContactStageResult]:
     """Every stage in order; raises ContactStageFailure at the first stage whose posture fails a check.
-    ``progress`` (mcplan.progress.Progress) shows the furthest stage solved so far."""
+    ``progress`` (mcplan.progress.Progress) shows the furthest stage solved so far.  ``cache`` (a dict
+    kept across calls) reuses the stages of a plan that start like one solved before: a stage's result
+    depends only on the stages up to it, the next one (does it release?), the feet and the placement."""
     results = []
     held: dict[str, Target] = {}
     q = None
     for index, plan in enumerate(plans):
-        started = time.perf_counter()
-        keep = kept_supports(plans, index)
-        if not results:
-            result = solve_start(scene, plan, foot_advance, keep)
+        key = prefix_key(plans, index, foot_advance, place_from) if cache is not None else None
+        if key is not None and key in cache:
+            result = cache[key]
         else:
-            result = solve_contact_stage(scene, plan, held, q, plan.stage >= place_from, keep)
-        result.wall_s = time.perf_counter() - started
+            started = time.perf_counter()
+            keep = kept_supports(plans, index)
+            if not results:
+                result = solve_start(scene, plan, foot_advance, keep)
+            else:
+                result = solve_contact_stage(scene, plan, held, q, plan.stage >= place_from, keep)
+            result.wall_s = time.perf_counter() - started
+            if key is not None:
+                cache[key] = result
         if not result.report.ok:
             raise ContactStageFailure(plan.stage, result.report, results=results)
         results.append(result)
@@ -436,25 +447,49 @@ def solve_all(scene: PostureScene, plans: list[ContactStagePlan], foot_advance: 
     return results
 
 
+def prefix_key(plans: list[ContactStagePlan], index: int, foot_advance: float, place_from: int):
+    """The cache key of stage `index`'s result, None when a stage up to it has no key."""
+    keys = [p.key for p in plans[:index + 2]]
+    if any(k is None for k in keys):
+        return None
+    return (round(foot_advance, 9), tuple(p.stage >= place_from for p in plans[:index + 1]), tuple(keys))
+
+
 def foot_advances(params: dict) -> list[float]:
     step, furthest = float(params["placement_foot_step_m"]), float(params["placement_foot_max_advance_m"])
     count = int(np.floor(furthest / step + 1e-9)) if step > 0 else 0
     return [k * step for k in range(count + 1)]
 
 
-def solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool = True):
-    """The look-ahead loop over C0's foot placement; returns (results, foot_advance, attempts)."""
-    with Progress("postures", total=len(plans)) as progress:
-        return _solve_sequence(scene, plans, place, progress)
+class SequenceFailure(StageError):
+    """No foot look-ahead or placement order solves every stage: the attempt that got furthest (the first
+    of those), whose binding check is the informative one."""
+
+    def __init__(self, failure: ContactStageFailure, attempts: list):
+        self.failure, self.attempts = failure, attempts
+        tried = ", ".join(f"{a * 100:.0f} cm {f.tried}: C{f.stage} {f.report.binding}" for a, f in attempts)
+        super().__init__(f"C{failure.stage} cannot be solved: {failure.report.binding} not met by "
+                         f"{failure.report.excess:.4g} {failure.report.detail} (tried with the C0 feet moved "
+                         f"towards the obstacle by {tried})", stage="postures")
 
 
-def _solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool, progress):
-    attempts = []
+def solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool = True, cache: dict | None = None,
+                   progress=None):
+    """The look-ahead loop over C0's foot placement; returns (results, foot_advance, attempts), raises
+    SequenceFailure when every attempt fails."""
+    if progress is not None:
+        return _solve_sequence(scene, plans, place, progress, cache)
+    with Progress("postures", total=len(plans)) as bar:
+        return _solve_sequence(scene, plans, place, bar, cache)
+
+
+def _solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool, progress, cache):
+    attempts, best = [], None
     for advance in foot_advances(scene.params):
         place_from = 1 if place else len(plans)
         while True:
             try:
-                return solve_all(scene, plans, advance, place_from, progress), advance, attempts
+                return solve_all(scene, plans, advance, place_from, progress, cache), advance, attempts
             except ContactStageFailure as failure:
                 failure.tried = f"placing from C{place_from}" if place_from < len(plans) else "unplaced"
                 attempts.append((advance, failure))
@@ -463,9 +498,10 @@ def _solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: b
                 place_from = failure.stage  # keep the contact stages before it at their references
         if attempts[-1][1].stage == 0:
             break
-    # report the attempt that got furthest (the first of those): its binding check is the informative one
-    advance, failure = max(attempts, key=lambda attempt: attempt[1].stage)
-    tried = ", ".join(f"{a * 100:.0f} cm {f.tried}: C{f.stage} {f.report.binding}" for a, f in attempts)
-    raise StageError(f"C{failure.stage} cannot be solved: {failure.report.binding} not met by "
-                     f"{failure.report.excess:.4g} {failure.report.detail} (tried with the C0 feet moved "
-                     f"towards the obstacle by {tried})", stage="postures")
+        # moving the feet further only helps while it helps: a later failing stage, or the same one missed by less
+        progress_here = max((f.stage, -f.report.excess) for a, f in attempts if a == advance)
+        if best is not None and progress_here <= best:
+            break
+        best = progress_here
+    _advance, failure = max(attempts, key=lambda attempt: attempt[1].stage)
+    raise SequenceFailure(failure, attempts)

@@ -1,14 +1,14 @@
 """Stage transitions: collision-free, quasi-static motions between the stage postures, as one trajectory.
 
-For every transition Ci -> Ci+1 (contacts stage's contact_stages.parquet, postures
-stage's q*), a sequence of IK-tracked phases with the supports held by the
+For every transition Ci -> Ci+1 of the robot's contact plan (the postures
+stage's postures.parquet: contact sets and q*), a sequence of IK-tracked phases with the supports held by the
 hard priority level — shift, lift, move, place, settle — and a hold of each
 stage posture (phases.py), time-parameterised with minimum-jerk scaling under
 a joint speed cap at rate_hz (timing.py), then every sample checked with FCL
 and the stability measure (checks.py).  A transition that cannot be made
 collision-free or stable raises a StageError naming the transition and phase.
 
-    inputs.py    contact_stages.parquet + postures.parquet -> ContactStageSpec per contact stage
+    inputs.py    postures.parquet -> ContactStageSpec per contact stage
     geometry.py  obstacles, surfaces, limbs, contact points
     tracking.py  the IK of one phase (levels, dampers) and its node-by-node tracking
     phases.py    the phases of one transition
@@ -23,7 +23,6 @@ Artifacts: schemas/transitions.py.
 from __future__ import annotations
 
 from models import load_robot
-from schemas.contacts import CONTACT_STAGES
 from schemas.postures import POSTURES
 from schemas.transitions import MCAP, STAGE_CONTACTS, SUMMARY, TRAJECTORY
 from stages.transitions.artifacts import stage_contacts_table, summary_table, trajectory_table, write_mcap
@@ -31,7 +30,7 @@ from stages.transitions.checks import closest_self_pair
 from stages.transitions.inputs import ContactStageSpec, read_contact_stage_specs
 from stages.transitions.motion import Motion, plan_motion
 
-CONSUMES = {"contacts": (CONTACT_STAGES,), "postures": (POSTURES,)}  # files read, per upstream stage
+CONSUMES = {"postures": (POSTURES,)}  # files read, per upstream stage (the robot's contact stages are in it)
 RAW_INPUTS = ("scene.yaml",)
 PARAM_SECTIONS = ("transitions", "postures", "model")
 
@@ -42,8 +41,7 @@ __all__ = ["CONSUMES", "RAW_INPUTS", "PARAM_SECTIONS", "run", "plan_motion", "re
 def run(ctx) -> dict:
     model_params = ctx.section("model")
     robot = load_robot(model_params)
-    specs = read_contact_stage_specs(ctx.upstream_file("contacts", CONTACT_STAGES),
-                             ctx.upstream_file("postures", POSTURES), robot)
+    specs = read_contact_stage_specs(ctx.upstream_file("postures", POSTURES), robot)
     obstacle_size = [float(v) for v in ctx.scene["robot"]["obstacle"]["size"]]
     motion = plan_motion(robot, specs, obstacle_size, ctx.params, ctx.section("postures"), model_params)
     rate = float(ctx.params["rate_hz"])

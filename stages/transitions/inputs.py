@@ -1,6 +1,7 @@
-"""The stage's inputs: the contact stages (contacts stage) and the optimised stage postures (postures stage).
+"""The stage's inputs: the robot's contact stages and their optimised postures (postures.parquet).
 
-Each stage becomes a `ContactStageSpec`: its contact set with the surface each link
+The contact stages are the robot's (the postures stage's contact plan), not the
+demonstrated ones.  Each stage becomes a `ContactStageSpec`: its contact set with the surface each link
 touches, the transition into it (support Csup = Ci-1 ∩ Ci, added, removed,
 recomputed from the contact sets so that they are consistent), and its
 optimised posture q* as a Pinocchio configuration.  Contact positions are not
@@ -65,9 +66,8 @@ def read_postures(path: Path, robot) -> dict[int, np.ndarray]:
     return postures
 
 
-def read_contact_stage_specs(contact_stages_path: Path, postures_path: Path, robot) -> list[ContactStageSpec]:
-    rows = sorted(_read(contact_stages_path, ("contact_stage", "contacts", "surfaces")),
-                  key=lambda r: r["contact_stage"])
+def read_contact_stage_specs(postures_path: Path, robot) -> list[ContactStageSpec]:
+    rows = sorted(_read(postures_path, ("contact_stage", "contacts", "surfaces")), key=lambda r: r["contact_stage"])
     postures = read_postures(postures_path, robot)
     specs, previous = [], None
     for row in rows:
@@ -76,12 +76,10 @@ def read_contact_stage_specs(contact_stages_path: Path, postures_path: Path, rob
         surfaces = list(row["surfaces"] or [])
         if len(surfaces) != len(contacts):
             raise StageError(f"stage {stage}: {len(contacts)} contacts but {len(surfaces)} surfaces",
-                             stage=STAGE, file=contact_stages_path)
+                             stage=STAGE, file=postures_path)
         unknown = sorted(set(contacts) - set(LINKS))
         if unknown:
-            raise StageError(f"stage {stage}: unknown contact links {unknown}", stage=STAGE, file=contact_stages_path)
-        if stage not in postures:
-            raise StageError(f"stage {stage} has no optimised posture", stage=STAGE, file=postures_path)
+            raise StageError(f"stage {stage}: unknown contact links {unknown}", stage=STAGE, file=postures_path)
         ordered = _ordered(contacts)
         before = previous.contacts if previous else ordered
         specs.append(ContactStageSpec(stage=stage, contacts=ordered, surfaces=dict(zip(contacts, surfaces)),
@@ -90,5 +88,5 @@ def read_contact_stage_specs(contact_stages_path: Path, postures_path: Path, rob
                                       removed=_ordered(set(before) - set(ordered)), q=postures[stage]))
         previous = specs[-1]
     if not specs:
-        raise StageError("no contact stages", stage=STAGE, file=contact_stages_path)
+        raise StageError("no contact stages", stage=STAGE, file=postures_path)
     return specs

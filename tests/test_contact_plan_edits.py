@@ -1,0 +1,128 @@
+"""The edit operators of the robot's contact plan, on small hand-made sequences (no solver)."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from stages.postures.contact_plan import (DEMONSTRATED, INSERTED, MERGED, REORDERED, SUPPORTED, RobotStage,
+                                          add_support, demonstrated_plan, departures, drop_stage, keep_support,
+                                          make_before_break, releases, split_changes, transient_stages)
+
+SURFACE = {"LFoot": "floor", "RFoot": "floor", "LHand": "obstacle_top", "RHand": "obstacle_top",
+           "LElbow": "obstacle_top", "RElbow": "obstacle_top", "LKnee": "obstacle_top", "RKnee": "obstacle_top"}
+
+
+def sequence(*sets, durations=None) -> tuple[RobotStage, ...]:
+    """A demonstrated plan from contact sets ("LFoot RFoot", ...), 1 s per stage unless given."""
+    rows, t = [], 0.0
+    for k, text in enumerate(sets):
+        links = text.split()
+        length = durations[k] if durations else 1.0
+        rows.append({"contact_stage": k, "t_start": t, "t_end": t + length, "contacts": links,
+                     "surfaces": [SURFACE[l] for l in links]})
+        t += length
+    return demonstrated_plan(pd.DataFrame(rows))
+
+
+def sets(plan) -> list[str]:
+    return [" ".join(s.contacts) for s in plan]
+
+
+CLASSIC = ("LFoot RFoot", "LFoot RFoot LHand", "LFoot RFoot LHand RHand", "RFoot LHand RHand",
+           "RFoot LHand RHand LKnee", "LHand RHand LKnee", "LHand RHand LKnee RKnee")
+
+
+def test_the_demonstrated_plan_is_the_literal_sequence():
+    plan = sequence(*CLASSIC)
+    assert sets(plan) == list(CLASSIC)
+    assert all(s.origin == DEMONSTRATED and s.sources == (k,) and s.hint_stage == k for k, s in enumerate(plan))
+    assert departures(plan) == 0
+    assert releases(plan, 3) == "LFoot" and releases(plan, 4) is None
+
+
+def test_split_changes_places_before_it_releases():
+    # a detector that sees the knee land in the same sample the foot lifts: -LF +LK at once
+    plan = sequence("LFoot RFoot LHand RHand", "RFoot LHand RHand LKnee")
+    split = split_changes(plan)
+    assert sets(split) == ["LFoot RFoot LHand RHand", "LFoot RFoot LHand RHand LKnee", "RFoot LHand RHand LKnee"]
+    assert split[1].origin == INSERTED and split[1].hint_stage == 1 and "-LFoot" in split[1].reason
+    assert split[2] is plan[1]
+    assert split_changes(sequence(*CLASSIC)) == sequence(*CLASSIC)   # one change per transition: unchanged
+
+
+def test_make_before_break_moves_the_release_after_the_next_placement():
+    plan = sequence(*CLASSIC)
+    edited = make_before_break(plan, 3, "C3 stability short by 12 N")
+    assert sets(edited) == ["LFoot RFoot", "LFoot RFoot LHand", "LFoot RFoot LHand RHand",
+                            "LFoot RFoot LHand RHand LKnee", "RFoot LHand RHand LKnee", "LHand RHand LKnee",
+                            "LHand RHand LKnee RKnee"]
+    assert edited[3].origin == REORDERED and edited[3].hint_stage == 4 and edited[3].reason == "C3 stability short by 12 N"
+    assert edited[4].sources == (3, 4)           # the release stands for the demonstrated release and placement
+    assert make_before_break(plan, 4, "") is None   # C4 places a contact: no release to move
+    assert len(edited) == len(plan)
+
+
+def test_keep_support_holds_the_released_foot_through_two_placements():
+    plan = sequence(*CLASSIC)
+    edited = keep_support(plan, 3, "why")
+    # LFoot stays through +LK, -RF and +RK, and is released last
+    assert sets(edited)[3:] == ["LFoot RFoot LHand RHand LKnee", "LFoot LHand RHand LKnee",
+                                "LFoot LHand RHand LKnee RKnee", "LHand RHand LKnee RKnee"]
+    assert keep_support(plan, 5, "why") is None    # after -RF at C5 only one placement follows
+
+
+def test_drop_stage_merges_a_transient_stage_and_keeps_the_goal():
+    # release before place: the foot leaves 0.3 s before the knee lands
+    plan = sequence(*CLASSIC, durations=[3, 3, 3, 0.3, 2, 0.3, 2])
+    assert transient_stages(plan, 0.5) == [3, 5]
+    edited = drop_stage(plan, 3, "transient")
+    assert sets(edited) == ["LFoot RFoot", "LFoot RFoot LHand", "LFoot RFoot LHand RHand",
+                            "LFoot RFoot LHand RHand LKnee", "RFoot LHand RHand LKnee", "LHand RHand LKnee",
+                            "LHand RHand LKnee RKnee"]
+    assert edited[4].origin == MERGED and edited[4].sources == (3, 4)
+    assert edited[-1].contacts == plan[-1].contacts
+    assert drop_stage(plan, 0, "") is None and drop_stage(plan, len(plan) - 1, "") is None
+
+
+def test_add_support_puts_a_forearm_down_and_keeps_it():
+    plan = sequence(*CLASSIC)
+    edited = add_support(plan, 3, "LElbow", "obstacle_top", "C3 stability short by 5 N")
+    assert sets(edited)[3:] == ["LFoot RFoot LHand RHand LElbow", "RFoot LHand RHand LElbow",
+                                "RFoot LHand RHand LElbow LKnee", "LHand RHand LElbow LKnee",
+                                "LHand RHand LElbow LKnee RKnee"]
+    assert edited[3].origin == INSERTED and edited[3].sources == () and edited[3].surface("LElbow") == "obstacle_top"
+    assert all(s.origin == SUPPORTED for s in edited[4:])
+    assert add_support(plan, 0, "LElbow", "obstacle_top", "") is None
+    assert add_support(plan, 3, "LHand", "obstacle_top", "") is None   # already down
+
+
+def test_add_support_merges_where_the_demonstration_places_it_anyway():
+    plan = sequence("LFoot RFoot", "LFoot RFoot LHand", "LFoot RFoot LHand RHand",
+                    "LFoot RFoot LHand RHand LElbow")
+    edited = add_support(plan, 2, "LElbow", "obstacle_top", "why")
+    assert sets(edited) == ["LFoot RFoot", "LFoot RFoot LHand", "LFoot RFoot LHand LElbow",
+                            "LFoot RFoot LHand RHand LElbow"]
+    assert edited[-1].sources == (2, 3)
+
+
+@pytest.mark.parametrize("k", range(1, 6))
+def test_every_edit_keeps_one_change_per_transition(k):
+    plan = sequence(*CLASSIC)
+    for edited in (make_before_break(plan, k, ""), keep_support(plan, k, ""), drop_stage(plan, k, ""),
+                   add_support(plan, k, "RElbow", "obstacle_top", "")):
+        if edited is None:
+            continue
+        for before, after in zip(edited, edited[1:]):
+            assert len(set(before.contacts) ^ set(after.contacts)) == 1, sets(edited)
+        assert edited[0].contacts == plan[0].contacts
+
+
+def test_a_release_placed_again_later_is_held_throughout():
+    # a hovering elbow: released, a knee placed, then the elbow down again -> the elbow simply stays
+    plan = sequence("LFoot RFoot LHand RHand RElbow", "LFoot RFoot LHand RHand", "LFoot RFoot LHand RHand LKnee",
+                    "LFoot RFoot LHand RHand RElbow LKnee", "RFoot LHand RHand RElbow LKnee")
+    for edited in (make_before_break(plan, 1, "why"), keep_support(plan, 1, "why")):
+        assert sets(edited) == ["LFoot RFoot LHand RHand RElbow", "LFoot RFoot LHand RHand RElbow LKnee",
+                                "RFoot LHand RHand RElbow LKnee"]
+        assert edited[1].origin == REORDERED and edited[1].sources == (2, 1, 3)
