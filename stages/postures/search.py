@@ -19,7 +19,9 @@ order of their cost (the sum of their edits' costs, `contact_plan.costs`);
 the first accepted one is the plan.  Its score, reported, is
 `margin_weight_per_n` x its minimum margin minus its cost.  The stages of a
 candidate that start like an evaluated one are not solved again
-(solve_all's prefix cache).  When `max_candidates` candidates are rejected
+(solve_all's prefix cache), and an edited candidate's C0 feet look ahead
+from where its parent's got furthest (the edit is after that point, so
+those stages come from the cache).  When `max_candidates` candidates are rejected
 the stage fails naming the best candidate's binding stage and check.
 """
 
@@ -44,6 +46,7 @@ class Candidate:
     order: int
     plan: tuple[RobotStage, ...] = field(compare=False)
     edits: tuple[Edit, ...] = field(compare=False)
+    first_advance: float = field(default=0.0, compare=False)   # where its parent got furthest
 
 
 @dataclass
@@ -55,6 +58,7 @@ class Rejection:
     excess: float
     detail: str
     releasing: bool        # the failure is the weight shift before the next stage's release
+    foot_advance: float = 0.0   # the C0 feet's look-ahead of the attempt that got furthest
 
     def reason(self) -> str:
         return f"C{self.stage} {self.binding} short by {self.excess:.3g} {self.detail}".strip()
@@ -131,15 +135,17 @@ class ContactPlanner:
         return out
 
     # --- judging one candidate ---------------------------------------------------------------------
-    def evaluate(self, plan: tuple[RobotStage, ...], progress=None):
+    def evaluate(self, plan: tuple[RobotStage, ...], first_advance: float = 0.0, progress=None):
         """(results, foot_advance, attempts) when the plan holds, else a Rejection."""
         plans = self.stage_plans(plan)
         try:
-            results, advance, attempts = solve_sequence(self.scene, plans, cache=self.cache, progress=progress)
+            results, advance, attempts = solve_sequence(self.scene, plans, cache=self.cache, progress=progress,
+                                                        first_advance=first_advance)
         except SequenceFailure as failure:
             f = failure.failure
+            advance = next(a for a, attempt in failure.attempts if attempt is f)
             releasing = f.report.binding == "stability" and kept_supports(plans, f.stage) is not None
-            return Rejection(f.stage, f.report.binding, float(f.report.excess), f.report.detail, releasing)
+            return Rejection(f.stage, f.report.binding, float(f.report.excess), f.report.detail, releasing, advance)
         required = float(self.params["min_margin_n"])
         for result in results:
             margin = float(result.report.stability.margin_n)
@@ -189,7 +195,7 @@ class ContactPlanner:
             while queue and len(rejected) < budget:
                 candidate = heapq.heappop(queue)
                 progress.done, progress.total = 0, len(candidate.plan)
-                outcome = self.evaluate(candidate.plan, progress)
+                outcome = self.evaluate(candidate.plan, candidate.first_advance, progress)
                 lines = [e.line() for e in candidate.edits]
                 if not isinstance(outcome, Rejection):
                     results, advance, attempts = outcome
@@ -207,7 +213,7 @@ class ContactPlanner:
                     seen.add(signature)
                     edit = Edit(operator, k, tuple(links), outcome.reason())
                     heapq.heappush(queue, Candidate(candidate.cost + costs[operator], order, plan,
-                                                    candidate.edits + (edit,)))
+                                                    candidate.edits + (edit,), outcome.foot_advance))
                     order += 1
         # the candidate that got furthest through its plan (the cheapest of those)
         best_candidate, best = max(rejected, key=lambda cr: (cr[1].stage / len(cr[0].plan), -cr[0].cost))

@@ -474,18 +474,19 @@ class SequenceFailure(StageError):
 
 
 def solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool = True, cache: dict | None = None,
-                   progress=None):
-    """The look-ahead loop over C0's foot placement; returns (results, foot_advance, attempts), raises
-    SequenceFailure when every attempt fails."""
+                   progress=None, first_advance: float = 0.0):
+    """The look-ahead loop over C0's foot placement, from `first_advance` on; returns (results, foot_advance,
+    attempts), raises SequenceFailure when every attempt fails."""
+    advances = [a for a in foot_advances(scene.params) if a >= first_advance - 1e-9]
     if progress is not None:
-        return _solve_sequence(scene, plans, place, progress, cache)
+        return _solve_sequence(scene, plans, place, progress, cache, advances)
     with Progress("postures", total=len(plans)) as bar:
-        return _solve_sequence(scene, plans, place, bar, cache)
+        return _solve_sequence(scene, plans, place, bar, cache, advances)
 
 
-def _solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool, progress, cache):
+def _solve_sequence(scene: PostureScene, plans: list[ContactStagePlan], place: bool, progress, cache, advances):
     attempts, best = [], None
-    for advance in foot_advances(scene.params):
+    for advance in advances:
         place_from = 1 if place else len(plans)
         while True:
             try:
