@@ -189,6 +189,7 @@ postures:
       drop_transient_stage: 0.5    # a stage shorter than transient_stage_s left out
       drop_stage: 2.0              # any other stage left out
       add_support: 2.0             # a forearm put down beside its hand, kept to the end
+      knee_on_edge: 1.0            # a knee placed on the near top edge (shin against the near face), not on the top
 
 transitions:
   # --- phases (stages/transitions/phases.py); IK gains and dampers are the postures: section's ---

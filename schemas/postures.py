@@ -43,7 +43,8 @@ contact_plan.parquet — the robot's contact plan: one row per robot contact sta
     origin                string  "demonstrated" (a demonstrated stage unchanged), "merged" (it absorbs a
                                   dropped stage), "inserted" (a stage the demonstration has not: one change of
                                   a split transition, or a placed support), "reordered" (a release moved after a
-                                  placement), "supported" (a demonstrated stage holding an added support)
+                                  placement), "supported" (a demonstrated stage holding an added support), "mode_changed" (a
+                                  demonstrated stage with a contact in another mode)
     sources               list<int32>   the demonstrated contact stages (contacts/contact_stages.parquet) it
                                   stands for (empty for an inserted support stage)
     hint_stage            int32   the demonstrated stage whose posture hint it is solved towards
@@ -100,9 +101,12 @@ def postures_schema(joints) -> pa.Schema:
     return pa.schema(fields)
 
 
-# How a contact touches, per link kind (contact_plan.parquet's modes).
+# How a contact touches (contact_plan.parquet's modes): each link's default, and the other modes an edit may
+# choose: a knee on the near top edge with the shin against the near face instead of the shin on the top.
 CONTACT_MODES = {"LFoot": "sole_flat", "RFoot": "sole_flat", "LHand": "palm", "RHand": "palm",
-                 "LElbow": "forearm", "RElbow": "forearm", "LKnee": "shin_front", "RKnee": "shin_front"}
+                 "LElbow": "forearm", "RElbow": "forearm", "LKnee": "shin_on_top", "RKnee": "shin_on_top"}
+KNEE_ON_EDGE = "knee_on_edge"
+OTHER_CONTACT_MODES = {"LKnee": (KNEE_ON_EDGE,), "RKnee": (KNEE_ON_EDGE,)}
 
 _names = pa.list_(pa.string())
 CONTACT_PLAN_SCHEMA = pa.schema([

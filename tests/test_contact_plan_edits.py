@@ -5,9 +5,10 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from stages.postures.contact_plan import (DEMONSTRATED, INSERTED, MERGED, REORDERED, SUPPORTED, RobotStage,
-                                          add_support, demonstrated_plan, departures, drop_stage, keep_support,
-                                          make_before_break, releases, split_changes, transient_stages)
+from stages.postures.contact_plan import (DEMONSTRATED, INSERTED, MERGED, MODE_CHANGED, REORDERED, SUPPORTED,
+                                          RobotStage, add_support, demonstrated_plan, departures, drop_stage,
+                                          keep_support, make_before_break, releases, set_mode, split_changes,
+                                          transient_stages)
 
 SURFACE = {"LFoot": "floor", "RFoot": "floor", "LHand": "obstacle_top", "RHand": "obstacle_top",
            "LElbow": "obstacle_top", "RElbow": "obstacle_top", "LKnee": "obstacle_top", "RKnee": "obstacle_top"}
@@ -126,3 +127,18 @@ def test_a_release_placed_again_later_is_held_throughout():
         assert sets(edited) == ["LFoot RFoot LHand RHand RElbow", "LFoot RFoot LHand RHand RElbow LKnee",
                                 "RFoot LHand RHand RElbow LKnee"]
         assert edited[1].origin == REORDERED and edited[1].sources == (2, 1, 3)
+
+
+def test_set_mode_puts_a_knee_on_the_edge_while_it_stays_down():
+    plan = sequence(*CLASSIC)
+    edited = set_mode(plan, 4, "LKnee", "knee_on_edge", "C4 reach short by 0.05 m")
+    assert [s.mode("LKnee") for s in edited[4:]] == ["knee_on_edge"] * 3
+    assert edited[3].modes == () and edited[4].origin == MODE_CHANGED
+    assert edited[6].mode("RKnee") == "shin_on_top" and edited[0].mode("LFoot") == "sole_flat"
+    assert sets(edited) == sets(plan)
+    assert set_mode(plan, 5, "LKnee", "knee_on_edge", "") is None        # C5 does not place it
+    assert set_mode(plan, 4, "LKnee", "palm", "") is None                # not a knee's mode
+    assert set_mode(edited, 4, "LKnee", "knee_on_edge", "") is None      # already so
+    # the mode goes with the link: released, it is forgotten
+    released = make_before_break(edited, 5, "why")
+    assert [s.mode("LKnee") for s in released[4:]] == ["knee_on_edge"] * 3

@@ -129,7 +129,7 @@ def _arrow_quat(direction: np.ndarray) -> np.ndarray:
 def contact_plan_table(plan) -> pa.Table:
     """contact_plan.parquet: the robot's contact stages and their provenance (schemas/postures.py)."""
     rows = [{"contact_stage": k, "contacts": list(s.contacts), "surfaces": [s.surface(l) for l in s.contacts],
-             "modes": [S.CONTACT_MODES[l] for l in s.contacts], "origin": s.origin, "sources": list(s.sources),
+             "modes": [s.mode(l) for l in s.contacts], "origin": s.origin, "sources": list(s.sources),
              "hint_stage": s.hint_stage, "reason": s.reason} for k, s in enumerate(plan)]
     return pa.Table.from_pylist(rows, schema=S.CONTACT_PLAN_SCHEMA)
 

@@ -15,6 +15,8 @@ solver as the judge.
     keep_support       a release moves after the placement after next (a support held longer)
     add_support        a contact the demonstration did not use (an elbow whose hand is down, the forearm
                        staying on the surface) is placed before a stage and kept to the end
+    set_mode           a contact touches in another mode from its placement on (a knee on the near top
+                       edge, the shin against the near face, instead of the shin on the top)
 """
 
 from __future__ import annotations
@@ -24,10 +26,13 @@ from dataclasses import dataclass, replace
 import pandas as pd
 
 from schemas import LINKS
+from schemas.postures import CONTACT_MODES as DEFAULT_MODES
+from schemas.postures import OTHER_CONTACT_MODES as OTHER_MODES
 
 # Origins of a robot stage (schemas/postures.py CONTACT_PLAN).
-DEMONSTRATED, MERGED, INSERTED, REORDERED, SUPPORTED = "demonstrated", "merged", "inserted", "reordered", "supported"
-ORIGINS = (DEMONSTRATED, MERGED, INSERTED, REORDERED, SUPPORTED)
+DEMONSTRATED, MERGED, INSERTED, REORDERED = "demonstrated", "merged", "inserted", "reordered"
+SUPPORTED, MODE_CHANGED = "supported", "mode_changed"
+ORIGINS = (DEMONSTRATED, MERGED, INSERTED, REORDERED, SUPPORTED, MODE_CHANGED)
 
 # An added support: the forearm of an arm whose hand is down (elbow beside its hand on one surface).
 FOREARM_OF = {"LHand": "LElbow", "RHand": "RElbow"}
@@ -50,13 +55,19 @@ class RobotStage:
     reason: str = ""                         # why it differs from the demonstration ("" when it does not)
     t_start: float = 0.0                     # the demonstrated time span it stands for (s)
     t_end: float = 0.0
+    modes: tuple[tuple[str, str], ...] = ()  # (link, mode) where a contact touches otherwise than DEFAULT_MODES
 
     def surface(self, link: str) -> str:
         return dict(self.surfaces)[link]
 
+    def mode(self, link: str) -> str:
+        return dict(self.modes).get(link, DEFAULT_MODES[link])
+
     def with_contacts(self, contacts, surfaces: dict[str, str], **changes) -> "RobotStage":
         contacts = ordered(contacts)
-        return replace(self, contacts=contacts, surfaces=tuple((l, surfaces[l]) for l in contacts), **changes)
+        modes = tuple((l, m) for l, m in changes.pop("modes", self.modes) if l in contacts)
+        return replace(self, contacts=contacts, surfaces=tuple((l, surfaces[l]) for l in contacts), modes=modes,
+                       **changes)
 
 
 @dataclass(frozen=True)
@@ -209,6 +220,24 @@ def add_support(plan: tuple[RobotStage, ...], k: int, link: str, surface: str, r
             out[-1] = replace(out[-1], sources=out[-1].sources + stage.sources)
         else:
             out.append(held)
+    return tuple(out)
+
+
+def set_mode(plan: tuple[RobotStage, ...], k: int, link: str, mode: str, reason: str
+             ) -> tuple[RobotStage, ...] | None:
+    """`link`, placed at stage k, touches in `mode` from there for as long as it stays down.  None when k
+    does not place it, or it already touches so."""
+    if not 0 < k < len(plan) or link not in plan[k].contacts or link in plan[k - 1].contacts \
+            or plan[k].mode(link) == mode or mode not in OTHER_MODES.get(link, ()):
+        return None
+    out = list(plan)
+    for j in range(k, len(plan)):
+        if link not in plan[j].contacts:
+            break
+        stage = plan[j]
+        out[j] = replace(stage, modes=tuple(sorted({**dict(stage.modes), link: mode}.items())),
+                         origin=MODE_CHANGED if stage.origin == DEMONSTRATED else stage.origin,
+                         reason=stage.reason or reason)
     return tuple(out)
 
 

@@ -14,7 +14,8 @@ Its repairs are the edit operators that act there: the release at f (or the
 one f's weight shift prepares, or the last one before f) made after the next
 placement, or after the one after; stage f or that release stage dropped (a
 transient stage, shorter than `transient_stage_s`, costs less to drop); a
-forearm put down beside a hand that is down at f.  Candidates are tried in
+forearm put down beside a hand that is down at f; a knee down at f placed
+on the near top edge instead (from the stage that placed it).  Candidates are tried in
 order of their cost (the sum of their edits' costs, `contact_plan.costs`);
 the first accepted one is the plan.  Its score, reported, is
 `margin_weight_per_n` x its minimum margin minus its cost.  The stages of a
@@ -35,8 +36,9 @@ import numpy as np
 from mcplan.errors import StageError
 from mcplan.progress import Progress
 from stages.contacts.priorities import load_chain_table, transition
+from schemas.postures import KNEE_ON_EDGE
 from stages.postures.contact_plan import (FOREARM_OF, Edit, RobotStage, add_support, drop_stage, keep_support,
-                                          make_before_break, releases, split_changes, transient_stages)
+                                          make_before_break, releases, set_mode, split_changes, transient_stages)
 from stages.postures.sequence import ContactStagePlan, SequenceFailure, kept_supports, solve_sequence
 
 
@@ -93,6 +95,14 @@ class ContactPlanner:
         """(where it comes from, point) of `link`'s contact reference in robot stage `stage`: the
         demonstrated stage it stands for, else the nearest demonstrated stage with that contact (the
         later on a tie), else (a support the demonstration never used) derived from its partner."""
+        source, point = self._demonstrated_reference(stage, link)
+        if stage.mode(link) == KNEE_ON_EDGE:
+            # on the near top edge (x = 0 is the near face), as far in as a knee may land from it
+            point = np.array([float(self.scene.params["placement_knee_edge_margin_m"]), point[1], point[2]])
+            source = f"{source} on edge"
+        return source, point
+
+    def _demonstrated_reference(self, stage: RobotStage, link: str) -> tuple[int | str, np.ndarray]:
         preferred = [stage.hint_stage, *reversed(stage.sources)]
         for k in preferred:
             if link in self.refs.get(k, {}):
@@ -103,7 +113,7 @@ class ContactPlanner:
             return k, self.refs[k][link]
         hand = next((h for h, elbow in FOREARM_OF.items() if elbow == link), None)
         if hand is not None and hand in stage.contacts:
-            k, point = self.reference(stage, hand)
+            k, point = self._demonstrated_reference(stage, hand)
             return f"{hand}@{k}", point + self.forearm_offset(hand)
         raise StageError(f"no contact reference for {link} in any demonstrated stage", stage="postures")
 
@@ -127,7 +137,7 @@ class ContactPlanner:
                 source, point = self.reference(stage, link)
                 refs[link] = np.asarray(point, float)
                 sources.append((link, source))
-            key = (k, stage.contacts, stage.surfaces, stage.hint_stage, tuple(sources))
+            key = (k, stage.contacts, stage.surfaces, stage.modes, stage.hint_stage, tuple(sources))
             out.append(ContactStagePlan(
                 stage=k, contacts=list(rule.contacts), support=list(rule.support), added=list(rule.added),
                 reference=rule.reference_link, weights=dict(zip(rule.contacts, rule.weights)),
@@ -176,6 +186,11 @@ class ContactPlanner:
         for k in dict.fromkeys([f, *release_stages]):
             out.append(("drop_transient_stage" if k in transient else "drop_stage", k, plan[k].contacts if 0 < k < len(plan) else (),
                         drop_stage(plan, k, reason)))
+        for knee in ("LKnee", "RKnee"):
+            placed = [k for k in range(1, min(f, len(plan) - 1) + 1)
+                      if knee in plan[k].contacts and knee not in plan[k - 1].contacts]
+            if placed and knee in plan[f].contacts:
+                out.append(("knee_on_edge", placed[-1], (knee,), set_mode(plan, placed[-1], knee, KNEE_ON_EDGE, reason)))
         for hand, elbow in FOREARM_OF.items():
             stage = plan[f] if f < len(plan) else None
             if stage is not None and hand in stage.contacts and elbow not in stage.contacts:
@@ -222,4 +237,4 @@ class ContactPlanner:
 
 
 def plan_signature(plan: tuple[RobotStage, ...]) -> tuple:
-    return tuple((s.contacts, s.surfaces, s.hint_stage) for s in plan)
+    return tuple((s.contacts, s.surfaces, s.modes, s.hint_stage) for s in plan)
