@@ -53,42 +53,92 @@ contacts:
   # frame (x forward, y left, z up in the identity pose; in units of body height) or
   # {along: next segment, at: fraction of the bone from this joint to the next,
   # radius_m: skin below the bone}: placed by the recording's own bone, whatever the
-  # person's proportions.  Each sample the lowest candidate is the link's contact point.
+  # person's proportions.  Each sample the lowest candidate is the link's contact point
+  # (a straight bone's lowest point is one of its ends).  The same points serve real
+  # skeletons (BVH / MVNX of real people) and the synthetic samples, whose body model's
+  # skin lies where these points are.
   # The knee is the front of the shin: real knee joint centres sit 10-16 cm above the
-  # floor when kneeling, so a point a fixed body-height offset from the knee centre is
-  # wrong for most people; the shin's upper third (at <= 0.35) and not further, or a
-  # standing ankle would count as a knee on the floor.  The forearm likewise stops at
-  # 0.35 of the elbow->wrist bone, or a hand flat on the floor would be an elbow contact.
+  # floor when kneeling (the shin slopes, or the person is thick-skinned), so a point a
+  # fixed body-height offset from the knee centre is wrong for most people; the shin's
+  # upper third (at <= 0.35) and not further, or a standing ankle would count as a knee
+  # on the floor.  The forearm likewise stops at 0.35 of the elbow->wrist bone, or a hand
+  # flat on the floor would be an elbow contact.  The hand is the lowest of palm,
+  # knuckles (a fist) and wrist (SFU crawl: the wrist touches), the foot of heel and ball.
+  # `point` (fixed in the segment, body heights) is where a stage's contact point is read:
+  # on a flat hand palm, knuckles and wrist all touch and the lowest flips by millimetres,
+  # so the candidates say when a link touches and the point where (the palm, the sole under
+  # the heel, the forearm below the elbow, the shin below the knee; only its position along
+  # the surface counts, the contact point is projected onto it).
   # max_rest_offset_m per link overrides the global bound below (see there).
   link_points:
-    LFoot:  {segment: LeftFoot,      point: [-0.020, 0.000, -0.039], markers: [LHeel], candidates: null, max_rest_offset_m: null}        # sole under the heel
-    RFoot:  {segment: RightFoot,     point: [-0.020, 0.000, -0.039], markers: [RHeel], candidates: null, max_rest_offset_m: null}
-    LHand:  {segment: LeftHand,      point: [0.000, 0.040, -0.006],  markers: [LHandBack], candidates: null, max_rest_offset_m: null}    # palm
-    RHand:  {segment: RightHand,     point: [0.000, -0.040, -0.006], markers: [RHandBack], candidates: null, max_rest_offset_m: null}
-    LElbow: {segment: LeftForeArm,   point: [0.000, 0.015, -0.017],  markers: [LOlecranon], candidates: null, max_rest_offset_m: null}   # underside of the forearm below the elbow
-    RElbow: {segment: RightForeArm,  point: [0.000, -0.015, -0.017], markers: [ROlecranon], candidates: null, max_rest_offset_m: null}
-    LKnee:  {segment: LeftLowerLeg,  point: [0.027, 0.000, -0.017],  markers: [LPatella], candidates: null, max_rest_offset_m: null}     # front of the shin
-    RKnee:  {segment: RightLowerLeg, point: [0.027, 0.000, -0.017],  markers: [RPatella], candidates: null, max_rest_offset_m: null}
-  max_marker_offset_m: 0.06 # marker-to-contact-point offsets up to this are taken from Xsens (m)
+    LFoot:  {segment: LeftFoot, markers: [LHeel], max_rest_offset_m: null, point: [-0.020, 0.000, -0.039],
+             candidates: {heel: [-0.020, 0.000, -0.039], ball: {along: LeftToe, at: 1.0, radius_m: 0.02}}}
+    RFoot:  {segment: RightFoot, markers: [RHeel], max_rest_offset_m: null, point: [-0.020, 0.000, -0.039],
+             candidates: {heel: [-0.020, 0.000, -0.039], ball: {along: RightToe, at: 1.0, radius_m: 0.02}}}
+    LHand:  {segment: LeftHand, markers: [LHandBack], max_rest_offset_m: null, point: [0.000, 0.040, -0.006],
+             candidates: {palm: [0.000, 0.040, -0.006], knuckles: [0.000, 0.060, -0.006],
+                          wrist: {along: LeftHand, at: 0.0, radius_m: 0.02}}}
+    RHand:  {segment: RightHand, markers: [RHandBack], max_rest_offset_m: null, point: [0.000, -0.040, -0.006],
+             candidates: {palm: [0.000, -0.040, -0.006], knuckles: [0.000, -0.060, -0.006],
+                          wrist: {along: RightHand, at: 0.0, radius_m: 0.02}}}
+    LElbow: {segment: LeftForeArm, markers: [LOlecranon], max_rest_offset_m: null, point: [0.000, 0.015, -0.017],
+             candidates: {elbow: [0.000, 0.015, -0.017], forearm: {along: LeftHand, at: 0.35, radius_m: 0.03}}}
+    RElbow: {segment: RightForeArm, markers: [ROlecranon], max_rest_offset_m: null, point: [0.000, -0.015, -0.017],
+             candidates: {elbow: [0.000, -0.015, -0.017], forearm: {along: RightHand, at: 0.35, radius_m: 0.03}}}
+    LKnee:  {segment: LeftLowerLeg, markers: [LPatella], max_rest_offset_m: null, point: [0.027, 0.000, -0.017],
+             candidates: {knee: {along: LeftFoot, at: 0.0, radius_m: 0.05},
+                          shin: {along: LeftFoot, at: 0.35, radius_m: 0.05}}}
+    RKnee:  {segment: RightLowerLeg, markers: [RPatella], max_rest_offset_m: null, point: [0.027, 0.000, -0.017],
+             candidates: {knee: {along: RightFoot, at: 0.0, radius_m: 0.05},
+                          shin: {along: RightFoot, at: 0.35, radius_m: 0.05}}}
+  # A skin marker is taken to carry its link's candidates (each its own offset in the
+  # segment, fitted with the Xsens world's shift) when it sits within this of a fixed
+  # candidate, or of a bone candidate's skin (a patella marker is 6 cm from the knee
+  # joint centre, 1 cm from the skin 5 cm in front of it) (m)
+  max_marker_offset_m: 0.06
   bias_prior: 0.0001       # ridge on the Xsens-world shift against the skin offset in their joint fit (-)
   max_resample_gap_s: 0.05 # markers are interpolated onto the Xsens clock across at most this (s)
   # --- detection (stages/contacts/detect.py), on each link's contact point ---
-  enter_distance_m: 0.015  # a contact starts below this distance to the nearest surface (m)
-  exit_distance_m: 0.03    # ... and ends above this one (hysteresis) (m)
-  enter_speed_mps: 0.15    # a contact starts only when the point is slower than this (m/s)
-  exit_speed_mps: 0.5      # a contact ends when the point moves faster than this (m/s)
+  # Distances are to the surface less the link's rest height (below); speeds come from
+  # positions averaged over smooth_window_s.  The "normal speed" is how fast the point
+  # approaches or leaves its nearest surface, |d distance/dt| (never above its speed): a
+  # landed hand or knee still slides (SFU crawl: a hand at 0.2 m/s, a knee at 0.3-0.37 m/s
+  # on the floor) but no longer comes closer.
+  enter_distance_m: 0.04   # a contact starts below this distance ... (m)
+  enter_speed_mps: 0.25    # ... when the point is slower than this: placed, not swept past (m/s)
+  exit_distance_m: 0.06    # a contact ends above this distance (hysteresis: real points settle over a few
+                           # cm, an SFU knee 7.7 -> 5.4 cm in its first 0.4 s on the floor) ... (m)
+  exit_speed_mps: 0.3      # ... or when its normal speed exceeds this: it lifts off (a shin that slid over the
+                           # table's edge and rises again, at 0.4-0.5 m/s; rests stay below 0.1 m/s) (m/s)
   smooth_window_s: 0.1     # positions are averaged over this window before differentiating (s)
-  settle_speed_mps: 0.08   # touchdown / release: where the point gets slower / faster than this (m/s)
-  max_settle_shift_s: 0.25 # ... searched at most this far inside the gated contact (s)
-  settle_hold_s: 0.05      # ... and only where it stays that slow this long (s)
-  min_duration_s: 0.15     # contacts and releases shorter than this are discarded (s)
+  # Touchdown / release: each contact's start (end) moves to where the link's normal speed
+  # first (last) stays below settle_speed_mps for settle_hold_s, by at most
+  # max_settle_shift_s: the gates fire while the link still arrives (a 4 cm gate at the
+  # 0.13-0.2 m/s of a last approach is 0.2-0.45 s early).  0.1 m/s lies between the normal
+  # speeds of resting points (synthetic: < 0.03; SFU knees: 0.02-0.08) and those of the
+  # last approach and first lift (synthetic 0.2 m/s; SFU 0.1-0.17 m/s while a knee starts
+  # to rise).  The link's normal speed is the fastest of its lowest point and of every other
+  # candidate within touch_band_m of the surface (less the rest height): a foot that rolls off
+  # heel first is released when the heel rises, though the ball, its lowest point, leaves
+  # 0.1-0.15 s later; a short slow spell of the ball in between is no rest (settle_hold_s).
+  settle_speed_mps: 0.1    # (m/s)
+  settle_hold_s: 0.1       # (s)
+  max_settle_shift_s: 0.5  # (s)
+  touch_band_m: 0.02       # (m)
+  min_duration_s: 0.15     # releases shorter than this are discarded (s)
+  min_contact_s: 0.15      # contacts shorter than this are discarded (s)
   # Largest height of a tracked point above a surface its link rests on, per rest (m): a
-  # skin marker rides 1-3 cm off the skin, a foot's model point rests 2-4.4 cm up in
-  # different stances of one take, a fist rolls 2-6 cm; 4 cm keeps a hand hovering 5 cm
-  # over a hold, or a knee 5 cm in front of the table, from counting as a rest
+  # foot's model point rests 2-4.4 cm up in different stances of one take; an SFU wrist
+  # 1.9-3.3 cm, an SFU forearm 1.2-2.8 cm; 4 cm keeps a hand hovering 5 cm over a hold, or
+  # a knee 5 cm in front of the table, from counting as a rest
   # (link_points.<link>.max_rest_offset_m overrides it per link).
   max_rest_offset_m: 0.04
   rest_quantile: 0.25      # quantile of the resting distances taken as that height (-)
+  # A rest: a spell of at least min_contact_s slower than this within the bound above.  A
+  # contact during which its link never rests is no contact (a swinging foot brushing past
+  # the table's front, a shin sliding over its edge at 0.14-0.16 m/s on its way up; SFU
+  # rests are slower than 0.12 m/s in some 0.15 s of each) (m/s)
+  rest_speed_mps: 0.12
   # --- segmentation ---
   merge_interval_s: 0.1    # contact-set changes closer than this form one transition (s)
   point_margin_s: 0.1      # contact points average a stage without its first and last this long (s)
@@ -320,7 +370,9 @@ synth:                              # `mcplan synth`: the synthetic demonstratio
   liftoff_speed_mps: 0.2            # normal speed of a released foot in its first approach_s (m/s)
   approach_s: 0.3                   # length of the straight approach / lift-off along the normal (s)
   path_clearance_m: 0.06            # a moving link's path passes this far above its landing height (m)
-  clearance_m: 0.03                 # contact points not in contact keep this far from every surface (m)
+  clearance_m: 0.06                 # contact points and skin points (skeleton.skin_points) of links not in contact keep
+                                    # this far from every surface (m): beyond the 4 cm a detector must accept as the
+                                    # height of a resting point (real feet rest 2-4.4 cm up), with 2 cm to spare
   contact_tolerance_m: 0.002        # largest allowed IK error of a held contact (m)
   posture_weight: 0.05              # IK weight of the posture prior per joint angle (1/rad^2, relative)
   posture_stiff_factor: 10.0        # extra posture weight on clavicles, neck, elbow ab/adduction, wrist twist (-)

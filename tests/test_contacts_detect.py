@@ -41,10 +41,13 @@ def test_moving_average_skips_nan_and_keeps_gaps_missing():
 
 
 def test_hysteresis_holds_between_thresholds_and_through_missing_samples():
-    d = np.array([0.10, 0.01, 0.02, np.nan, 0.025, 0.04, 0.02, 0.01])
+    enter, leave = PARAMS["enter_distance_m"], PARAMS["exit_distance_m"]
+    between = (enter + leave) / 2
+    d = np.array([leave + 0.06, enter / 2, between, np.nan, between, leave + 0.01, between, enter / 2])
     v = np.zeros_like(d)
     state = hysteresis(d, v, PARAMS)
-    # enter at 1 cm; 2-2.5 cm and the missing sample hold; 4 cm leaves; 2 cm does not re-enter; 1 cm does
+    # enters below the entry gate; between the gates and the missing sample hold; above the exit gate leaves;
+    # between the gates does not re-enter; below the entry gate does
     assert state.tolist() == [False, True, True, True, True, False, False, True]
 
 

@@ -41,7 +41,7 @@ def crawl_stage(tmp_path_factory):
     demo.mkdir()
     (demo / "demo.bvh").symlink_to(SFU)
     _scene(demo)
-    config = load_config(ROOT / "config" / "real_skeleton.yaml")
+    config = load_config()   # the defaults, as for the synthetic samples
     run_stage("ingest", demo, out_root=root / "out", config=config)
     return run_stage("contacts", demo, out_root=root / "out", config=config)
 

@@ -485,7 +485,7 @@ def test_sfu_crawl_runs_through_contacts_and_retarget(tmp_path):
     (demo / "demo.bvh").symlink_to(realdata(SFU))
     _scene(demo, translation=(-6.0, 0.0, 0.0))   # far from the table: the floor is the only surface reached
     out = tmp_path / "out"
-    config = load_config(ROOT / "config" / "real_skeleton.yaml")   # contact points from the real skeleton's bones
+    config = load_config()   # the defaults: contact points from the real skeleton's own bones
     assert run_stage("ingest", demo, out_root=out, config=config).manifest["status"] == "ok"
     detected = run_stage("contacts", demo, out_root=out, config=config)
     assert detected.manifest["status"] == "ok"
@@ -499,12 +499,20 @@ def test_sfu_crawl_runs_through_contacts_and_retarget(tmp_path):
     assert len(joints) == 1575 and np.isfinite(joints.drop(columns="time_s").select_dtypes("number").to_numpy()).all()
 
 
-def test_sfu_crawl_with_the_synthetic_body_model_misses_the_standing_feet(tmp_path):
-    """The defaults' fixed body-height points miss the real person's feet: an airborne stage, named."""
+def test_sfu_crawl_with_one_fixed_point_per_link_misses_the_standing_feet(tmp_path):
+    """A fixed body-height point per link (the defaults before the bone candidates) misses the real person's feet:
+    an airborne stage, named."""
     demo = tmp_path / "crawl"
     demo.mkdir()
     (demo / "demo.bvh").symlink_to(realdata(SFU))
     _scene(demo, translation=(-6.0, 0.0, 0.0))
     run_stage("ingest", demo, out_root=tmp_path / "out")
+    config = load_config()
+    fixed = {"LFoot": [-0.020, 0.000, -0.039], "RFoot": [-0.020, 0.000, -0.039], "LHand": [0.000, 0.040, -0.006],
+             "RHand": [0.000, -0.040, -0.006], "LElbow": [0.000, 0.015, -0.017], "RElbow": [0.000, -0.015, -0.017],
+             "LKnee": [0.027, 0.000, -0.017], "RKnee": [0.027, 0.000, -0.017]}
+    for link, point in fixed.items():
+        config["contacts"]["link_points"][link]["candidates"] = {"point": point}
     with pytest.raises(InputError, match=r"has no contact for \d\.\d+ s \(more than contacts.max_no_contact_s"):
-        run_stage("contacts", demo, out_root=tmp_path / "out")
+        run_stage("contacts", demo, out_root=tmp_path / "out", config=config)
+

@@ -52,8 +52,16 @@ class Keyframe:
     segment_rotations: dict = field(default_factory=dict)   # segment -> (rotation, weight)
 
 
-def contact_targets(body_height: float, table_size) -> dict:
-    """link -> (surface, target point in the obstacle frame) for a person of this height on this table."""
+REAL_SHIN_SLOPE_DEG = 19.0   # real skeleton: a kneeling shin slopes down to the ankle this much (deg) ...
+REAL_SHIN_WEIGHT = 5.0       # ... and keeps that pitch while its knee rests (1/rad^2): a shin lying on the
+                             # table does not pivot about the point it rests on, 13 cm off its bone
+
+
+def contact_targets(body_height: float, table_size, real_knees: bool = False) -> dict:
+    """link -> (surface, target point in the obstacle frame) for a person of this height on this table.
+
+    ``real_knees`` is accepted for symmetry with keyframes (the targets are the same).
+    """
     s = body_height / 1.75
     h = float(table_size[2])
     xf = -0.29 * s                 # heel centres: the toes end ~4 cm from the near face
@@ -97,16 +105,19 @@ FIST_ROLL_DEG = 30.0   # a resting fist tips forward onto its knuckles this far 
 FIST_ROLL_WEIGHT = 5.0  # IK weight of the rolled fist's orientation (1/rad^2): it must win over the posture
 
 
-def _resting_rotation(link: str, fist_roll_deg: float) -> tuple:
+def _resting_rotation(link: str, fist_roll_deg: float, real_knees: bool = False) -> tuple:
     segment, rotation, weight = RESTING_ROTATIONS[link]
     if fist_roll_deg and link.endswith("Hand"):   # the wrist rises, the knuckles stay
         return segment, (_pitch(fist_roll_deg) @ rotation(), FIST_ROLL_WEIGHT)
+    if real_knees and link.endswith("Knee"):      # the shin keeps its slope while the knee rests
+        return segment, (_pitch(90.0 - REAL_SHIN_SLOPE_DEG), REAL_SHIN_WEIGHT)
     return segment, (rotation(), weight)
 
 
 def _keyframe(name: str, links: list, pose: Pose, targets: dict, body_height: float, table_height: float,
-              fist_roll_deg: float = 0.0):
-    rotations = dict(_resting_rotation(l, fist_roll_deg) for l in LINKS if l in links and l in RESTING_ROTATIONS)
+              fist_roll_deg: float = 0.0, real_knees: bool = False):
+    rotations = dict(_resting_rotation(l, fist_roll_deg, real_knees) for l in LINKS
+                     if l in links and l in RESTING_ROTATIONS)
     return Keyframe(name, {l: targets[l] for l in LINKS if l in links},
                     _pelvis_target(pose, body_height, table_height), pose.pelvis_pitch, pose.chest_pitch,
                     segment_rotations=rotations)
@@ -119,12 +130,13 @@ def _knee_ready(move, targets: dict, body_height: float) -> np.ndarray:
 
 
 def keyframes(body_height: float, table_size, style: Style = STYLES[DEFAULT_STYLE],
-              rolling_fists: bool = False) -> dict:
+              rolling_fists: bool = False, real_knees: bool = False) -> dict:
     """Keyframe targets for a demonstrator of this height climbing onto this table in this style.
 
     ``rolling_fists``: resting fists roll forward onto the knuckles in every other stage.
+    ``real_knees``: resting shins keep the real skeleton's kneeling slope (REAL_SHIN_SLOPE_DEG).
     """
-    targets = contact_targets(body_height, table_size)
+    targets = contact_targets(body_height, table_size, real_knees)
     h = float(table_size[2])
     contacts = stage_contacts(style)
 
@@ -132,17 +144,18 @@ def keyframes(body_height: float, table_size, style: Style = STYLES[DEFAULT_STYL
         move = style.moves[move_index]
         rolled = rolling_fists and move_index % 2 == 0 and move_index > 0 and not move.added.endswith("Hand")
         return FIST_ROLL_DEG if rolled else 0.0
-    k = {"K0": _keyframe("K0", contacts[0], style.start, targets, body_height, h)}
+    k = {"K0": _keyframe("K0", contacts[0], style.start, targets, body_height, h, real_knees=real_knees)}
     stage = 0
     for i, move in enumerate(style.moves):
         if move.released:
             name = f"K{stage}_shift"
-            k[name] = _keyframe(name, contacts[stage], move.shift, targets, body_height, h, roll(i - 1))
+            k[name] = _keyframe(name, contacts[stage], move.shift, targets, body_height, h, roll(i - 1), real_knees)
             if move.knee_ready:
                 k[name].free_points[move.added] = _knee_ready(move, targets, body_height)
             stage += 1
         stage += 1
-        k[f"K{stage}"] = _keyframe(f"K{stage}", contacts[stage], move.pose, targets, body_height, h, roll(i))
+        k[f"K{stage}"] = _keyframe(f"K{stage}", contacts[stage], move.pose, targets, body_height, h, roll(i),
+                                   real_knees)
     return k
 
 

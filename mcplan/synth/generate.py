@@ -74,7 +74,8 @@ def _generate_into(folder: Path, seed, body_height, table, p, style, real_skelet
     rng = np.random.default_rng(seed)
     sk = build_skeleton(body_height, hands=style.hands, real=real_skeleton)
     scene = TableScene(*table)
-    keys = keyframes(body_height, table, style, rolling_fists=real_skeleton and style.hands == "fist")
+    keys = keyframes(body_height, table, style, rolling_fists=real_skeleton and style.hands == "fist",
+                     real_knees=real_skeleton)
     phases = timeline(p["phase_s"], p["duration_s"], style)
     stages = stage_times(phases)
     contact_sets = stage_contacts(style)

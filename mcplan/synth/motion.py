@@ -87,8 +87,9 @@ class MotionBuilder:
         return points, rotations
 
     def clear_points(self, contacts, exempt=()):
-        return [self.sk.contact_points[l] for l in self.sk.contact_points
-                if l not in contacts and l not in exempt]
+        """The contact point and the other skin points of every link not in contact (and not landing)."""
+        return [point for l in self.sk.contact_points if l not in contacts and l not in exempt
+                for point in [self.sk.contact_points[l], *self.sk.skin_points.get(l, ())]]
 
     def solve_keyframe(self, key: Keyframe, q_start: np.ndarray, q_prior: np.ndarray) -> np.ndarray:
         points, rotations = self.contact_tasks(key.contacts)

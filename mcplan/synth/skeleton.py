@@ -132,6 +132,7 @@ class Skeleton:
     spheres: list                # collision spheres (the body's volume)
     contact_points: dict         # link -> (segment, position in the segment frame)
     contact_normals: dict        # link -> outward skin normal in the segment frame
+    skin_points: dict            # link -> [(segment, position)]: its other skin points that may touch (kept clear)
     markers: dict                # marker name -> (segment, position in the segment frame)
     com_local: dict              # segment -> centre of mass in the segment frame
     model: pin.Model = field(repr=False, default=None)
@@ -198,7 +199,8 @@ def build_skeleton(body_height: float, hands: str = "palm", real: bool = False) 
     if real:
         apply_real_offsets(s, contacts)
     com = _segment_coms(H, off, head_top, foot_sole)
-    sk = Skeleton(H, BODY_MASS_INDEX * H * H, 0.530 * H, off, points, spheres, contacts, normals,
+    skin = _skin_points(H, s, foot_sole, hands)
+    sk = Skeleton(H, BODY_MASS_INDEX * H * H, 0.530 * H, off, points, spheres, contacts, normals, skin,
                   markers, com)
     _build_pinocchio(sk)
     return sk
@@ -300,6 +302,30 @@ def _contact_points_and_markers(H, s, foot_sole):
         normals[f"{tag}Knee"] = np.array([1.0, 0.0, 0.0])
         markers[f"{tag}Patella"] = (f"{side}LowerLeg", np.array([0.060 * s, 0.0, -0.008 * s]))
     return contacts, normals, markers
+
+
+def _skin_points(H, s, foot_sole, hands) -> dict:
+    """Per link, the other points of its skin a contact detector may find lowest (kept clear while it is free).
+
+    The places a link's bone geometry can touch besides its contact point: the
+    ball and toes of a foot, the wrist and fingers (or knuckles) of a hand, the
+    forearm's underside a third of the way to the wrist, the front of the shin a
+    third of the way to the ankle.  A link that is not in contact keeps all of
+    them ``synth.clearance_m`` from every surface, so that no part of it rests
+    on one unless the truth says so.
+    """
+    under = -0.030 * s
+    skin = {}
+    for side, tag in (("Right", "R"), ("Left", "L")):
+        g = _sgn(side)
+        skin[f"{tag}Foot"] = [(f"{side}Foot", np.array([0.075 * H, 0.0, foot_sole])),
+                              (f"{side}Toe", np.array([0.022 * H, 0.0, -0.012 * H]))]
+        reach = 0.062 * H if hands == "fist" else 0.095 * H
+        skin[f"{tag}Hand"] = [(f"{side}Hand", np.array([0.0, 0.0, under])),
+                              (f"{side}Hand", np.array([0.0, g * reach, under]))]
+        skin[f"{tag}Elbow"] = [(f"{side}ForeArm", np.array([0.0, g * 0.35 * 0.146 * H, under]))]
+        skin[f"{tag}Knee"] = [(f"{side}LowerLeg", np.array([0.048 * s, 0.0, -0.35 * 0.246 * H]))]
+    return skin
 
 
 def make_fists(H, s, spheres, contacts, markers) -> list:

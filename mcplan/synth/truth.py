@@ -37,12 +37,17 @@ k / rate_optitrack + clock_offset_s.
 | transforms.yaml | `clock_offset_s`; `xsens_to_obstacle` (the true pose of the Xsens world in the obstacle frame: p_obstacle = R p_xsens + translation; `yaw_deg`, `translation`, `rotation` 3x3, `quaternion_wxyz`); `motive_to_obstacle` (p_obstacle = R p_motive + translation, metres; Motive is Y-up); rates, frame counts, seed |
 | markers.parquet | one row per OptiTrack frame: `frame`, `time_s` (Xsens clock), per marker `<name>_x/_y/_z` (noise-free, obstacle frame) and `<name>_visible` (false where optitrack.csv has a gap) |
 | segments.parquet | one row per Xsens frame: `time_s`, per segment `<Segment>_x/_y/_z` (origin) and `<Segment>_qw/_qx/_qy/_qz` (orientation), obstacle frame |
-| body.csv | the body model: `kind` (sphere / contact_point / marker), `name`, `link`, `segment`, `x`, `y`, `z` (in the segment frame), `radius` (spheres), `nx`, `ny`, `nz` (contact points: outward skin normal) |
+| body.csv | the body model: `kind` (sphere / contact_point / skin_point / marker), `name`, `link`, `segment`, `x`, `y`, `z` (in the segment frame), `radius` (spheres), `nx`, `ny`, `nz` (contact points: outward skin normal) |
 
 Contact points (on the skin, in the segment frame of the Xsens skeleton):
 feet on the sole under the heel centre, hands on the palm 0.04 H from the
 wrist, elbows on the underside of the forearm 2.5 cm below the elbow joint,
-knees on the front of the shin just below the patella.  Skin markers
+knees on the front of the shin just below the patella.  Skin points
+(body.csv `skin_point`): the other places of each link a contact detector may
+find lowest (ball and toes, wrist and fingers or knuckles, the forearm's and the
+shin's undersides a third of the way down); while a link is not in contact its
+contact point and skin points all stay `synth.clearance_m` (6 cm) from every
+surface, so no part of it rests on one unless it is in contact.  Skin markers
 (optitrack.csv): LHandBack/RHandBack (back of the hand), LOlecranon/ROlecranon,
 LPatella/RPatella, LHeel/RHeel, each 1-3 cm from its link's contact point;
 TableCorner, TableA, TableB on the table top's corners (positions in
@@ -187,5 +192,8 @@ def _body_csv(path, sk, skin_markers):
         for link, (seg, local) in sk.contact_points.items():
             n = sk.contact_normals[link]
             w.writerow(["contact_point", link, link, seg, *(_r(v) for v in local), "", *(_r(v) for v in n)])
+        for link, points in sk.skin_points.items():
+            for i, (seg, local) in enumerate(points):
+                w.writerow(["skin_point", f"{link}_skin{i}", link, seg, *(_r(v) for v in local), "", "", "", ""])
         for name, (seg, local) in sk.markers.items():
             w.writerow(["marker", name, marker_link.get(name, ""), seg, *(_r(v) for v in local), "", "", "", ""])

@@ -30,6 +30,8 @@ class LinkTrack:
     source: np.ndarray     # (N,) strings from schemas.contacts.SOURCES
     speed: np.ndarray | None = None      # (N,) speed of the chosen candidate's own point (NaN: derive it)
     candidate: np.ndarray | None = None  # (N,) which candidate point of the link is the lowest (None: one point)
+    candidates: list | None = None       # every candidate's own track [(N, 3)] (None: one point)
+    reference: np.ndarray | None = None  # (N, 3) where a stage's contact point is read (None: ``points``)
 
 
 @dataclass
@@ -64,7 +66,7 @@ def detect_all(times, tracks, size, params, tags):
     for link in LINKS:
         spec = params.get("link_points", {}).get(link) or {}
         result, offset = detect_link(times, tracks[link].points, size, params, point_speed=tracks[link].speed,
-                                     max_offset=spec.get("max_rest_offset_m"))
+                                     max_offset=spec.get("max_rest_offset_m"), candidates=tracks[link].candidates)
         surface = [SURFACES[i] if i >= 0 else None for i in result.surface]
         state, surface, tagged = apply_tags(times, link, result.in_contact, surface, tags)
         out[link] = {"in_contact": state, "surface": surface, "distance_m": result.distance_m,
@@ -111,10 +113,11 @@ def contact_point(times, track: LinkTrack, detected_link, stage: ContactStage, s
     if keep.sum() < 1:
         keep = np.ones(len(i), bool)
     i = i[keep]
-    i = i[detected_link["in_contact"][i] & ~np.isnan(track.points[i]).any(axis=1)]
+    where = track.points if track.reference is None else track.reference
+    i = i[detected_link["in_contact"][i] & ~np.isnan(where[i]).any(axis=1)]
     if len(i) == 0:
         return None
-    pts = track.points[i].copy()
+    pts = where[i].copy()
     axis, value = _plane_value(surface, size)
     pts[:, axis] = value
     mean = pts.mean(axis=0)

@@ -128,11 +128,56 @@ def speed(times: np.ndarray, points: np.ndarray, smooth_window_s: float) -> np.n
     return np.linalg.norm(velocity, axis=1)
 
 
-def hysteresis(distance: np.ndarray, speed_: np.ndarray, params: dict) -> np.ndarray:
-    """Contact state from enter/exit events; the state holds between events and through gaps."""
+def normal_speed(times: np.ndarray, distance: np.ndarray, point_speed: np.ndarray, smooth_window_s: float
+                 ) -> np.ndarray:
+    """How fast the point approaches or leaves its nearest surface (m/s): |d distance / dt|, smoothed.
+
+    A link that has landed may still slide along the surface (a hand, a knee
+    on all fours) but no longer comes closer: touchdown and release are where
+    this speed, not the point's whole speed, drops and rises.  Never above the
+    point's own speed (a jump of the distance where another candidate becomes
+    the lowest, or another surface the nearest, is no motion).
+    """
+    times = np.asarray(times, dtype=float)
+    if len(times) < 2:
+        return np.zeros(len(times))
+    dt = float(np.median(np.diff(times)))
+    smooth = moving_average(distance, max(1, int(round(smooth_window_s / dt))))
+    with np.errstate(invalid="ignore"):
+        return np.fmin(np.abs(np.gradient(smooth, times)), point_speed) if point_speed is not None else \
+            np.abs(np.gradient(smooth, times))
+
+
+def link_normal_speed(times, approach, candidates, size, params, rest_offset) -> np.ndarray:
+    """The fastest approach or departure of the lowest point and of every other candidate touching the surface.
+
+    A link is still only when all of it that touches is: a foot that rolls off
+    heel first has started its release when the heel rises, though the ball,
+    still the lowest point, leaves 0.1-0.15 s later.  A candidate touches while
+    it is within ``touch_band_m`` of the surface, less the link's rest offset.
+    """
+    out = np.asarray(approach, dtype=float).copy()
+    for track in candidates:
+        d, _ = surface_distance(track, size)
+        own = normal_speed(times, d, speed(times, track, params["smooth_window_s"]), params["smooth_window_s"])
+        with np.errstate(invalid="ignore"):
+            touching = (d - rest_offset) <= params["touch_band_m"]
+        out = np.where(touching & (own > out), own, out)
+    return out
+
+
+def hysteresis(distance: np.ndarray, speed_: np.ndarray, params: dict, leave_speed: np.ndarray | None = None
+               ) -> np.ndarray:
+    """Contact state from enter/exit events; the state holds between events and through gaps.
+
+    ``leave_speed`` (default ``speed_``) is the speed the exit gate reads: the
+    speed away from the surface, so that a resting link that slides or pivots
+    on it (a fist rolling, a knee dragged on all fours) is not released.
+    """
+    leave_speed = speed_ if leave_speed is None else leave_speed
     with np.errstate(invalid="ignore"):
         enter = (distance < params["enter_distance_m"]) & (speed_ < params["enter_speed_mps"])
-        leave = (distance > params["exit_distance_m"]) | (speed_ > params["exit_speed_mps"])
+        leave = (distance > params["exit_distance_m"]) | (leave_speed > params["exit_speed_mps"])
     leave &= ~enter
     event = np.where(enter, 1, np.where(leave, 0, -1))
     index = np.where(event >= 0, np.arange(len(event)), -1)
@@ -195,7 +240,7 @@ def settle_runs(times: np.ndarray, state: np.ndarray, speed_: np.ndarray, params
 def rest_episodes(times: np.ndarray, smooth: np.ndarray, speed_: np.ndarray, params: dict, max_offset: float):
     """(start, stop) sample ranges where the point lies still within ``max_offset`` of a surface, long enough."""
     with np.errstate(invalid="ignore"):
-        resting = (speed_ < params["enter_speed_mps"]) & (np.abs(smooth) < max_offset)
+        resting = (speed_ < params["rest_speed_mps"]) & (np.abs(smooth) < max_offset)
     starts, stops, values = runs(resting)
     return [(a, b) for a, b, v in zip(starts, stops, values)
             if v and times[b - 1] - times[a] >= params["min_duration_s"]]
@@ -216,17 +261,41 @@ def rest_offsets(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, pa
     episode in time.  Returns the per-sample offsets (0 without any rest) and
     the episode heights.
     """
+    per_sample, heights, _episodes = _rest_offsets(times, distance, speed_, params, max_offset)
+    return per_sample, heights
+
+
+def _rest_offsets(times, distance, speed_, params, max_offset=None):
+    """rest_offsets and the rest episodes it read them from."""
     max_offset = params["max_rest_offset_m"] if max_offset is None else max_offset
     dt = float(np.median(np.diff(times))) if len(times) > 1 else 1.0
     smooth = moving_average(distance, max(1, int(round(params["smooth_window_s"] / dt))))
     episodes = rest_episodes(times, smooth, speed_, params, max_offset)
     if not episodes:
-        return np.zeros(len(times)), []
+        return np.zeros(len(times)), [], []
     heights = [float(np.quantile(smooth[a:b][~np.isnan(smooth[a:b])], params["rest_quantile"])) for a, b in episodes]
     centres = np.array([(a + b - 1) / 2 for a, b in episodes])
     edges = (centres[1:] + centres[:-1]) / 2                      # halfway between episodes
     nearest = np.searchsorted(edges, np.arange(len(times)))
-    return np.asarray(heights)[nearest], heights
+    return np.asarray(heights)[nearest], heights, episodes
+
+
+def drop_restless_runs(times: np.ndarray, state: np.ndarray, episodes, min_rest_s: float) -> np.ndarray:
+    """Remove the contacts during which the link never rests (no rest episode overlaps them ``min_rest_s``).
+
+    A contact is a rest: a point that passes through the entry gate on its way
+    (a swinging foot brushing past the table's front, a shin grazing its edge)
+    and then hovers between the gates, or leaves, never lay still on the surface.
+    """
+    state = np.asarray(state, dtype=bool).copy()
+    starts, stops, values = runs(state)
+    for start, stop, value in zip(starts, stops, values):
+        if not value:
+            continue
+        rested = sum(max(0, min(b, stop) - max(a, start)) for a, b in episodes)
+        if rested == 0 or times[start + rested - 1] - times[start] < min_rest_s:
+            state[start:stop] = False
+    return state
 
 
 def rest_offset(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, params: dict) -> float:
@@ -236,7 +305,7 @@ def rest_offset(times: np.ndarray, distance: np.ndarray, speed_: np.ndarray, par
 
 
 def detect_link(times: np.ndarray, points: np.ndarray, size, params: dict, *, offset: float | None = None,
-                point_speed: np.ndarray | None = None, max_offset: float | None = None
+                point_speed: np.ndarray | None = None, max_offset: float | None = None, candidates=None
                 ) -> tuple[LinkContacts, float]:
     """Distance, surface, speed and debounced contact state of one link's tracked point.
 
@@ -251,14 +320,21 @@ def detect_link(times: np.ndarray, points: np.ndarray, size, params: dict, *, of
     link_speed = speed(times, points, params["smooth_window_s"])
     if point_speed is not None:
         link_speed = np.where(np.isnan(point_speed), link_speed, point_speed)
+    episodes = None
     if offset is None:
-        per_sample, heights = rest_offsets(times, distance, link_speed, params, max_offset)
+        per_sample, heights, episodes = _rest_offsets(times, distance, link_speed, params, max_offset)
         distance = distance - per_sample
         offset = float(np.median(heights)) if heights else 0.0
     else:
+        per_sample = offset
         distance, heights = distance - offset, [offset]
-    state = hysteresis(distance, link_speed, params)
-    state = settle_runs(times, state, link_speed, params)
-    state = drop_short_runs(times, state, True, params["min_duration_s"])
+    approach = normal_speed(times, distance, link_speed, params["smooth_window_s"])
+    state = hysteresis(distance, link_speed, params, approach)
+    if candidates is not None:
+        approach = link_normal_speed(times, approach, candidates, size, params, per_sample)
+    state = settle_runs(times, state, approach, params)
+    if episodes is not None:
+        state = drop_restless_runs(times, state, episodes, params["min_contact_s"])
+    state = drop_short_runs(times, state, True, params["min_contact_s"])
     state = drop_short_runs(times, state, False, params["min_duration_s"])
     return LinkContacts(distance, surface, link_speed, state, heights), offset

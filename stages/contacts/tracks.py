@@ -103,21 +103,61 @@ def candidate_specs(spec: dict) -> dict:
 
 
 def _candidate(segments, origin, rotation, candidate, body_height: float):
-    """Positions of one candidate point, or None when a segment it needs is not recorded.
+    """(rigid positions, skin radius) of one candidate point, or None when a segment it needs is not recorded.
 
     ``{along: Segment, at: f, radius_m: r}`` is the point a fraction f of the way
     from the link's joint to the next one (the bone from the knee to the ankle,
     from the elbow to the wrist), r below it: the skin in front of the bone when
     the bone lies on the floor.  The recording's own bone lengths place it,
-    whatever the person's proportions.
+    whatever the person's proportions.  The point on the bone is fixed in the
+    segment (rigid: a skin marker on the segment carries it); the radius is
+    straight down in the world, so it is returned apart and taken off after
+    any marker fit.
     """
     if isinstance(candidate, dict):
         end, _ = _segment_pose(segments, candidate["along"])
         if end is None:
             return None
         point = origin + float(candidate.get("at", 0.0)) * (end - origin)
-        return point - np.array([0.0, 0.0, float(candidate.get("radius_m", 0.0))])
-    return origin + rotation @ (np.asarray(candidate, dtype=float) * body_height)
+        return point, float(candidate.get("radius_m", 0.0))
+    return origin + rotation @ (np.asarray(candidate, dtype=float) * body_height), 0.0
+
+
+def candidate_tracks(segments: pd.DataFrame, spec: dict, body_height: float):
+    """(names, rigid tracks [(N,3)], radii, rotations (N,3,3)) of a link's candidates; Nones without its segment."""
+    origin, rotation = _segment_pose(segments, spec["segment"])
+    if origin is None:
+        return None, None, None, None
+    names, rigid, radii = [], [], []
+    for name, candidate in candidate_specs(spec).items():
+        found = _candidate(segments, origin, rotation, candidate, body_height)
+        if found is not None:
+            names.append(name)
+            rigid.append(found[0])
+            radii.append(found[1])
+    if not rigid:
+        return None, None, None, None
+    return names, rigid, radii, rotation
+
+
+def lowest_candidate(names, tracks, times=None, smooth_window_s=0.1):
+    """The lowest of candidate tracks per sample: (points (N,3), speeds (N,) or None, names (N,)).
+
+    The speed is each candidate's own material point's: the chosen point jumps
+    when another candidate becomes the lowest, which is no motion.
+    """
+    stack = np.stack(tracks)
+    lowest = np.argmin(np.nan_to_num(stack[:, :, 2], nan=np.inf), axis=0)
+    index = np.arange(stack.shape[1])
+    points = stack[lowest, index]
+    speeds = None
+    if times is not None and len(times) > 1:
+        speeds = np.stack([speed(times, track, smooth_window_s) for track in tracks])[lowest, index]
+    return points, speeds, np.asarray(names, dtype=object)[lowest]
+
+
+def _down(radius: float) -> np.ndarray:
+    return np.array([0.0, 0.0, float(radius)])
 
 
 def xsens_candidates(segments: pd.DataFrame, spec: dict, body_height: float, times=None, smooth_window_s=0.1):
@@ -127,28 +167,14 @@ def xsens_candidates(segments: pd.DataFrame, spec: dict, body_height: float, tim
     its two ends and the lowest candidate is the lowest point of the link.
     Returns (points (N,3), rotations (N,3,3), speed of the chosen candidate's own
     material point (N,) or None without ``times``, candidate names (N,)) or four
-    Nones without the link's segment.  The speed is each candidate's own: the
-    chosen point jumps when another candidate becomes the lowest, which is no motion.
+    Nones without the link's segment.
     """
-    origin, rotation = _segment_pose(segments, spec["segment"])
-    if origin is None:
+    names, rigid, radii, rotation = candidate_tracks(segments, spec, body_height)
+    if names is None:
         return None, None, None, None
-    names, tracks = [], []
-    for name, candidate in candidate_specs(spec).items():
-        track = _candidate(segments, origin, rotation, candidate, body_height)
-        if track is not None:
-            names.append(name)
-            tracks.append(track)
-    if not tracks:
-        return None, None, None, None
-    stack = np.stack(tracks)
-    lowest = np.argmin(np.nan_to_num(stack[:, :, 2], nan=np.inf), axis=0)
-    index = np.arange(stack.shape[1])
-    points = stack[lowest, index]
-    speeds = None
-    if times is not None and len(times) > 1:
-        speeds = np.stack([speed(times, track, smooth_window_s) for track in tracks])[lowest, index]
-    return points, rotation, speeds, np.asarray(names, dtype=object)[lowest]
+    points, speeds, which = lowest_candidate(names, [r - _down(radius) for r, radius in zip(rigid, radii)],
+                                             times, smooth_window_s)
+    return points, rotation, speeds, which
 
 
 def marker_track(markers: pd.DataFrame, names) -> np.ndarray | None:
@@ -213,16 +239,25 @@ def skin_offset_and_bias(marker: np.ndarray, model: np.ndarray, rotation: np.nda
     return solution[3:], solution[:3]
 
 
-def reconcile(marker: np.ndarray | None, model: np.ndarray | None, rotation, params: dict):
-    """One contact-point track and its source per sample from a marker track and a model-point track."""
+def reconcile(marker: np.ndarray | None, model: np.ndarray | None, rotation, params: dict, fit=None,
+              accept: bool | None = None):
+    """One contact-point track and its source per sample from a marker track and a model-point track.
+
+    ``fit``: the (offset, bias) to use (None: fitted here); ``accept``: whether the
+    marker carries the model point with that offset (None: when the offset is
+    within ``max_marker_offset_m``).  Without it the marker is used as it is and
+    the Xsens point is shifted by the median difference.
+    """
     n = len(marker) if marker is not None else len(model)
     points = np.full((n, 3), np.nan)
     source = np.full(n, "none", dtype=object)
     if marker is not None and model is not None:
-        fit = skin_offset_and_bias(marker, model, rotation, params["bias_prior"])
+        fit = fit if fit is not None else skin_offset_and_bias(marker, model, rotation, params["bias_prior"])
         if fit is not None:
             offset, bias = fit
-            if np.linalg.norm(offset) <= params["max_marker_offset_m"]:
+            if accept is None:
+                accept = np.linalg.norm(offset) <= params["max_marker_offset_m"]
+            if accept:
                 marker = marker + np.einsum("nij,j->ni", rotation, offset)
             else:
                 bias = np.median((model - marker)[_both(marker, model)], axis=0)
@@ -234,6 +269,51 @@ def reconcile(marker: np.ndarray | None, model: np.ndarray | None, rotation, par
         ok = ~np.isnan(marker).any(axis=1)
         points[ok], source[ok] = marker[ok], "markers"
     return points, source
+
+
+def reconcile_candidates(marker, names, rigid, radii, rotation, params, times):
+    """Every candidate reconciled with the link's marker, then the lowest per sample: (points, source, speeds, names).
+
+    Each candidate gets its own skin offset from the same marker (the marker and
+    the point on the bone ride on one rigid segment, however far apart).  The
+    marker carries them when it sits within ``max_marker_offset_m`` of a
+    candidate's skin: of a fixed point, or of a bone point plus its radius (the
+    skin marker rides on the skin, a radius from the bone: a patella marker is
+    6 cm from the knee joint centre).  Each candidate's skin radius is taken off
+    straight down afterwards: it is not fixed in the segment.
+    """
+    fits, accept = [None] * len(rigid), None
+    if marker is not None:
+        fits = [skin_offset_and_bias(marker, bone, rotation, params["bias_prior"]) for bone in rigid]
+        accept = any(fit is not None and np.linalg.norm(fit[0]) <= params["max_marker_offset_m"] + radius
+                     for fit, radius in zip(fits, radii))
+    tracks, source = [], None
+    for bone, radius, fit in zip(rigid, radii, fits):
+        points, src = reconcile(marker, bone, rotation, params, fit=fit, accept=accept)
+        source = src if source is None else source
+        tracks.append(points - _down(radius))
+    points, speeds, which = lowest_candidate(names, tracks, times, params["smooth_window_s"])
+    return points, source, speeds, which, tracks
+
+
+def reference_track(segments, spec: dict, body_height: float, marker, rigid, radii, params) -> np.ndarray | None:
+    """The link's ``point`` (fixed in its segment, body heights) reconciled with its marker, or None without one.
+
+    Where a resting link is: the lowest candidate says when it touches, but on a
+    flat hand palm, knuckles and wrist all touch and the lowest of them flips by
+    millimetres; the contact point of a stage is this one point (the palm, the
+    sole under the heel, the forearm below the elbow, the shin below the knee).
+    """
+    if spec.get("point") is None or spec.get("candidates") is None:
+        return None
+    origin, rotation = _segment_pose(segments, spec["segment"])
+    point = origin + rotation @ (np.asarray(spec["point"], dtype=float) * body_height)
+    accept = None
+    if marker is not None:
+        fits = [skin_offset_and_bias(marker, bone, rotation, params["bias_prior"]) for bone in rigid]
+        accept = any(fit is not None and np.linalg.norm(fit[0]) <= params["max_marker_offset_m"] + radius
+                     for fit, radius in zip(fits, radii))
+    return reconcile(marker, point, rotation, params, accept=accept)[0]
 
 
 def link_tracks(rec: Recordings, params: dict, body_height: float, skin_markers: dict | None = None
@@ -253,24 +333,23 @@ def link_tracks(rec: Recordings, params: dict, body_height: float, skin_markers:
     tracks = {}
     for link in LINKS:
         spec = link_spec(params, link)
-        model, rotation, model_speed, candidate = xsens_candidates(rec.segments, spec, body_height, times,
-                                                                    params["smooth_window_s"])
-        names = (skin_markers or {}).get(link, spec.get("markers"))
-        marker = marker_track(rec.markers, [names] if isinstance(names, str) else names)
+        names, rigid, radii, rotation = candidate_tracks(rec.segments, spec, body_height)
+        marker_names = (skin_markers or {}).get(link, spec.get("markers"))
+        marker = marker_track(rec.markers, [marker_names] if isinstance(marker_names, str) else marker_names)
         if marker is not None and rec.segments is not None and len(rec.segments):
             marker = resample(rec.markers["time_s"].to_numpy(dtype=float), marker, times,
                               params["max_resample_gap_s"])
-        if model is None and marker is None:
+        if names is None and marker is None:
             tracks[link] = LinkTrack(np.full((len(times), 3), np.nan), np.full(len(times), "none", dtype=object))
             continue
-        points, source = reconcile(marker, model, rotation, params)
-        tracks[link] = LinkTrack(points, source, *_xsens_only(source, model_speed, candidate))
+        if names is None:
+            points, source = reconcile(marker, None, None, params)
+            tracks[link] = LinkTrack(points, source)
+            continue
+        points, source, model_speed, candidate, each = reconcile_candidates(marker, names, rigid, radii, rotation,
+                                                                            params, times)
+        single = len(names) == 1
+        tracks[link] = LinkTrack(points, source, model_speed, None if single else candidate,
+                                 None if single else each,
+                                 reference_track(rec.segments, spec, body_height, marker, rigid, radii, params))
     return times, tracks
-
-
-def _xsens_only(source: np.ndarray, model_speed, candidate):
-    """The candidate speed and name where the Xsens point is the one used (NaN / None elsewhere)."""
-    if model_speed is None:
-        return None, None
-    xsens = source == "xsens"
-    return np.where(xsens, model_speed, np.nan), np.where(xsens, candidate, None)
