@@ -6,15 +6,18 @@ the same contact sets in the same order, every boundary within 60 ms, and no
 contact stage without a contact.  The demos are full length (22.1 s, 100 Hz
 Xsens, 120 Hz OptiTrack) on a coarse IK grid (25 Hz, 12 iterations; the
 release-before-place style needs a 50 Hz grid, its 0.3 s swing is too short for
-25 Hz).  Measured when the defaults were made one (max |boundary error|):
+25 Hz).  Measured when the defaults were made one (max |boundary error|, ms):
 
 | style | plain seeds 3 / 4 / 5 | --real-skeleton seeds 3 / 4 / 5 |
 |---|---|---|
-| see CHANGELOG.md ("One contacts configuration") for the table | | |
+| classic | 30 / 40 / 30 | 30 / 40 / 30 |
+| knees-first | 40 / 50 / 40 | 20 / 40 / 30 |
+| fists-and-knees (7 stages) | 40 / 40 / 40 | 30 / 40 / 30 |
+| release-before-place | 30 / 40 / 30 | 30 / 30 / 30 |
+| lean-start | 30 / 40 / 30 | 30 / 40 / 30 |
 
-The fast subset covers the cases the old defaults got wrong: a hovering forearm
-(fists-and-knees, knees-first: the RElbow stayed 3.0 cm above the table and
-flickered in and out of contact) and the plain classic climb.
+Every other style has 9 stages, as its truth.  The fast counterpart, on the short
+demos of test_synth_styles.py, is test_contacts_defaults_find_the_styles_sequence.
 """
 
 from __future__ import annotations
@@ -35,7 +38,6 @@ GRID = ["--set", "synth.motion_rate_hz=25", "--set", "synth.ik_iterations=12"]
 GRID_SHORT_SWING = ["--set", "synth.motion_rate_hz=50"]
 STYLES = ("classic", "knees-first", "fists-and-knees", "release-before-place", "lean-start")
 SEEDS = (3, 4, 5)
-FAST = [("fists-and-knees", 3, False), ("knees-first", 3, False), ("classic", 4, False)]
 
 
 @pytest.fixture(scope="module")
@@ -73,24 +75,12 @@ def check(truth, stages) -> np.ndarray:
     return errors
 
 
-@pytest.mark.parametrize("style, seed, real", FAST)
-def test_defaults_reproduce_the_truth_sequence(detected, style, seed, real):
-    check(*detected(style, seed, real))
-
-
 @pytest.mark.slow  # 30 full-length demos, ~20 s each
 @pytest.mark.parametrize("real", [False, True], ids=["plain", "real-skeleton"])
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("style", STYLES)
 def test_defaults_reproduce_every_styles_truth_sequence(detected, style, seed, real):
     check(*detected(style, seed, real))
-
-
-def test_the_hovering_forearm_is_no_contact(detected):
-    """fists-and-knees never puts a forearm down: 7 stages, not the 11 of a forearm flickering on and off."""
-    truth, stages = detected("fists-and-knees", 3, False)
-    assert len(stages) == len(truth) == 7
-    assert not any({"LElbow", "RElbow"} & set(c) for c in stages["contacts"])
 
 
 def test_defaults_are_the_only_contacts_configuration():

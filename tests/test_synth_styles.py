@@ -15,11 +15,15 @@ import pandas as pd
 import pytest
 
 from mcplan.cli import main
+from mcplan.config import load_config
+from stages.runner import run_stage
 from stages.ingest.motive import read_motive_csv
 from stages.ingest.mvnx import read_mvnx
 
 FAST = ["--duration", "12", "--rate-xsens", "30", "--rate-optitrack", "40",
         "--set", "synth.motion_rate_hz=25", "--set", "synth.ik_iterations=12"]
+# release-before-place's 0.3 s swing keeps its skin points 6 cm clear only with the default IK iterations
+FAST_STYLE = {"release-before-place": ["--set", "synth.ik_iterations=25"]}
 
 # style -> the (added, removed) event of every stage after C0
 SEQUENCES = {
@@ -35,9 +39,11 @@ SEQUENCES = {
                    ("", "RFoot"), ("RKnee", "")],
 }
 SEEDS = (3, 4)
-# digests of the default style's demos (FAST, seeds 3 and 4) as written before styles existed
-DEFAULT_DIGESTS = {3: "c39d33d3308438f53b53a6153ce628c5ae942ea62d0c15f39167c7c8cffd508b",
-                   4: "53bc34b5832924a98b7b8ca73ff9297773f89e1bc3a4b6bebcb525cede3dd7af"}
+# digests of the default style's demos (FAST, seeds 3 and 4): a change of the generator's output shows here.
+# Renewed when free links began to keep their skin points 6 cm clear (synth.clearance_m, skeleton.skin_points);
+# before: 3: c39d33d3..., 4: 53bc34b5... (as written before styles existed)
+DEFAULT_DIGESTS = {3: "054962aac6c194a18ece047757f9ef2ed543efe5bccb75fa1c516cec7ff8b116",
+                   4: "3f6e59e7c2127087edbb6198e9c91b1c0bf33e57a096a7c799180bbeaeb7f3f3"}
 
 
 def folder_digest(folder: Path) -> str:
@@ -57,7 +63,8 @@ def demos(tmp_path_factory):
         key = (style, seed, extra)
         if key not in cache:
             out = root / f"{style}-{seed}{'-'.join(('',) + extra)}"
-            assert main(["synth", "--out", str(out), "--seed", str(seed), "--style", style, *extra, *FAST]) == 0
+            assert main(["synth", "--out", str(out), "--seed", str(seed), "--style", style, *extra, *FAST,
+                         *FAST_STYLE.get(style, [])]) == 0
             cache[key] = out
         return cache[key]
     return get
@@ -91,7 +98,7 @@ def test_files_parse_with_the_ingest_readers(demos, style):
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_default_style_is_byte_identical_to_the_generator_before_styles(demos, seed):
+def test_default_style_is_byte_identical_to_its_pinned_digest(demos, seed):
     assert folder_digest(demos("classic", seed)) == DEFAULT_DIGESTS[seed]
 
 
@@ -155,3 +162,40 @@ def test_real_skeleton_fists_roll_the_wrist_up_2_to_6_cm_while_resting(demos):
         resting = distances[f"{link}_in_contact"].to_numpy()
         wrist = seg.loc[resting, f"{side}Hand_z"].to_numpy()      # the hand segment's origin
         assert 0.02 <= wrist.max() - wrist.min() <= 0.06, link
+
+
+# --- the contacts stage with config/defaults.yaml on these demos -------------------------------------------
+BOUNDARY_TOLERANCE_S = 0.060
+
+
+def detected_stages(folder: Path) -> pd.DataFrame:
+    out = folder.parent / f"{folder.name}-out"
+    run_stage("ingest", folder, out_root=out)
+    return pd.read_parquet(run_stage("contacts", folder, out_root=out, config=load_config()).stage_dir
+                           / "contact_stages.parquet")
+
+
+@pytest.mark.parametrize("style, real", [(style, False) for style in sorted(SEQUENCES)]
+                         + [("classic", True), ("fists-and-knees", True)])
+def test_contacts_defaults_find_the_styles_sequence(demos, style, real):
+    """Same contact sets as the truth, boundaries within 60 ms (measured on these 12 s, 30 Hz demos, seed 3:
+    max 19-53 ms), no contact stage without a contact."""
+    folder = demos(style, SEEDS[0], *(["--real-skeleton"] if real else []))
+    stages = detected_stages(folder)
+    truth = pd.read_csv(folder / "truth" / "stages.csv").fillna("")
+    assert [set(c) for c in stages["contacts"]] == [set(filter(None, c.split(";"))) for c in truth["contacts"]]
+    assert all(len(c) for c in stages["contacts"])
+    errors = stages["t_start"].to_numpy()[1:] - truth["t_start"].to_numpy()[1:]
+    assert np.abs(errors).max() <= BOUNDARY_TOLERANCE_S, np.round(errors * 1000)
+
+
+def test_a_forearm_near_the_table_is_no_contact(demos):
+    """fists-and-knees never puts a forearm down: 7 stages.  The old defaults found 11 here: the RElbow, kept
+    only 3.0 cm above the table by the generator, flickered in and out of contact; the generator now keeps a
+    free link's points 6 cm clear, beyond the 4 cm a resting point may sit above its surface."""
+    folder = demos("fists-and-knees", SEEDS[0])
+    stages = detected_stages(folder)
+    assert len(stages) == 7
+    assert not any({"LElbow", "RElbow"} & set(c) for c in stages["contacts"])
+    distances = pd.read_parquet(folder / "truth" / "contact_distances.parquet")
+    assert distances["RElbow_distance_m"].min() >= 0.058     # the generator's clearance, 6 cm (IK to 2 mm)
