@@ -231,7 +231,7 @@ postures:
   contact_plan:                    # the robot's contact plan: edits of the demonstrated sequence (stages/postures/search.py)
     min_margin_n: 10.0             # N, every stage of an accepted plan resists at least this push (as stage_release_margin_n)
     transient_stage_s: 0.5         # s, a demonstrated stage shorter than this is transient: cheaper to drop
-    max_candidates: 12             # plans rejected before the stage gives up (-)
+    max_candidates: 8              # plans rejected before the stage gives up (-)
     margin_weight_per_n: 0.01      # score = this x the plan's minimum margin - the cost of its edits (1/N)
     costs:                         # cost of each departure from the demonstration (-)
       make_before_break: 1.0       # a release moved after the next placement

@@ -190,8 +190,9 @@ BINDINGS = "joint_limit|support|reach|self_collision|collision|stability|torque"
 
 
 def test_at_031_m_every_stage_solves_or_the_stage_fails_clearly(out_roots, robot):
-    """The thesis's second obstacle: either the nine stages pass the same checks, or the stage fails with
-    one message naming the stage, the binding check and by how much, and leaves no artifact."""
+    """The thesis's second obstacle: either the robot's contact plan passes the same checks, or the stage
+    fails with one message naming the best plan's failing stage, the binding check and by how much, and leaves
+    no artifact.  (Two candidates: the search's length is bench_contact_plan's subject, not this test's.)"""
     import re
 
     folder = RAW / "table_climb_small"
@@ -199,15 +200,17 @@ def test_at_031_m_every_stage_solves_or_the_stage_fails_clearly(out_roots, robot
     for stage in ("ingest", "contacts", "retarget"):
         run_stage(stage, folder, out_root=out, obstacle_height=0.31)
     try:
-        outcome = run_stage("postures", folder, out_root=out, obstacle_height=0.31)
+        outcome = run_stage("postures", folder, out_root=out, obstacle_height=0.31,
+                            sets=["postures.contact_plan.max_candidates=2"])
     except StageError as error:
         message = str(error)
-        assert re.match(rf"stage postures: C\d cannot be solved: ({BINDINGS}) not met by \d", message), message
-        assert "tried with the C0 feet moved" in message
+        assert re.match(rf"stage postures: no contact plan holds COMAN: best of 2 candidates \(\d edits\) fails at "
+                        rf"C\d ({BINDINGS}|margin) short by \d", message), message
+        assert "\n" not in message
         assert not (out / "robot_h0.310" / "postures").exists()
         return
     table = pd.read_parquet(outcome.stage_dir / S.POSTURES)
-    assert len(table) == 9 and (table["stability_margin_n"] > 0).all() and (table["torque_ratio"] <= 1).all()
+    assert len(table) >= 9 and (table["stability_margin_n"] > 0).all() and (table["torque_ratio"] <= 1).all()
     for _, row in table.iterrows():
         joints = robot.joint_array(configuration(robot, row))
         assert np.all(joints >= robot.lower - 1e-6) and np.all(joints <= robot.upper + 1e-6)
