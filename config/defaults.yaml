@@ -166,6 +166,12 @@ postures:
   stage_release_com_weight: 1000.0 # weight of the CoM task towards the kept supports beside the posture task (1/m^2 vs 1/rad^2)
   stage_release_inset_m: 0.03      # m, the first CoM target for that: the point this far inside the kept supports' hull nearest the CoM
   stage_release_com_blends: [0.5, 1.0]  # further CoM targets: fractions of the way from there to the kept supports' middle (-)
+  # Knees: placed and held as a point; in the stages after the one that placed it, a level of its own under the new
+  # contacts and above the posture keeps its shin's heading on the surface at the one it landed with (a shin lying
+  # along the table cannot swivel about its knee point without sliding across it).  A preference: the new contacts,
+  # or a CoM raised for equilibrium, still turn it (the samples: 24 deg at C7, 71 deg at C8); it changed C8's posture
+  # (right shin landing diagonally, margin 79 -> 98 N), and with it the C7->C8 motion, so that both samples pass.
+  held_pose_links: [LKnee, RKnee]
   placement_region_m: 0.05         # m, a contact target stays within this of its scaled reference
   placement_edge_margin_m: 0.03    # m, ... and this far inside the edges of its face
   placement_knee_edge_margin_m: 0.01  # m, a knee may land this close to an edge (shin over the near face)
@@ -230,6 +236,8 @@ transitions:
                                    # (then the start posture's) CoM towards the centre of the Csup contacts (-)
   # --- checks of every output sample (stages/transitions/checks.py) ---
   support_drift_m: 0.002           # m, largest displacement of a held support contact from where it was made
+  self_distance_tolerance_m: 0.0001  # m, a checked self-collision pair may dip this far below delta_s (the dampers hold a
+                                   # pair sliding along delta_s to micrometres; the timing spline between nodes dips 10 um)
   contact_penetration_m: 0.006     # m, deepest an active contact's touching shape may sink into its surface
                                    # (the IK allows postures.collision.contact_penetration; 1 mm of discretisation)
   # --- time parameterisation (stages/transitions/timing.py) ---

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from stages.ik import (ClarabelQP, CollisionModel, ComTask, ConfigurationLimit, DamperSettings, DaqpQP, FallbackQP,
-                       FrameTask, Kinematics, NormalAlignmentTask, PointTask, PostureTask, QPResult,
+                       FrameTask, HeadingTask, Kinematics, NormalAlignmentTask, PointTask, PostureTask, QPResult,
                        RelativeFrameTask, RelativePointTask, VelocityLimit, box_obstacle, floor_obstacle,
                        level_rows, robot_damper, robot_shapes, step, task_errors)
 
@@ -74,6 +74,44 @@ def test_normal_alignment_task_jacobian(robot):
     task = NormalAlignmentTask("sole flat", frame_id=robot.frame_id("r_sole"), axis=np.array([0.0, 0.0, 1.0]),
                                target_direction=np.array([0.1, -0.2, 1.0]))
     check_task_jacobian(robot, task)
+
+
+def test_heading_task_jacobian(robot):
+    frame = robot.frame_id("l_knee")
+    check_task_jacobian(robot, HeadingTask("shin heading", frame_id=frame, axis=np.array([1.0, 0.0, 0.0]),
+                                           normal=np.array([0.0, 0.0, 1.0]), target_heading=np.array([-1.0, 0.3, 0.0])))
+    check_task_jacobian(robot, HeadingTask("across", frame_id=frame, axis=np.array([0.0, 1.0, 0.0]),
+                                           normal=np.array([0.3, 0.0, 1.0]) / np.hypot(0.3, 1.0),
+                                           target_heading=np.array([0.0, 1.0, 0.0])))
+
+
+def test_heading_task_sees_only_the_turn_about_the_normal(robot):
+    """A shin lying on a surface: turning it 0.3 rad about the surface normal is an error of sin 0.3; rolling it about
+    its own axis or pitching it (by 0.4 rad) leaves the heading, and the error, unchanged."""
+    frame = robot.frame_id("l_knee")
+    kin = Kinematics(robot.model)
+    q = robot.home_q()
+    base = kin.update(q).frame_pose(frame).rotation
+    axis = np.array([1.0, 0.0, 0.0])  # the shin's length in the knee frame
+    normal = base[:, 2]  # the surface the shin would lie on: normal to the frame's z (the shin front's normal)
+    start = base @ axis
+    start_heading = start - (start @ normal) * normal
+    task = HeadingTask("h", frame_id=frame, axis=axis, normal=normal, target_heading=start_heading)
+    assert abs(task.error(kin)[0]) < 1e-12
+
+    def error_after(rotation_world):
+        q2 = q.copy()  # turn the whole robot about the knee frame's origin: the frame rotates by rotation_world
+        pose = kin.update(q).frame_pose(frame)
+        base_pose = pin.XYZQUATToSE3(q[:7])
+        moved = pin.SE3(rotation_world, pose.translation - rotation_world @ pose.translation) * base_pose
+        q2[:7] = pin.SE3ToXYZQUAT(moved)
+        return task.error(Kinematics(robot.model).update(q2))[0]
+
+    assert error_after(pin.exp3(0.3 * normal)) == pytest.approx(np.sin(0.3), abs=1e-9)
+    assert error_after(pin.exp3(-0.3 * normal)) == pytest.approx(-np.sin(0.3), abs=1e-9)
+    horizontal = start_heading / np.linalg.norm(start_heading)
+    assert error_after(pin.exp3(0.4 * horizontal)) == pytest.approx(0.0, abs=1e-9)            # roll about the shin
+    assert error_after(pin.exp3(0.4 * np.cross(normal, horizontal))) == pytest.approx(0.0, abs=1e-9)  # pitch
 
 
 def test_com_task_jacobian(robot):

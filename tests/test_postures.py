@@ -228,3 +228,44 @@ def test_an_elbow_placed_after_its_hand_keeps_the_forearm_length(solved, robot):
             hand_t = np.array([row[S.link_column("target", f"{side}Hand", a)] for a in S.AXES])
             elbow_t = np.array([row[S.link_column("target", f"{side}Elbow", a)] for a in S.AXES])
             assert np.linalg.norm(hand_t - elbow_t) == pytest.approx(length, abs=1e-3)
+
+
+def test_a_placed_knee_is_held_with_its_shins_heading_in_later_stages(robot, config):
+    """postures.held_pose_links: the stage that places a knee records its frame's rotation (with_held_poses); a
+    later stage holds the knee's point at level 1 and, in a level of its own under the new contacts and above the
+    posture, its shin's heading on the table (on the sample climbs C8 had turned the loaded left shin 70 degrees
+    about its knee point from C7's, and in MuJoCo the knee ended 30 mm off its point)."""
+    from types import SimpleNamespace
+
+    import pinocchio as pin
+
+    from stages.postures.formulation import (ContactStageProblem, Target, build_levels, orientation_error,
+                                             touching_axis)
+    from stages.postures.sequence import with_held_poses
+
+    params = config["postures"]
+    assert params["held_pose_links"] == ["LKnee", "RKnee"]
+    top = surfaces((0.8, 1.2, 0.25))["top"]
+    q = robot.home_q()
+    data = robot.forward(q)
+    knee_point = np.array([0.05, 0.06, 0.25])
+    targets = {"LKnee": Target("LKnee", top, knee_point), "LHand": Target("LHand", top, np.array([0.36, 0.09, 0.25]))}
+    scene = SimpleNamespace(params=params, robot=robot)
+    held = with_held_poses(scene, targets, ["LKnee", "LHand"], q)
+    knee_rotation = data.oMf[robot.contact_links["LKnee"].frame_id].rotation
+    assert np.allclose(held["LKnee"].rotation, knee_rotation) and held["LKnee"].held_heading
+    assert held["LHand"].rotation is None and not held["LHand"].held_heading  # a hand stays a point
+    assert with_held_poses(scene, held, [], q) is held  # placed earlier: nothing new to record
+
+    problem = ContactStageProblem(8, "LKnee", supports=held, new={}, weights={}, q_hint=q)
+    levels = build_levels(robot, problem, dict(params["ik"], stage_com_weight=10.0, stage_release_com_weight=1000.0))
+    assert [[t.name for t in level] for level in levels] == [["LKnee", "LHand"], [], ["heading LKnee"],
+                                                             ["posture", "com"]]
+    assert type(levels[0][0]).__name__ == "PointTask"  # the point is held exactly as before
+    heading = levels[2][0]
+    assert np.allclose(heading.axis, touching_axis(robot, "LKnee")) and np.allclose(heading.normal, [0, 0, 1])
+    # the shin turned 0.2 rad about the vertical through the knee frame: 0.2 rad off in the judge's terms
+    turned = Target("LKnee", top, knee_point, pin.exp3(np.array([0.0, 0.0, -0.2])) @ knee_rotation)
+    axis_world = knee_rotation @ touching_axis(robot, "LKnee")
+    if np.linalg.norm(axis_world[:2]) > 0.3:  # a shin standing upright has no heading on the table
+        assert orientation_error(robot, data, turned) == pytest.approx(0.2, abs=1e-9)

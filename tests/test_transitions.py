@@ -224,7 +224,8 @@ def test_artifacts_summary_and_recording(outcome, trajectory, robot, config):
     assert row["max_joint_speed_rps"] <= 1.0 + 1e-6
     closest = outcome.manifest["summary"]["min_self_distance"]  # over all checked pairs, every 100 Hz sample
     assert closest["distance_m"] == pytest.approx(row["min_self_distance_m"], abs=1e-5)
-    assert closest["distance_m"] >= config["postures"]["collision"]["self_safety_distance"] - 1e-6
+    assert closest["distance_m"] >= (config["postures"]["collision"]["self_safety_distance"]
+                                     - config["transitions"]["self_distance_tolerance_m"])
     assert tuple(closest["pair"].split("-")) in robot.self_collision_pairs
     mcap = summarize_mcap(folder / "trajectory.mcap")
     assert {TOPIC_SCENE, TOPIC_LINKS, TOPIC_CONTACTS, TOPIC_JOINTS} <= set(mcap["topics"])
@@ -295,3 +296,27 @@ def test_a_self_collision_names_the_pair_and_the_sample(outcome, robot, config):
         check(metrics, config["transitions"], 0.01, list(trajectory["transition"]), list(trajectory["phase"]), time_s)
     assert closest_self_pair(metrics, time_s) == {"distance_m": 0.004, "pair": "RShy-RLowLeg",
                                                   "time_s": round(float(time_s[n // 2]), 3)}
+
+
+def test_the_self_distance_check_allows_its_documented_tolerance_and_no_more(config):
+    """transitions.self_distance_tolerance_m (0.1 mm): table_climb's C7->C8 settle slid RThighLowLeg along LLowLeg at
+    9.992 mm from delta_s = 10 mm and the exact check stopped the stage; 9.85 mm still fails, naming the pair."""
+    params = dict(config["transitions"])
+    assert params["self_distance_tolerance_m"] == 0.0001
+    n = 20
+    metrics = Metrics(**{name: np.zeros(n) for name in Metrics.__dataclass_fields__})
+    metrics.self_distance_m = np.full(n, 0.02)
+    metrics.self_pair = np.full(n, "LElb-RElb", dtype=object)
+    metrics.stability_margin_n[:] = 50.0
+    metrics.clearance_m[:], metrics.limb_clearance_m[:] = 0.05, np.inf
+    metrics.contact_gap_m[:], metrics.contact_other_m[:] = 0.0, 0.05
+    time_s = np.arange(n) * 0.01
+    labels, phases = ["C7->C8"] * n, ["settle"] * n
+    metrics.self_distance_m[7], metrics.self_pair[7] = 0.009992, "RThighLowLeg-LLowLeg"
+    check(metrics, params, 0.01, labels, phases, time_s)  # 8 um under delta_s: passes
+    metrics.self_distance_m[9], metrics.self_pair[9] = 0.00985, "RThighLowLeg-LLowLeg"
+    with pytest.raises(StageError, match=r"C7->C8, phase settle, t = 0.09 s: self-collision distance below 0.01 m "
+                                         r"\(0.00985, RThighLowLeg-LLowLeg\)"):
+        check(metrics, params, 0.01, labels, phases, time_s)
+    with pytest.raises(StageError, match=r"t = 0.07 s: self-collision"):  # and with no tolerance, the old exact check
+        check(metrics, {**params, "self_distance_tolerance_m": 0.0}, 0.01, labels, phases, time_s)

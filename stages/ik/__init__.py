@@ -26,7 +26,7 @@ from stages.ik.limits import (BoxLimit, CollisionDamper, ConfigurationLimit, Con
                               self_collision)
 from stages.ik.qp import ClarabelQP, DaqpQP, FallbackQP, QPResult, make_backend
 from stages.ik.solver import StepResult, level_rows, step, task_errors
-from stages.ik.tasks import (ComTask, FrameTask, NormalAlignmentTask, PointTask, PostureTask,
+from stages.ik.tasks import (ComTask, FrameTask, HeadingTask, NormalAlignmentTask, PointTask, PostureTask,
                              RelativeFrameTask, RelativePointTask, Task, frame_id)
 
 __all__ = [
@@ -34,6 +34,6 @@ __all__ = [
     "BoxLimit", "CollisionDamper", "ConfigurationLimit", "Constraint", "DamperSettings", "Limit", "PairGroup",
     "VelocityLimit", "non_penetration", "obstacle_avoidance", "robot_damper", "self_collision",
     "ClarabelQP", "DaqpQP", "FallbackQP", "QPResult", "make_backend",
-    "StepResult", "level_rows", "step", "task_errors", "ComTask", "FrameTask", "NormalAlignmentTask",
+    "StepResult", "level_rows", "step", "task_errors", "ComTask", "FrameTask", "HeadingTask", "NormalAlignmentTask",
     "PointTask", "PostureTask", "RelativeFrameTask", "RelativePointTask", "Task", "frame_id",
 ]

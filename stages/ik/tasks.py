@@ -19,6 +19,9 @@ Errors and Jacobians (v is the tangent velocity, J_f the frame Jacobian):
                  J = R_ref^T (J_p - J_{ref body at p})
 - NormalAlignmentTask  e = R a - n*  (a: frame axis, n*: target direction; world)
                  J = -[R a]x J_w  (rank 2: rotation about n* does not change it)
+- HeadingTask    e = n.(d* x u)  (1 row: the heading of a frame axis a about a world normal n; h = R a less its
+                 n part, u = h/|h|, d* the target heading; rolling and pitching about the axis leave it unchanged)
+                 J = (a x g)' J_w / |h|,  g = (I - u u') (n x d*)
 - ComTask        e = c - c*                  J = J_com
 - PostureTask    e = q (-) q_hint on the actuated joints, J = I (selection of their velocities)
 """
@@ -140,6 +143,37 @@ class NormalAlignmentTask(Task):
         target = np.asarray(self.target_direction, float) / np.linalg.norm(self.target_direction)
         angular = kin.frame_jacobian(self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:]
         return axis_world - target, -skew(axis_world) @ angular
+
+
+def heading(axis_world: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The unit direction of ``axis_world`` in the plane normal to ``normal`` (zero when along the normal)."""
+    h = axis_world - (axis_world @ normal) * normal
+    length = np.linalg.norm(h)
+    return h / length if length > 1e-9 else np.zeros(3)
+
+
+@dataclass
+class HeadingTask(Task):
+    """The heading of a frame axis about a world normal (1 row: the sine of its turn from the target heading)."""
+
+    frame_id: int = 0
+    axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))      # frame coordinates
+    normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))    # world
+    target_heading: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # world, normal to it
+
+    def error_and_jacobian(self, kin):
+        pose = kin.frame_pose(self.frame_id)
+        normal = np.asarray(self.normal, float)
+        target = heading(np.asarray(self.target_heading, float), normal)
+        axis_world = pose.rotation @ np.asarray(self.axis, float)
+        projected = axis_world - (axis_world @ normal) * normal
+        length = max(float(np.linalg.norm(projected)), 1e-9)
+        unit = projected / length
+        turn = float(normal @ np.cross(target, unit))
+        across = np.cross(normal, target)
+        across = across - unit * (unit @ across)  # d(h/|h|)/dt is normal to h/|h|
+        angular = kin.frame_jacobian(self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:]
+        return np.array([turn]), (np.cross(axis_world, across) @ angular / length)[None, :]
 
 
 @dataclass

@@ -82,7 +82,7 @@ class PostureJudge:
             support_errors={l: contact_error(robot, data, t) for l, t in problem.supports.items()},
             new_errors={l: contact_error(robot, data, t) for l, t in problem.new.items()},
             orientation_errors={l: orientation_error(robot, data, t) for l, t in problem.targets.items()
-                                if t.rotation is not None},
+                                if t.rotation is not None and t.is_foot},
             limit_violation=violation, min_self_distance=groups["self"].minimum(),
             min_obstacle_distance=groups["obstacle"].minimum(), max_contact_penetration=penetration,
             stability=stability)

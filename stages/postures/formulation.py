@@ -10,6 +10,14 @@ For stage k with contact set Ck, support set Csup and reference link l in Csup
   pose, a point relative to a foot reference in the foot's frame, a point
   relative to a point reference as a world-axes offset (a point contact
   leaves the reference's orientation free, so its frame must not be used).
+  A knee (postures.held_pose_links) is placed as a point and held as a point;
+  in the stages after the one that placed it, a level of its own under the
+  new contacts (and above the posture) keeps its shin's heading on the
+  surface at the one it landed with (HeadingTask; sequence.with_held_poses):
+  a shin lying along the table cannot swivel about the knee point without
+  sliding the rest of it across the table.  It is a preference, not a hold:
+  the levels above it (the new contacts, and the CoM when a stage lacking
+  equilibrium raises it to level 2) turn the shin as far as they need.
 - level 2: the new contacts of Ck (symmetric pairs together in the one
   level), relative to l in the same way, each weighted by its soft weight of
   the contacts stage's priority table (elbow 1.0, hand 0.1 on one chain);
@@ -40,20 +48,22 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from stages.ik import (CollisionDamper, ComTask, ConfigurationLimit, DamperSettings, FrameTask, Kinematics,
+from stages.ik import (CollisionDamper, ComTask, ConfigurationLimit, DamperSettings, FrameTask, HeadingTask,
+                       Kinematics,
                        PointTask, PostureTask, RelativeFrameTask, RelativePointTask, Task, VelocityLimit,
                        make_backend, robot_damper, step, task_errors)
+from stages.ik.tasks import heading
 from stages.postures.geometry import FEET, Surface, contact_pairs
 
 
 @dataclass
 class Target:
-    """Where a contact link must be: its contact frame's origin (and, for a foot, its rotation)."""
+    """Where a contact link must be: its contact frame's origin (and, for a foot or a held knee, its rotation)."""
 
     link: str
     surface: Surface
     position: np.ndarray
-    rotation: np.ndarray | None = None   # 3 x 3, feet only
+    rotation: np.ndarray | None = None   # 3 x 3: feet, and supports of postures.held_pose_links once placed
 
     def pose(self) -> pin.SE3:
         return pin.SE3(np.eye(3) if self.rotation is None else self.rotation, np.asarray(self.position, float))
@@ -61,6 +71,22 @@ class Target:
     @property
     def is_foot(self) -> bool:
         return self.link in FEET
+
+    @property
+    def held_heading(self) -> bool:
+        """A point contact given a rotation (postures.held_pose_links once placed): held as a point, its touching
+        shape's heading on the surface kept by a level of its own (held_heading_tasks)."""
+        return not self.is_foot and self.rotation is not None
+
+
+def touching_axis(robot, link: str) -> np.ndarray:
+    """The axis of a contact link's touching capsule in its contact frame's coordinates (a shin's length)."""
+    contact = robot.contact_links[link]
+    frame = robot.model.frames[contact.frame_id]
+    shape = robot.shape(contact.shape)
+    if frame.parentJoint != shape.parent_joint:
+        raise ValueError(f"{link}: contact frame and touching shape {contact.shape} are on different bodies")
+    return frame.placement.rotation.T @ shape.placement.rotation[:, 2]
 
 
 @dataclass
@@ -111,10 +137,15 @@ def contact_error(robot, data, target: Target) -> float:
 
 
 def orientation_error(robot, data, target: Target) -> float:
-    """Angle between a foot's sole frame and its target rotation (rad); 0 for point contacts."""
+    """Angle between a foot's sole frame and its target rotation (rad); for a held knee the angle its shin turned
+    about the surface normal; 0 for other point contacts."""
     if target.rotation is None:
         return 0.0
     rotation = data.oMf[robot.contact_links[target.link].frame_id].rotation
+    if target.held_heading:
+        axis, normal = touching_axis(robot, target.link), np.asarray(target.surface.normal, float)
+        now, wanted = heading(rotation @ axis, normal), heading(target.rotation @ axis, normal)
+        return float(np.arctan2(normal @ np.cross(wanted, now), wanted @ now)) if now.any() and wanted.any() else 0.0
     return float(np.linalg.norm(pin.log3(target.rotation.T @ rotation)))
 
 
@@ -168,11 +199,29 @@ def build_levels(robot, problem: ContactStageProblem, ik_params: dict) -> list[l
                    for l, t in problem.new.items()]
     posture = PostureTask("posture", float(ik_params["posture_gain"]), 1.0, q_hint=problem.q_hint)
     com = com_task(problem, ik_params)
+    headings = held_heading_tasks(robot, problem, gain)
     if problem.com_target is not None:
-        return [level1, level2, [posture, com]]
-    if problem.com_level == 2:
-        return [level1, level2 + [com], [posture]]
-    return [level1, level2, [posture, com]]
+        levels = [level1, level2, [posture, com]]
+    elif problem.com_level == 2:
+        levels = [level1, level2 + [com], [posture]]
+    else:
+        levels = [level1, level2, [posture, com]]
+    return levels[:2] + [headings] + levels[2:] if headings else levels
+
+
+def held_heading_tasks(robot, problem: ContactStageProblem, gain: float) -> list[Task]:
+    """A level of its own under the new contacts (and above the posture): every held knee's shin keeps the
+    heading on its surface it landed with (Target.held_heading; sequence.with_held_poses), so the posture hint
+    cannot turn a loaded shin about its knee point; the levels above may (on the sample climbs C7's CoM, raised to
+    level 2 for equilibrium, turns the left shin 24 degrees; placing C8's right knee turns it 71 degrees)."""
+    tasks = []
+    for link, target in problem.supports.items():
+        if target.held_heading:
+            axis = touching_axis(robot, link)
+            tasks.append(HeadingTask(f"heading {link}", gain, 1.0, frame_id=robot.contact_links[link].frame_id,
+                                     axis=axis, normal=np.asarray(target.surface.normal, float),
+                                     target_heading=np.asarray(target.rotation, float) @ axis))
+    return tasks
 
 
 def com_task(problem: ContactStageProblem, ik_params: dict) -> ComTask:

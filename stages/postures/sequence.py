@@ -54,7 +54,7 @@ from mcplan.progress import Progress
 from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 from stages.ik import FrameTask, PointTask
 from stages.postures.evaluate import PostureJudge, PostureReport
-from stages.postures.formulation import ContactStageProblem, LevelSolution, Target, solve_levels
+from stages.postures.formulation import ContactStageProblem, LevelSolution, Target, solve_levels, touching_axis
 from stages.postures.geometry import (FEET, collision_model, lookup_surface, sole_corners, stability_contacts,
                                       surfaces)
 from stages.stability import StabilityEvaluator
@@ -429,11 +429,30 @@ def solve_all(scene: PostureScene, plans: list[ContactStagePlan], foot_advance: 
         if not result.report.ok:
             raise ContactStageFailure(plan.stage, result.report, results=results)
         results.append(result)
-        held = result.problem.targets
+        held = with_held_poses(scene, result.problem.targets, plan.added, result.solution.q)
         q = result.solution.q
         if progress is not None and len(results) > progress.done:
             progress.advance(len(results) - progress.done, note=f"C{plan.stage}")
     return results
+
+
+def with_held_poses(scene: PostureScene, targets: dict[str, Target], added: list[str],
+                    q: np.ndarray) -> dict[str, Target]:
+    """The targets the next stage holds: a link of `held_pose_links` just placed as a point keeps the rotation
+    its contact frame reached in posture q; later stages keep its shin's heading on the surface as a level of
+    its own under the new contacts (formulation.held_heading_tasks).  A shin lying on the table touches along
+    its length and cannot swivel about the knee point without sliding the rest of it across the table."""
+    links = set(scene.params["held_pose_links"]) & set(added)
+    if not links:
+        return targets
+    data = scene.robot.forward(q)
+    out = dict(targets)
+    for link in sorted(links):
+        target = targets[link]
+        if target.rotation is None:
+            rotation = data.oMf[scene.robot.contact_links[link].frame_id].rotation.copy()
+            out[link] = Target(link, target.surface, np.array(target.position, float), rotation)
+    return out
 
 
 def foot_advances(params: dict) -> list[float]:

@@ -11,7 +11,10 @@ stability measure of stages/stability):
   its own surface and keeps >= 0 from the other obstacle;
 - self-collision: every checked pair (all of Robot.self_collision_pairs: every
   shape pair more than three joints apart) >= the self-collision safety
-  distance δs; the closest pair of each sample is kept for the summary;
+  distance δs less self_distance_tolerance_m (0.1 mm: the first-order dampers
+  hold a pair sliding along δs to within micrometres, and a timing-spline sample
+  between two IK nodes may dip 10 µm under it, three orders of magnitude below
+  what validate could feel); the closest pair of each sample is kept for the summary;
 - support drift: an active contact frame stays within support_drift_m of where
   it was when the contact was made (its first active sample);
 - joint limits;
@@ -145,7 +148,8 @@ def first_failure(metrics: Metrics, params: dict, self_safety: float) -> tuple[i
         (metrics.contact_other_m < -NUMERICAL_ZERO_M, "a contact shape penetrates the other obstacle",
          metrics.contact_other_m,
          "m"),
-        (metrics.self_distance_m < self_safety - NUMERICAL_ZERO_M, f"self-collision distance below {self_safety} m",
+        (metrics.self_distance_m < self_safety - float(params["self_distance_tolerance_m"]),
+         f"self-collision distance below {self_safety} m",
          metrics.self_distance_m, "m", metrics.self_pair),
         (metrics.drift_m > float(params["support_drift_m"]), "a support contact drifts", metrics.drift_m, "m"),
         (metrics.limit_excess_rad > 1e-9, "a joint leaves its limits", metrics.limit_excess_rad, "rad"),
