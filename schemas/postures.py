@@ -4,7 +4,7 @@ postures.parquet — one row per contact stage C0..Cn, in order (robot obstacle 
     contact_stage         int32   i of Ci (as in contacts/contact_stages.parquet)
     reference_link        string  the support the contact tasks are relative to (null: none)
     contacts, added       list<string>  the stage's contact set and its new contacts
-    surfaces              list<string>  the surface of each contact (aligned with contacts)
+    surfaces              list<string>  the surface of each contact (aligned with contacts; schemas.contacts.SURFACES)
     base_x .. base_qz     float64 floating base (Waist) pose: m, quaternion w,x,y,z (schemas.BASE_COLUMNS)
     <joint>               float64 rad, the 23 COMAN joints named as in the URDF
     target_<L>_x/y/z      float64 m, the contact target of link L (its contact frame's origin); NaN when L

@@ -31,7 +31,7 @@ def contact_stage_row(robot, result) -> dict:
     data = robot.forward(q)
     base_pos, base_quat = robot.base_from_q(q)
     row = {"contact_stage": plan.stage, "reference_link": plan.reference, "contacts": list(plan.contacts),
-           "added": list(plan.added), "surfaces": [problem.targets[l].surface.name for l in plan.contacts]}
+           "added": list(plan.added), "surfaces": [plan.surface_names[l] for l in plan.contacts]}
     row.update(dict(zip(BASE_COLUMNS, [*base_pos, *base_quat])))
     row.update(robot.joints_from_q(q))
     targets = problem.targets

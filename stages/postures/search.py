@@ -37,8 +37,9 @@ from mcplan.errors import StageError
 from mcplan.progress import Progress
 from stages.contacts.priorities import load_chain_table, transition
 from schemas.postures import KNEE_ON_EDGE
-from stages.postures.contact_plan import (FOREARM_OF, Edit, RobotStage, add_support, drop_stage, keep_support,
-                                          make_before_break, releases, set_mode, split_changes, transient_stages)
+from stages.postures.contact_plan import (FOREARM_OF, Edit, RobotStage, add_support, change, drop_stage,
+                                          keep_support, make_before_break, releases, set_mode, split_changes,
+                                          transient_stages)
 from stages.postures.sequence import ContactStagePlan, SequenceFailure, kept_supports, solve_sequence
 
 
@@ -161,7 +162,7 @@ class ContactPlanner:
             margin = float(result.report.stability.margin_n)
             if margin < required:
                 return Rejection(result.plan.stage, "margin", required - margin,
-                                 f"N: stability margin {margin:.1f} N, {required:g} N needed", False)
+                                 f"N: stability margin {margin:.1f} N, {required:g} N needed", False, advance)
         return results, advance, attempts
 
     # --- the edits that may repair a rejection -----------------------------------------------------
@@ -184,13 +185,15 @@ class ContactPlanner:
             out.append(("keep_support", k, link, keep_support(plan, k, reason)))
         transient = set(transient_stages(plan, float(self.params["transient_stage_s"])))
         for k in dict.fromkeys([f, *release_stages]):
-            out.append(("drop_transient_stage" if k in transient else "drop_stage", k, plan[k].contacts if 0 < k < len(plan) else (),
-                        drop_stage(plan, k, reason)))
+            operator = "drop_transient_stage" if k in transient else "drop_stage"
+            changed = sum(change(plan[k - 1], plan[k]), ()) if 0 < k < len(plan) else ()
+            out.append((operator, k, changed, drop_stage(plan, k, reason)))
         for knee in ("LKnee", "RKnee"):
             placed = [k for k in range(1, min(f, len(plan) - 1) + 1)
                       if knee in plan[k].contacts and knee not in plan[k - 1].contacts]
             if placed and knee in plan[f].contacts:
-                out.append(("knee_on_edge", placed[-1], (knee,), set_mode(plan, placed[-1], knee, KNEE_ON_EDGE, reason)))
+                edited = set_mode(plan, placed[-1], knee, KNEE_ON_EDGE, reason)
+                out.append(("knee_on_edge", placed[-1], (knee,), edited))
         for hand, elbow in FOREARM_OF.items():
             stage = plan[f] if f < len(plan) else None
             if stage is not None and hand in stage.contacts and elbow not in stage.contacts:
