@@ -24,6 +24,8 @@ is entered from itself: support = contacts, nothing added or removed):
     high, low       list<string>  dominant contacts of the high / low priority chains
     dominant        list<string>  per contact: the dominant contact of its chain (aligned with contacts)
     weights         list<float64> per contact: soft weight relative to its dominant (aligned with contacts)
+  Metadata: rest_offsets_m, reference_order (the rule's link order: the postures stage applies it to the
+  contact stages of the robot's plan).
 
 contact_points.parquet — one row per contact stage and contact link, averaged over the contact stage:
     contact_stage int32, link string, surface string,

@@ -18,7 +18,7 @@ from models import load_robot
 from schemas.contacts import CONTACT_STAGES
 from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 from stages.postures.contact_plan import REORDERED, RobotStage
-from stages.postures.search import ContactPlanner
+from stages.postures.search import Candidate, ContactPlanner, Rejection, plan_signature
 from stages.postures.sequence import PostureScene, contact_stage_plans
 
 pytestmark = pytest.mark.slow  # the sample's upstream and several sequence solves
@@ -54,23 +54,27 @@ def planner_for(scene, plans, order, params=None):
     return ContactPlanner(scene, refs, hints, params, CONFIG["contacts"]["reference_order"]), tuple(stages)
 
 
-def test_both_feet_released_before_a_knee_lands_becomes_make_before_break(sample):
+def test_both_feet_released_before_a_knee_lands_is_repaired_by_make_before_break(sample):
     scene, plans = sample
     # the sample's C0..C5, then the right foot released too (COMAN on its four arm contacts alone), then the
     # left knee, then the right knee
     planner, demo = planner_for(scene, plans, [(0, ()), (1, ()), (2, ()), (3, ()), (4, ()), (5, ()),
                                                (7, ("LKnee",)), (7, ()), (8, ())])
-    found = planner.search(demo)
-    sets = [set(s.contacts) for s in found.plan]
-    assert sets == [set(p.contacts) for p in plans]           # the sample's own sequence, the one COMAN holds
-    assert [e.operator for e in found.edits] == ["make_before_break"]
-    edit = found.edits[0]
-    assert edit.links == ("RFoot",) and edit.stage == 6
-    # the reason is the literal plan's binding check at the arms-only stage, with its number
-    assert edit.reason.startswith("C5 stability short by") or edit.reason.startswith("C6 stability short by")
-    assert found.plan[6].origin == REORDERED and found.plan[7].sources == (6, 7)
-    assert found.candidates == 2 and found.cost == 1.0
-    assert min(float(r.report.stability.margin_n) for r in found.results) >= 10.0
+    rejection = planner.evaluate(demo)
+    # the literal plan fails where it must shift its weight onto the arms alone, with the number
+    assert isinstance(rejection, Rejection)
+    assert (rejection.stage, rejection.binding, rejection.releasing) == (5, "stability", True)
+    assert rejection.excess > 10.0
+    assert "LHand, RHand, LElbow, RElbow (the supports the next transition keeps)" in rejection.detail
+    repairs = {(operator, links): (k, plan) for operator, k, links, plan in
+               planner.repairs(Candidate(0.0, 0, demo, ()), rejection)}
+    k, edited = repairs[("make_before_break", ("RFoot",))]
+    assert k == 6
+    # the release moved after the knee lands: the sample's own sequence, the one COMAN holds at 0.25 m
+    assert [set(s.contacts) for s in edited] == [set(p.contacts) for p in plans]
+    assert edited[6].origin == REORDERED and edited[7].sources == (6, 7)
+    # dropping the arms-only stage gives the same sets, so the search would try that plan once
+    assert plan_signature(repairs[("drop_stage", ("RFoot",))][1])[6][0] == edited[6].contacts
 
 
 def test_the_literal_sample_is_its_own_plan(sample):

@@ -79,7 +79,8 @@ def run(ctx) -> dict:
 
     ctx.write_parquet(_table(result.contacts, CONTACTS_SCHEMA), CONTACTS)
     ctx.write_parquet(_table(result.contact_stages, CONTACT_STAGES_SCHEMA), CONTACT_STAGES,
-                      rest_offsets_m={k: round(v, 6) for k, v in result.offsets.items()})
+                      rest_offsets_m={k: round(v, 6) for k, v in result.offsets.items()},
+                      reference_order=list(params["reference_order"]))
     ctx.write_parquet(_table(result.contact_points, CONTACT_POINTS_SCHEMA), CONTACT_POINTS)
     states = {link: group["in_contact"].to_numpy()
               for link, group in result.contacts.groupby("link", sort=False)}

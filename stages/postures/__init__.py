@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from mcplan.artifacts import parquet_metadata
 from mcplan.errors import StageError
 from models import load_robot
 from schemas.contacts import CONTACT_STAGES
@@ -31,7 +32,7 @@ from schemas.retarget import CONTACT_REFS, POSTURE_HINTS
 
 CONSUMES = {"contacts": (CONTACT_STAGES,), "retarget": (CONTACT_REFS, POSTURE_HINTS)}  # files read, per upstream stage
 RAW_INPUTS = ("scene.yaml",)
-PARAM_SECTIONS = ("postures", "model", "contacts")   # contacts: the reference-link order of edited stages
+PARAM_SECTIONS = ("postures", "model")
 
 
 def build_scene(ctx):
@@ -58,8 +59,13 @@ def run(ctx) -> dict:
     if contact_stages.empty:
         raise StageError(f"contacts/{CONTACT_STAGES} holds no contact stage", stage="postures")
     demonstrated = contact_stage_plans(scene.robot, contact_stages, refs, hints)
+    # the contacts stage's reference-link rule, as it applied it (part of this stage's input digest)
+    reference_order = parquet_metadata(ctx.upstream_file("contacts", CONTACT_STAGES)).get("reference_order")
+    if not reference_order:
+        raise StageError(f"contacts/{CONTACT_STAGES} names no reference_order: run the contacts stage again",
+                         stage="postures")
     planner = ContactPlanner(scene, {p.stage: p.refs for p in demonstrated}, {p.stage: p.q_hint for p in demonstrated},
-                             ctx.params["contact_plan"], ctx.section("contacts")["reference_order"])
+                             ctx.params["contact_plan"], reference_order)
     found = planner.search(demonstrated_plan(contact_stages))
     results = found.results
     tried = [{"foot_advance_m": a, "contact_stage": f.stage, "binding": f.report.binding, "excess": f.report.excess}
