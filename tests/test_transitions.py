@@ -255,7 +255,7 @@ def test_transitions_and_validate_from_scratch_are_byte_identical(hand_plan, out
 
     demo, out, _ = hand_plan
     fresh = tmp_path / "out"
-    for stage in ("contacts", "robot_h0.250/postures"):
+    for stage in ("robot_h0.250/postures",):
         shutil.copytree(out / stage, fresh / stage)
     again = run_stage("transitions", demo, out_root=fresh, obstacle_height=0.25)
     assert again.status == "ran" and again.manifest["outputs"] == outcome.manifest["outputs"]

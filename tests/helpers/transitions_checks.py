@@ -135,7 +135,9 @@ def verify_trajectory(robot, trajectory: pd.DataFrame, stage_contacts: pd.DataFr
     assert worst["clearance"] >= -FCL_AGREEMENT_M, worst
     assert worst["limb"] >= float(params["clearance_m"]) - 1e-6, worst
     assert worst["sink"] >= -float(params["contact_penetration_m"]) - 1e-6, worst
-    assert worst["self"] >= float(collision["self_safety_distance"]) - 1e-6, worst
+    # the stage's own check allows transitions.self_distance_tolerance_m (0.1 mm) below delta_s
+    assert worst["self"] >= float(collision["self_safety_distance"]) - float(params["self_distance_tolerance_m"]) - 1e-6, \
+        worst
     assert worst["drift"] <= float(params["support_drift_m"]) + 1e-9, worst
     assert worst["margin"] > 0.0 and worst["torque"] <= 1.0 + 1e-6, worst
     return worst
