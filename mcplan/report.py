@@ -460,6 +460,8 @@ def fig_contact_sequences(contacts_dir: Path | None, postures_dir: Path | None):
     demonstrated stage unchanged (contact_plan.parquet's origin) is marked as an edit."""
     if contacts_dir is None or not (contacts_dir / C.CONTACT_STAGES).is_file():
         return None
+    from stages.postures.artifacts import change_text
+
     demo = pd.read_parquet(contacts_dir / C.CONTACT_STAGES)
     plan = read_contact_plan(postures_dir)
     rows = [("demonstration", demo)] + ([("robot plan", plan[0])] if plan is not None else [])
@@ -472,10 +474,9 @@ def fig_contact_sequences(contacts_dir: Path | None, postures_dir: Path | None):
             ax.add_patch(plt.Rectangle((i + 0.05, y + 0.1), 0.9, 0.8, fill=True, lw=2 if edited else 0.8,
                                        facecolor="#fdd" if edited else "#dde8f6", edgecolor="red" if edited else "k"))
             contacts = list(r["contacts"])
-            before = contacts if previous is None else previous
-            change = [f"+{l}" for l in contacts if l not in before] + [f"-{l}" for l in before if l not in contacts]
+            change = change_text(contacts if previous is None else previous, contacts, names={}, start="start")
             ax.text(i + 0.5, y + 0.62, f"C{int(r['contact_stage'])}", ha="center", fontsize=8, weight="bold")
-            ax.text(i + 0.5, y + 0.32, " ".join(change) or "start", ha="center", fontsize=6.5)
+            ax.text(i + 0.5, y + 0.32, change, ha="center", fontsize=6.5)
             if edited:
                 ax.text(i + 0.5, y + 0.15, str(r["origin"]), ha="center", fontsize=6, color="red")
             previous = contacts

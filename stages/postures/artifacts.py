@@ -134,13 +134,16 @@ def contact_plan_table(plan) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=S.CONTACT_PLAN_SCHEMA)
 
 
+def change_text(before, after, names=SHORT, start: str = "(start)") -> str:
+    """The transition between two contact sets as "+LK -LF" (placements first, LINKS order)."""
+    parts = [f"+{names.get(l, l)}" for l in LINKS if l in after and l not in before]
+    parts += [f"-{names.get(l, l)}" for l in LINKS if l in before and l not in after]
+    return " ".join(parts) or start
+
+
 def format_contact_plan(plan: pd.DataFrame, demonstrated: list[list[str]]) -> str:
     """contact_plan.parquet as text: the robot's stages beside the demonstrated stages they stand for."""
-    def change(before, after) -> str:
-        parts = [f"+{SHORT[l]}" for l in LINKS if l in after and l not in before]
-        parts += [f"-{SHORT[l]}" for l in LINKS if l in before and l not in after]
-        return " ".join(parts) or "(start)"
-
+    change = change_text
     header = ["robot", "change", "contacts", "origin", "demonstrated", "reason"]
     rows, previous = [], None
     for _, row in plan.sort_values("contact_stage").iterrows():
