@@ -17,7 +17,11 @@ from the source with ``ast``, never listed by hand:
   under config/ are parameters: their effective values are digested per
   config section (PARAM_SECTIONS), not as files.
 
-Parsing is cached per process: the closure of a module is computed once.
+Parsing is cached per process: the closure of a module is computed once.  Across
+processes, ``code_files`` keeps its answers in ``.cache/code_files.json`` under
+the project folder, keyed on the digest of every Python source of
+PROJECT_PACKAGES (names and bytes): editing, adding or removing any source
+recomputes them, and an up-to-date ``mcplan run`` parses nothing.
 """
 
 from __future__ import annotations
@@ -25,10 +29,14 @@ from __future__ import annotations
 import ast
 import functools
 import hashlib
+import json
+import os
+import tempfile
 from pathlib import Path
 
 PROJECT_PACKAGES = ("mcplan", "stages", "schemas", "models", "flows")
 PARAMETER_FOLDER = "config"
+CACHE_FILE = Path(".cache") / "code_files.json"   # under the project folder (git-ignored)
 
 
 def module_path(root: Path, name: str) -> Path | None:
@@ -150,21 +158,68 @@ def path_constants(root: Path, name: str, importing: frozenset = frozenset()) ->
     return {key: value for key, value in names.items() if isinstance(value, Path)}
 
 
+def _data_file_candidates(root: Path, name: str) -> set[Path]:
+    """The paths module ``name``'s path constants name inside the project, other than source and parameters."""
+    parameters = root / PARAMETER_FOLDER
+    return {p for p in path_constants(root, name).values()
+            if p.suffix != ".py" and root in p.parents and parameters not in p.parents}
+
+
 def data_files(root: Path, name: str) -> frozenset[Path]:
     """The project files, other than Python source and parameters, that module ``name``'s path constants name."""
-    root = Path(root)
-    parameters = root / PARAMETER_FOLDER
-    return frozenset(p for p in path_constants(root, name).values()
-                     if p.is_file() and p.suffix != ".py" and root in p.parents and parameters not in p.parents)
+    return frozenset(p for p in _data_file_candidates(Path(root), name) if p.is_file())
+
+
+def source_tree_digest(root: Path) -> str:
+    """sha256 over the relative name and bytes of every Python source of PROJECT_PACKAGES under ``root``."""
+    h = hashlib.sha256()
+    for package in PROJECT_PACKAGES:
+        for path in sorted(Path(root, package).rglob("*.py")):
+            if "__pycache__" not in path.parts:
+                h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _computed_code_files(root: Path, modules) -> dict[str, list[str]]:
+    closure = set().union(*(import_closure(root, m) for m in modules))
+    data = set().union(*(_data_file_candidates(root, m) for m in closure))
+    return {"sources": sorted(str(module_path(root, m).relative_to(root)) for m in closure),
+            "data": sorted(str(p.relative_to(root)) for p in data)}
+
+
+def _read_cache(path: Path, tree: str) -> dict:
+    try:
+        cached = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return cached.get("entries", {}) if cached.get("source_tree") == tree else {}
+
+
+def _write_cache(path: Path, tree: str, entries: dict) -> None:
+    """Atomically, and only as a convenience: a read-only project folder just recomputes next time."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            json.dump({"source_tree": tree, "entries": entries}, f, sort_keys=True)
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def code_files(root: Path, modules) -> list[Path]:
     """Sorted source and data files of ``modules`` and everything they import."""
     root = Path(root)
-    closure = set().union(*(import_closure(root, m) for m in modules))
-    files = {module_path(root, m) for m in closure}
-    files.update(*(data_files(root, m) for m in closure))
-    return sorted(files)
+    key = ",".join(sorted(modules))
+    tree = source_tree_digest(root)
+    cache = root / CACHE_FILE
+    entries = _read_cache(cache, tree)
+    if key not in entries:
+        entries[key] = _computed_code_files(root, modules)
+        _write_cache(cache, tree, entries)
+    entry = entries[key]
+    data = (root / p for p in entry["data"])
+    return sorted([root / p for p in entry["sources"]] + [p for p in data if p.is_file()])
 
 
 def code_digest(root: Path, modules, salt: str = "") -> str:

@@ -124,3 +124,37 @@ def test_declared_inputs_are_upstream_data_never_visualisations(name):
     files = [f for files in consumes.values() for f in files]
     assert all(f.endswith(".parquet") for f in files), files
     assert (name == "ingest") == (not files)
+
+
+def test_code_files_cache_follows_every_source_edit(tmp_path):
+    """The cross-process cache of code_files (.cache/code_files.json) answers as a fresh computation, and an
+    edited, added or removed source makes it recompute."""
+    from mcplan import code_version as cv
+
+    def write(rel, text):
+        path = tmp_path / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+
+    write("stages/__init__.py", "")
+    write("stages/a.py", "import stages.b\n")
+    write("stages/b.py", "X = 1\n")
+    write("stages/c.py", "from pathlib import Path\nDATA = Path(__file__).resolve().parent / 'c.yaml'\n")
+    write("stages/c.yaml", "k: 1\n")
+
+    def files():
+        for cached in (cv.direct_imports, cv.import_closure, cv.path_constants, cv._parse):
+            cached.cache_clear()   # a new process: only the file cache remains
+        return [str(p.relative_to(tmp_path)) for p in cv.code_files(tmp_path, ["stages.a"])]
+
+    assert files() == ["stages/__init__.py", "stages/a.py", "stages/b.py"]
+    assert (tmp_path / cv.CACHE_FILE).is_file()
+    assert files() == ["stages/__init__.py", "stages/a.py", "stages/b.py"]   # from the cache
+    write("stages/b.py", "import stages.c\n")
+    assert files() == ["stages/__init__.py", "stages/a.py", "stages/b.py", "stages/c.py", "stages/c.yaml"]
+    (tmp_path / "stages/c.yaml").unlink()                                      # a data file gone: not listed
+    assert files() == ["stages/__init__.py", "stages/a.py", "stages/b.py", "stages/c.py"]
+    write("stages/b.py", "from stages import d\n")                           # a module that does not exist yet
+    assert files() == ["stages/__init__.py", "stages/a.py", "stages/b.py"]
+    write("stages/d.py", "")
+    assert files() == ["stages/__init__.py", "stages/a.py", "stages/b.py", "stages/d.py"]
