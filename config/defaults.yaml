@@ -239,6 +239,7 @@ postures:
     transient_stage_s: 0.5         # s, a demonstrated stage shorter than this is transient: cheaper to drop
     max_candidates: 8              # plans rejected before the stage gives up (-)
     margin_weight_per_n: 0.01      # score = this x the plan's minimum margin - the cost of its edits (1/N)
+    progress_weight: 1.5           # a candidate is tried in order of cost - this x the fraction of stages its parent held (-)
     costs:                         # cost of each departure from the demonstration (-)
       make_before_break: 1.0       # a release moved after the next placement
       keep_support: 1.5            # ... after the placement after next

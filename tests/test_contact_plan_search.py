@@ -67,7 +67,7 @@ def test_both_feet_released_before_a_knee_lands_is_repaired_by_make_before_break
     assert rejection.excess > 10.0
     assert "LHand, RHand, LElbow, RElbow (the supports the next transition keeps)" in rejection.detail
     repairs = {(operator, links): (k, plan) for operator, k, links, plan in
-               planner.repairs(Candidate(0.0, 0, demo, ()), rejection)}
+               planner.repairs(Candidate(0.0, 0, 0.0, demo, ()), rejection)}
     k, edited = repairs[("make_before_break", ("RFoot",))]
     assert k == 6
     # the release moved after the knee lands: the sample's own sequence, the one COMAN holds at 0.25 m

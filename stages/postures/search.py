@@ -16,8 +16,11 @@ placement, or after the one after; stage f or that release stage dropped (a
 transient stage, shorter than `transient_stage_s`, costs less to drop); a
 forearm put down beside a hand that is down at f; a knee down at f placed
 on the near top edge instead (from the stage that placed it).  Candidates are tried in
-order of their cost (the sum of their edits' costs, `contact_plan.costs`);
-the first accepted one is the plan.  Its score, reported, is
+order of their cost (the sum of their edits' costs, `contact_plan.costs`) less
+`progress_weight` x the fraction of its stages their parent held: a repair of
+a plan that failed near its goal comes before one of a plan that failed early
+(a knee put on the edge for a release at C4 that then misses C8 is repaired
+at C8 before the other C4 repairs are tried); the first accepted one is the plan.  Its score, reported, is
 `margin_weight_per_n` x its minimum margin minus its cost.  The stages of a
 candidate that start like an evaluated one are not solved again
 (solve_all's prefix cache), and an edited candidate's C0 feet look ahead
@@ -45,8 +48,9 @@ from stages.postures.sequence import ContactStagePlan, SequenceFailure, kept_sup
 
 @dataclass(frozen=True, order=True)
 class Candidate:
-    cost: float
+    priority: float          # cost - progress_weight x the fraction of stages its parent held
     order: int
+    cost: float = field(compare=False)
     plan: tuple[RobotStage, ...] = field(compare=False)
     edits: tuple[Edit, ...] = field(compare=False)
     first_advance: float = field(default=0.0, compare=False)   # where its parent got furthest
@@ -204,7 +208,8 @@ class ContactPlanner:
         costs = {k: float(v) for k, v in self.params["costs"].items()}
         budget = int(self.params["max_candidates"])
         start = split_changes(demonstrated)
-        queue = [Candidate(0.0, 0, start, ())]
+        progress_weight = float(self.params["progress_weight"])
+        queue = [Candidate(0.0, 0, 0.0, start, ())]
         seen = {plan_signature(start)}
         rejected: list[tuple[Candidate, Rejection]] = []
         log = []
@@ -224,13 +229,15 @@ class ContactPlanner:
                                       len(rejected) + 1, round(score, 6), candidate.cost, log)
                 rejected.append((candidate, outcome))
                 log.append((lines, outcome.reason()))
+                held = outcome.stage / len(candidate.plan)
                 for operator, k, links, plan in self.repairs(candidate, outcome):
                     signature = plan_signature(plan)
                     if signature in seen:
                         continue
                     seen.add(signature)
                     edit = Edit(operator, k, tuple(links), outcome.reason())
-                    heapq.heappush(queue, Candidate(candidate.cost + costs[operator], order, plan,
+                    cost = candidate.cost + costs[operator]
+                    heapq.heappush(queue, Candidate(round(cost - progress_weight * held, 9), order, cost, plan,
                                                     candidate.edits + (edit,), outcome.foot_advance))
                     order += 1
         # the candidate that got furthest through its plan (the cheapest of those)
