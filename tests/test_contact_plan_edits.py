@@ -142,3 +142,50 @@ def test_set_mode_puts_a_knee_on_the_edge_while_it_stays_down():
     # the mode goes with the link: released, it is forgotten
     released = make_before_break(edited, 5, "why")
     assert [s.mode("LKnee") for s in released[4:]] == ["knee_on_edge"] * 3
+
+
+KNEES_FIRST = ("LFoot RFoot", "LFoot RFoot LHand", "LFoot RFoot LHand RHand", "RFoot LHand RHand",
+               "RFoot LHand RHand LKnee", "LHand RHand LKnee", "LHand RHand LKnee RKnee",
+               "LHand RHand LElbow LKnee RKnee", "LHand RHand LElbow RElbow LKnee RKnee")
+
+
+@pytest.mark.parametrize("progress_weight", [1.5, 0.0])
+def test_the_search_repairs_a_plan_that_failed_near_its_goal_first(progress_weight):
+    """knees-first's rejections as the sequence solver gives them (no solver here): the literal plan fails at C4
+    (the release of the right foot), moving that release after the right knee fails at C5, the left knee on the
+    edge fails at C8 (a forearm out of reach), both knees on the edge hold.  By cost alone, C4's other repairs
+    come before the repair at C8."""
+    from types import SimpleNamespace
+
+    from mcplan.config import load_config
+    from stages.postures.search import ContactPlanner, Rejection
+
+    params = {**load_config(None, [])["postures"]["contact_plan"], "progress_weight": progress_weight,
+              "max_candidates": 4}
+    planner = ContactPlanner(None, {}, {}, params, ["RFoot"])
+    tried = []
+
+    def evaluate(plan, first_advance=0.0, progress=None):
+        edges = {link for s in plan for link, mode in s.modes if mode == "knee_on_edge"}
+        own_foot = any({"RFoot", "RKnee"} <= set(s.contacts) for s in plan)
+        tried.append(", ".join(f"{s.origin} {' '.join(s.contacts)}" for s in plan if s.origin != DEMONSTRATED))
+        if edges == {"LKnee", "RKnee"}:
+            return [SimpleNamespace(report=SimpleNamespace(stability=SimpleNamespace(margin_n=12.6)))], 0.08, []
+        if edges == {"LKnee"}:
+            return Rejection(8, "reach", 0.0676, "m: RElbow ends 72.6 mm from its target", False, 0.08)
+        if own_foot:
+            return Rejection(5, "reach", 0.124, "m: RKnee ends 129.0 mm from its target", False, 0.0)
+        return Rejection(4, "stability", 59.5, "N: stability margin on LHand, RHand, LKnee", True, 0.0)
+
+    planner.evaluate = evaluate
+    if progress_weight:
+        found = planner.search(sequence(*KNEES_FIRST))
+        assert [(e.operator, e.links) for e in found.edits] == [("knee_on_edge", ("LKnee",)),
+                                                                 ("knee_on_edge", ("RKnee",))]
+        assert found.candidates == 4 and found.cost == 2.0
+        assert found.edits[1].reason == "C8 reach short by 0.0676 m: RElbow ends 72.6 mm from its target"
+    else:
+        with pytest.raises(Exception, match="best of 4 candidates"):
+            planner.search(sequence(*KNEES_FIRST))
+        assert tried[3].startswith("reordered")          # the fourth plan keeps the right foot longer (C4 again)
+    assert len(tried) == 4
