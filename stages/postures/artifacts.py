@@ -143,15 +143,15 @@ def change_text(before, after, names=SHORT, start: str = "(start)") -> str:
 
 def format_contact_plan(plan: pd.DataFrame, demonstrated: list[list[str]]) -> str:
     """contact_plan.parquet as text: the robot's stages beside the demonstrated stages they stand for."""
-    change = change_text
     header = ["robot", "change", "contacts", "origin", "demonstrated", "reason"]
     rows, previous = [], None
     for _, row in plan.sort_values("contact_stage").iterrows():
         contacts = list(row["contacts"])
         sources = [int(k) for k in row["sources"]]
-        shown = "; ".join(f"C{k} {change(demonstrated[k - 1] if k else demonstrated[0], demonstrated[k])}"
+        shown = "; ".join(f"C{k} {change_text(demonstrated[k - 1] if k else demonstrated[0], demonstrated[k])}"
                           for k in sources if 0 <= k < len(demonstrated)) or "-"
-        rows.append([f"C{int(row['contact_stage'])}", change(previous if previous is not None else contacts, contacts),
+        rows.append([f"C{int(row['contact_stage'])}",
+                     change_text(previous if previous is not None else contacts, contacts),
                      " ".join(SHORT[l] for l in contacts), row["origin"], shown, row["reason"] or ""])
         previous = contacts
     widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header) - 1)] + [0]
